@@ -41,14 +41,15 @@ from jax.scipy.linalg import solve_triangular
 
 from mjx_mips import mi as mi_lib
 from mjx_mips.linalg import make_spd, symmetrize
+from mjx_mips.masking import valid_mask
 from mjx_mips.promp import ProMP, trajectories
 
-_ESTEPS = ("trajectory", "weighted")
+ESTEPS = ("trajectory", "weighted")  # the E-step variants; see the module docstring
 
 
 def _check_estep(estep: str) -> None:
-    if estep not in _ESTEPS:
-        raise ValueError(f"estep={estep!r}: must be one of {_ESTEPS}")
+    if estep not in ESTEPS:
+        raise ValueError(f"estep={estep!r}: must be one of {ESTEPS}")
 
 
 # --------------------------------------------------------------------------- MI weights (eq 1)
@@ -69,14 +70,22 @@ def mi_profile(
     the reward. The covariance is the 1/Kv sample covariance over the valid samples; its scale is
     irrelevant downstream (the M-step divides by sum delta, the weighted E-step by mean_t delta).
     """
-    valid = jnp.ones(Y.shape[0], bool) if mask is None else jnp.asarray(mask, bool)
+    valid = valid_mask(mask, Y.shape[0])
     mi_t = mi_lib.timestep_mi(Y, R, n_bins, reduce=reduce, miller_madow=miller_madow, mask=valid)
+    return mi_t, timestep_trace_cov(Y, valid) * mi_t
+
+
+def timestep_trace_cov(Y: Array, mask: Array | None = None) -> Array:
+    """trace(Cov_k(y_t^k)) at each timestep, the 1/Kv covariance of the valid samples. Y [K, T, D] -> [T].
+
+    eta_t = timestep_trace_cov(Y) * MI_t is eq 1 (see mi_profile).
+    """
+    valid = valid_mask(mask, Y.shape[0])
     w = valid.astype(Y.dtype)[:, None, None]
     n_valid = jnp.maximum(jnp.sum(valid), 1).astype(Y.dtype)
     Yv = jnp.where(w > 0, Y, 0.0)  # invalid samples may hold NaN: keep them out of the sums
     mean = jnp.sum(Yv, axis=0) / n_valid  # [T, D]
-    trace_cov = jnp.sum(w * (Yv - mean) ** 2, axis=(0, 2)) / n_valid  # trace of Cov = sum of variances
-    return mi_t, trace_cov * mi_t
+    return jnp.sum(w * (Yv - mean) ** 2, axis=(0, 2)) / n_valid  # trace of Cov = sum of variances
 
 
 @functools.partial(jax.jit, static_argnames=("n_bins", "miller_madow"))

@@ -19,12 +19,17 @@ instead of dispatching op by op; inside an outer jit they are simply inlined.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import operator
+from typing import Union
 
 import jax
 import jax.numpy as jnp
 from jax import Array
+
+from mjx_mips.masking import valid_mask
+from mjx_mips.validation import ConfigError, Settings, boolean, integer_or_auto, setting
 
 _REDUCTIONS = ("sum", "mean", "max")
 
@@ -39,10 +44,6 @@ def _check_n_bins(n_bins: int) -> None:
         raise ValueError(f"n_bins={n_bins!r}: must be a static integer >= 1")
 
 
-def _valid_mask(mask: Array | None, n: int) -> Array:
-    return jnp.ones((n,), bool) if mask is None else jnp.asarray(mask, bool)
-
-
 def equal_frequency_bins(x: Array, n_bins: int, mask: Array | None = None) -> Array:
     """Rank-based equal-frequency bin index of each sample. x [K], mask [K] bool -> [K] int32.
 
@@ -50,7 +51,7 @@ def equal_frequency_bins(x: Array, n_bins: int, mask: Array | None = None) -> Ar
     Invalid samples get an arbitrary bin in [0, n_bins); callers must give them zero weight.
     """
     _check_n_bins(n_bins)
-    valid = _valid_mask(mask, x.shape[0])
+    valid = valid_mask(mask, x.shape[0])
     # One stable sort on the key (invalid, value), carrying the sample index: valid samples come
     # first in value order with ties in index order, invalid ones (any value, NaN included) last.
     index = jnp.arange(x.shape[0], dtype=jnp.int32)
@@ -86,7 +87,7 @@ def mi_from_bins(
     +(B - 1) / (2 Kv): no estimate of the MI of two B-valued variables can exceed log B.
     """
     _check_n_bins(n_bins)
-    valid = _valid_mask(mask, bx.shape[0])
+    valid = valid_mask(mask, bx.shape[0])
     w = valid.astype(jnp.float32)
     n = jnp.maximum(jnp.sum(w), 1.0)
     ox = jax.nn.one_hot(bx, n_bins, dtype=jnp.float32) * w[:, None]
@@ -148,3 +149,34 @@ def timestep_mi(
     if reduce == "mean":
         return jnp.mean(mi, axis=1)
     return jnp.max(mi, axis=1)
+
+
+# --------------------------------------------------------------------------- the estimator's settings
+
+
+def auto_n_bins(batch: int) -> int:
+    """round(K^(1/3)) clipped to [4, 20] and to K // 2: the plug-in MI's bias grows like n_bins^2 / K."""
+    return min(max(4, min(20, round(batch ** (1 / 3)))), batch // 2)
+
+
+@dataclasses.dataclass(frozen=True)
+class MISettings(Settings):
+    """The MI estimator of eq 1 (`timestep_mi`), as every method and the metrics use it."""
+
+    n_bins: Union[int, str] = setting("auto", "equal-frequency bins; auto: round(K^(1/3)) in [4, 20]", integer_or_auto(2))
+    miller_madow: bool = setting(False, "Miller-Madow bias correction of the plug-in MI", boolean)
+
+    def bins(self, batch: int) -> int:
+        """n_bins for K = batch samples. Raises ConfigError unless 2 <= n_bins <= K / 2 (every bin
+        holds at least two samples)."""
+        if self.n_bins == "auto":
+            if batch < 4:
+                raise ConfigError("batch", batch, "must be >= 4 for the MI's equal-frequency bins (2 bins of 2 samples)")
+            return auto_n_bins(batch)
+        if not 2 <= self.n_bins <= batch // 2:
+            raise ConfigError("n_bins", self.n_bins, f"must be between 2 and batch/2 = {batch // 2}")
+        return self.n_bins
+
+    def profile(self, Y: Array, R: Array, mask: Array | None = None) -> Array:
+        """MI_t between each timestep's values and the rewards. Y [K, T, D], R [K] -> [T] nats."""
+        return timestep_mi(Y, R, self.bins(Y.shape[0]), miller_madow=self.miller_madow, mask=mask)

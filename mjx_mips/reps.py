@@ -28,6 +28,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from mjx_mips.masking import masked_mean, valid_mask
+
 # Lower end of the bracket, in units of the reward range. At this temperature a sample whose
 # reward is 1e-5 of the range below the best has weight e^-10 relative to it: rewards closer to
 # the maximum than that count as ties when epsilon approaches the maximal KL.
@@ -36,25 +38,17 @@ _ETA_LO = 1e-6
 _EPS_FLOOR = 1e-12
 
 
-def _valid_mask(mask: Array | None, n: int) -> Array:
-    return jnp.ones((n,), bool) if mask is None else jnp.asarray(mask, bool)
-
-
 @jax.jit
 def kl_to_uniform(d: Array, mask: Array | None = None) -> Array:
     """KL(d || uniform over the valid samples) in nats. d [K] (sums to 1), mask [K] bool -> scalar.
 
     Terms with d_k = 0 contribute 0; invalid samples are ignored (they should carry d_k = 0).
     """
-    valid = _valid_mask(mask, d.shape[0])
+    valid = valid_mask(mask, d.shape[0])
     n_valid = jnp.maximum(jnp.sum(valid), 1).astype(d.dtype)
     pos = valid & (d > 0)
     safe = jnp.where(pos, d, 1.0)
     return jnp.sum(jnp.where(pos, d * (jnp.log(safe) + jnp.log(n_valid)), 0.0))
-
-
-def _masked_mean(x: Array, valid: Array, n_valid: Array) -> Array:
-    return jnp.sum(jnp.where(valid, x, 0.0)) / n_valid
 
 
 def _log_mean_exp(s: Array, valid: Array, n_valid: Array) -> Array:
@@ -69,7 +63,7 @@ def reps_dual(eta: Array, R: Array, epsilon: float | Array, mask: Array | None =
     Evaluated as max R + eta * (epsilon + log mean exp((R - max R) / eta)) so that exp never
     overflows, whatever the reward offset.
     """
-    valid = _valid_mask(mask, R.shape[0])
+    valid = valid_mask(mask, R.shape[0])
     n_valid = jnp.maximum(jnp.sum(valid), 1).astype(R.dtype)
     r_max = jnp.max(jnp.where(valid, R, -jnp.inf))
     s = jnp.where(valid, (R - r_max) / eta, 0.0)
@@ -88,9 +82,9 @@ def _tilt_stats(a: Array, valid: Array, n_valid: Array, log_eta: Array):
     """
     s = jnp.where(valid, a * jnp.exp(-log_eta), 0.0)
     d = jnp.where(valid, jax.nn.softmax(jnp.where(valid, s, -jnp.inf)), 0.0)
-    c = _masked_mean(s, valid, n_valid)
+    c = masked_mean(s, valid, n_valid)
     sc = jnp.where(valid, s - c, 0.0)
-    lme_small = jnp.log1p(_masked_mean(jnp.expm1(sc), valid, n_valid))
+    lme_small = jnp.log1p(masked_mean(jnp.expm1(sc), valid, n_valid))
     lme_large = _log_mean_exp(s, valid, n_valid) - c
     lme = jnp.where(log_eta >= 0.0, lme_small, lme_large)
     mean_d = jnp.sum(d * sc)
@@ -118,7 +112,7 @@ def reps_weights(
     n_bisect, n_newton: static iteration counts (the bracket spans < 27 nats of log eta, so 32
     halvings leave < 1e-8).
     """
-    valid = _valid_mask(mask, R.shape[0])
+    valid = valid_mask(mask, R.shape[0])
     n_valid_i = jnp.maximum(jnp.sum(valid, dtype=jnp.int32), 1)
     n_valid = n_valid_i.astype(R.dtype)
     eps = jnp.maximum(jnp.asarray(epsilon, R.dtype), _EPS_FLOOR)

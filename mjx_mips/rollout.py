@@ -19,7 +19,9 @@ What one rollout does (all K at once: jax.vmap over worlds, jax.lax.scan over ti
 5. `penetration[t]`: the largest summed contact penetration depth (m) over the substeps of
    control step t, read from the contacts each substep detected at its start (0 at record 0
    and in tasks without contacts).
-6. rewards [K, T], returns [K], success [K] from the task's pure reward functions.
+6. rewards [K, T], returns [K], target_error [K, J], success [K] from `task.score`.
+
+The task is read only through `mjx_mips.task.TaskSpec`.
 
 `finite[k]` is False exactly when some recorded qpos or qvel of sample k is not finite
 (MJX produces NaN/inf when a simulation blows up). The other outputs of such a sample are left
@@ -29,7 +31,7 @@ Memory: with chunk_size given and K > chunk_size, W is padded (edge rows) to a m
 chunk_size, reshaped to [n_chunks, chunk_size, M] and the chunks run one after another with
 jax.lax.map, so live simulation memory is that of chunk_size worlds; the padding is dropped.
 
-The physics-free task (`task.physics` False) returns the same Rollout with q = q_des,
+A task without physics (`task.load_model()` is None) returns the same Rollout with q = q_des,
 qvel = qd_des and ee = the first (up to three) dimensions of q_des, zero-padded to 3.
 """
 from __future__ import annotations
@@ -42,7 +44,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from mjx_mips import backend
 from mjx_mips.promp import trajectories
+from mjx_mips.task import TaskSpec
 
 
 class Rollout(NamedTuple):
@@ -79,7 +83,7 @@ class ModelLayout(NamedTuple):
     site: int  # end-effector site id
 
 
-def check_model(task, m) -> ModelLayout:
+def check_model(task: TaskSpec, m) -> ModelLayout:
     """Check that MuJoCo model m can run task, and return the index layout. Raises ValueError.
 
     Requirements: every task joint exists and is a hinge or slide joint; the ee site exists;
@@ -91,7 +95,7 @@ def check_model(task, m) -> ModelLayout:
     def names(objtype, n):
         return [mujoco.mj_id2name(m, objtype, i) for i in range(n)]
 
-    where = f"task {task.name!r} with model {task.xml_path.name}"
+    where = f"task {task.name!r}"
     jnt_ids = []
     for j in task.joints:
         i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)
@@ -145,19 +149,6 @@ def contact_penetration(d) -> Array:
     return jnp.sum(jnp.maximum(-contact.dist, 0.0))
 
 
-# XLA's CPU fusion emitters (the default since jax 0.7) turn MJX's kinematic-chain code into
-# fusions whose cost grows steeply with chain depth and batch size: on 2 CPU cores one vmapped
-# mjx.step of the 7-link arm at K = 8 compiles in 55 s and runs in ~1.3 s; without them, 19 s
-# and ~4 ms. The option is per compilation, so it is passed to jit (GPU compiles are untouched).
-CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-
-
-def compiler_options() -> dict | None:
-    """Options for jax.jit(..., compiler_options=...) of anything that runs MJX here:
-    CPU_COMPILER_OPTIONS on the CPU backend, None elsewhere."""
-    return dict(CPU_COMPILER_OPTIONS) if jax.default_backend() == "cpu" else None
-
-
 def controls(q_des: Array, qd_des: Array, layout: ModelLayout) -> Array:
     """Actuator controls of desired positions/velocities. [..., T, D] -> ctrl [..., T, nu]."""
     u = q_des + jnp.asarray(layout.ff_gain, q_des.dtype) * qd_des
@@ -169,7 +160,7 @@ def simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
     ctrl [K, T, nu] (ctrl[:, 0] unused: record 0 is the initial state).
     -> (qpos [K, T, nq], qvel [K, T, nv], ee [K, T, 3], penetration [K, T]).
 
-    Called outside any jit, it runs as one jitted computation (with `compiler_options()`),
+    Called outside any jit, it runs as one jitted computation (`backend.jit`),
     the model an argument: tasks sharing an arm (same model, substeps and layout) then share
     one compilation. Inside a caller's jit it is traced inline (JAX refuses compiler options
     on a nested jit) and the caller's options apply.
@@ -182,12 +173,11 @@ def simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
 @functools.lru_cache(maxsize=1)
 def _simulate_jit():
     # Built on first use, so that importing this module does not initialise a JAX backend.
-    return jax.jit(_simulate, static_argnames=("layout", "substeps"), compiler_options=compiler_options())
+    return backend.jit(_simulate, static_argnames=("layout", "substeps"))
 
 
 def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
-    from mujoco import mjx
-
+    mjx = backend.mjx()
     qadr = jnp.asarray(layout.qpos_adr)
 
     def one(q0, ctrl):
@@ -216,7 +206,7 @@ def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
     return jax.vmap(one)(q0, ctrl)
 
 
-def make_rollout(task, chunk_size: int | None = None, sharding=None):
+def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
     """A pure, jittable function W [K, M] -> Rollout for `task` (see the module docstring).
 
     The MJCF is loaded, checked against the task (ValueError on a mismatch) and put on the
@@ -228,12 +218,12 @@ def make_rollout(task, chunk_size: int | None = None, sharding=None):
     if chunk_size is not None and int(chunk_size) < 1:
         raise ValueError(f"chunk_size={chunk_size}: must be a positive integer or None")
     phi, dphi = task.basis()
-    M, D = task.n_weights, task.n_dims
+    D, F = len(task.joints), phi.shape[-1]
+    M = D * F
+    mj_model = task.load_model()
 
-    if task.physics:
-        from mujoco import mjx
-
-        mj_model = task.load_model()
+    if mj_model is not None:
+        mjx = backend.mjx()
         layout = check_model(task, mj_model)
         model = mjx.put_model(mj_model)
 
@@ -253,11 +243,11 @@ def make_rollout(task, chunk_size: int | None = None, sharding=None):
         qd_des = trajectories(W, dphi)
         q, qj, v, ee, pen = physics(q_des, qd_des)
         finite = jnp.all(jnp.isfinite(q), axis=(-2, -1)) & jnp.all(jnp.isfinite(v), axis=(-2, -1))
-        rewards = task.rewards(ee, v, pen)
+        score = task.score(ee, v, pen)
         return Rollout(
             q=q, q_joints=qj, qvel=v, ee=ee, q_des=q_des, qd_des=qd_des, penetration=pen,
-            rewards=rewards, returns=jnp.sum(rewards, axis=-1),
-            target_error=task.target_errors(ee), success=task.success(ee, pen), finite=finite,
+            rewards=score.rewards, returns=jnp.sum(score.rewards, axis=-1),
+            target_error=score.target_error, success=score.success, finite=finite,
         )
 
     def fn(W: Array) -> Rollout:
@@ -265,7 +255,7 @@ def make_rollout(task, chunk_size: int | None = None, sharding=None):
         if W.ndim != 2 or W.shape[1] != M or W.shape[0] < 1:
             raise ValueError(
                 f"task {task.name!r}: weights have shape {tuple(W.shape)}; expected [K, M] with "
-                f"K >= 1 and M = D * F = {D} * {task.n_basis} = {M}"
+                f"K >= 1 and M = D * F = {D} * {F} = {M}"
             )
         W = W.astype(jnp.float32)
         K = W.shape[0]
@@ -287,9 +277,9 @@ def make_rollout(task, chunk_size: int | None = None, sharding=None):
 
 @functools.lru_cache(maxsize=32)
 def _jitted(task, chunk_size):
-    return jax.jit(make_rollout(task, chunk_size), compiler_options=compiler_options())
+    return backend.jit(make_rollout(task, chunk_size))
 
 
-def rollout(task, W: Array, chunk_size: int | None = None) -> Rollout:
+def rollout(task: TaskSpec, W: Array, chunk_size: int | None = None) -> Rollout:
     """make_rollout(task, chunk_size)(W), jitted; the compiled function is cached per task."""
     return _jitted(task, chunk_size)(W)

@@ -21,12 +21,9 @@ import time
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+import jax
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
+from mjx_mips import backend
 
 RECORD_FIELDS = (
     "task", "K", "T", "impl", "device", "steps_per_s", "cpu_rollout_steps_per_s", "ratio",
@@ -72,7 +69,7 @@ def bench_mjx(task, K: int, repeats: int, chunk: int | None) -> dict:
     from mjx_mips.rollout import make_rollout
 
     W = sample_weights(task, K)
-    fn = jax.jit(make_rollout(task, chunk_size=chunk))
+    fn = backend.jit(make_rollout(task, chunk_size=chunk))
     t0 = time.perf_counter()
     compiled = fn.lower(W).compile()
     compile_s = time.perf_counter() - t0
@@ -127,17 +124,16 @@ def bench_cpu(task, K: int, nthread: int) -> dict:
 
 def bench_iteration(task, K: int, repeats: int, method: str) -> dict:
     """One full policy-search iteration at K, split into phases (each its own jit)."""
+    from mjx_mips.methods import make_method
     from mjx_mips.search import iteration_key, make_search
-    from mjx_mips.strategies import MethodConfig
-    from sweeps.config import auto_n_bins
 
-    search = make_search(task, MethodConfig(name=method, n_bins=auto_n_bins(K)), K)
+    search = make_search(task, make_method(method, K, task.n_weights))
     state = search.init()
     key = iteration_key(jax.random.PRNGKey(0), 0)
-    rollout_phase = jax.jit(search.rollout_phase)
+    rollout_phase = backend.jit(search.rollout_phase)
     update_phase = jax.jit(search.update_phase)
-    evaluate_phase = jax.jit(search.evaluate_phase)
-    fused = jax.jit(search.iteration)
+    evaluate_phase = backend.jit(search.evaluate_phase)
+    fused = backend.jit(search.iteration)
     t0 = time.perf_counter()
     fused_c = fused.lower(state, key).compile()
     compile_s = time.perf_counter() - t0
@@ -150,40 +146,13 @@ def bench_iteration(task, K: int, repeats: int, method: str) -> dict:
     return out
 
 
-def numpy_em_step(mu_w, Sigma_w, Sigma_y, phi, Y, delta):
-    """The printed equations 2, 3, 5, 6, 7 in float64 NumPy, straightforwardly (the reference).
-
-    The (T D) x (T D) matrix I_T kron Sigma_y + Psi^T Sigma_w Psi of eqs 2-3 is the same for every
-    trajectory in the "trajectory" E-step, so it is inverted once; everything else follows the
-    equations literally with dense matrices.
-    """
-    K, T, D = Y.shape
-    F = phi.shape[1]
-    Psi_T = np.concatenate([np.kron(np.eye(D), phi[t][None, :]) for t in range(T)])  # [T D, M]
-    S = np.kron(np.eye(T), Sigma_y) + Psi_T @ Sigma_w @ Psi_T.T
-    gain = Sigma_w @ Psi_T.T @ np.linalg.inv(S)  # [M, T D]
-    Yv = Y.reshape(K, T * D)
-    mu_k = mu_w + (Yv - Psi_T @ mu_w) @ gain.T  # eq 2
-    Sigma_k = Sigma_w - gain @ Psi_T @ Sigma_w  # eq 3 (shared by all k)
-    w = delta.sum(1)
-    mu_new = (w @ mu_k) / w.sum()  # eq 5
-    dm = mu_k - mu_new
-    Sigma_w_new = (w.sum() * Sigma_k + (w[:, None] * dm).T @ dm) / w.sum()  # eq 6
-    Sy = np.zeros((D, D))
-    for t in range(T):  # eq 7
-        P = Psi_T[t * D:(t + 1) * D]
-        r = Y[:, t] - mu_k @ P.T
-        Sy += delta[:, t].sum() * (P @ Sigma_k @ P.T) + (delta[:, t, None] * r).T @ r
-    return mu_new, Sigma_w_new, Sy / delta.sum()
-
-
 def bench_em(task, K: int, repeats: int) -> dict:
-    from mjx_mips import em, reps
+    from mjx_mips import em, oracles, reps
+    from mjx_mips.mi import auto_n_bins
     from mjx_mips.rollout import make_rollout
-    from sweeps.config import auto_n_bins
 
     W = sample_weights(task, K)
-    ro = jax.jit(make_rollout(task))(W)
+    ro = backend.jit(make_rollout(task))(W)
     promp = task.init_promp()
     d, _ = reps.reps_weights(ro.returns, 0.5, mask=ro.finite)
     delta = em.mi_weights(ro.q_des, ro.returns, d, auto_n_bins(K), mask=ro.finite)
@@ -191,7 +160,7 @@ def bench_em(task, K: int, repeats: int) -> dict:
     jax_t = {e: timed(step, promp, ro.q_des, delta, e, repeats=repeats)[1] for e in ("trajectory", "weighted")}
     args = [np.asarray(x, np.float64) for x in (promp.mu_w, promp.Sigma_w, promp.Sigma_y, promp.phi, ro.q_des, delta)]
     t0 = time.perf_counter()
-    mu_ref, _, _ = numpy_em_step(*args)
+    mu_ref, _, _ = oracles.em_step(*args)
     np_t = time.perf_counter() - t0
     mu_jax = np.asarray(step(promp, ro.q_des, delta, "trajectory").mu_w)
     rel_err = float(np.linalg.norm(mu_jax - mu_ref) / np.linalg.norm(mu_ref))

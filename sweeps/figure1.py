@@ -23,16 +23,13 @@ import time
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+import jax
+import jax.numpy as jnp
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-
-from mjx_mips import em, promp as pm, reps  # noqa: E402
-from mjx_mips.strategies import reward_proportional_weights  # noqa: E402
-from tasks import synthetic  # noqa: E402
+from mjx_mips import em, promp as pm, reps
+from mjx_mips.methods.reward_em import reward_proportional_weights
+from mjx_mips.task import record_at
+from tasks import synthetic
 
 
 def fit_all(K: int, seed: int, epsilon: float, n_bins: int, em_iters: int, miller_madow: bool = False) -> dict:
@@ -140,7 +137,7 @@ def main(argv=None) -> int:
         return 2
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    t_via = int(round(synthetic.VIA_PHASE * (synthetic.TASK.horizon - 1)))
+    t_via = record_at(synthetic.VIA_PHASE, synthetic.TASK.horizon)
     res = fit_all(a.K, a.seed, a.epsilon, a.n_bins, a.em_iters)
     plot(res, out / "figure1.png", t_via)
     mi = np.asarray(res["mi_t"])

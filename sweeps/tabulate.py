@@ -17,10 +17,6 @@ from collections import defaultdict
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
 
 def load_runs(root: pathlib.Path) -> dict:
     """{task: {label: {seed: [metric rows]}}} of every run folder with a metrics.jsonl under root."""

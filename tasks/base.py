@@ -7,7 +7,8 @@ gives a consistent shorter variant (target times are phases, not indices).
 Time grid: the ProMP has T = horizon points at phase z_t = t / (T - 1), i.e. at times
 t * control_dt, t = 0 .. T-1; the movement lasts (T - 1) * control_dt seconds. Rollout record t
 is the state at time t * control_dt (record 0 is the initial state), so q[t] is compared with
-q_des[t] and a target at phase z is scored at the record nearest z * (T - 1) (halves up).
+q_des[t] and a target at phase z is scored at `mjx_mips.task.record_at(z, T)`, the record
+nearest z * (T - 1) (halves up).
 
 Reward (per timestep, r [..., T]; the episode reward is R = sum_t r_t):
 
@@ -16,7 +17,8 @@ Reward (per timestep, r [..., T]; the episode reward is R = sum_t r_t):
           - contact_weight * pen_t                          pen_t: summed penetration depth, m
 
 so the effort term approximates accel_weight * integral ||qdd||^2 dt whatever the control rate.
-Everything here is pure jnp on arrays with arbitrary leading batch dimensions.
+Everything here is pure jnp on arrays with arbitrary leading batch dimensions. `Task` implements
+`mjx_mips.task.TaskSpec`, the interface the rollout engine and the search read.
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from mjx_mips.promp import ProMP, basis, basis_derivative, make_promp
+from mjx_mips.task import Score, record_at
 
 ASSETS = pathlib.Path(__file__).resolve().parent / "assets"
 
@@ -137,9 +140,8 @@ class Task:
 
     @property
     def target_indices(self) -> tuple[int, ...]:
-        """The record at which each target is scored: the nearest to phase * (T - 1), halves
-        rounded up (phase 0.5 of T = 100 is record 50)."""
-        return tuple(int(math.floor(tg.phase * (self.horizon - 1) + 0.5)) for tg in self.targets)
+        """The record at which each target is scored (`record_at` of its phase)."""
+        return tuple(record_at(tg.phase, self.horizon) for tg in self.targets)
 
     # ---- the policy ------------------------------------------------------------------------
     def basis(self) -> tuple[Array, Array]:
@@ -169,9 +171,12 @@ class Task:
         return p if p.is_absolute() else ASSETS / p
 
     def load_model(self):
-        """The MuJoCo model with its timestep set to control_dt / substeps. -> mujoco.MjModel."""
+        """The MuJoCo model with its timestep set to control_dt / substeps. -> mujoco.MjModel,
+        or None for a physics-free task."""
         import mujoco
 
+        if not self.physics:
+            return None
         path = self.xml_path
         if not path.is_file():
             raise ValueError(f"task {self.name!r}: MJCF file {path} does not exist")
@@ -218,10 +223,6 @@ class Task:
             ok = ok & (jnp.max(penetration, axis=-1) <= self.max_penetration)
         return ok
 
-    def metrics(self, ee: Array, penetration: Array | None = None) -> dict[str, Array]:
-        """Readable error measures: '<target>_error' [...] in m per target, 'max_penetration'."""
-        err = self.target_errors(ee)
-        out = {f"{tg.name}_error": err[..., j] for j, tg in enumerate(self.targets)}
-        if penetration is not None:
-            out["max_penetration"] = jnp.max(penetration, axis=-1)
-        return out
+    def score(self, ee: Array, qvel: Array, penetration: Array) -> Score:
+        """Rewards, target errors and success together (`TaskSpec.score`)."""
+        return Score(self.rewards(ee, qvel, penetration), self.target_errors(ee), self.success(ee, penetration))

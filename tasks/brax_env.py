@@ -24,12 +24,15 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.envs.base import PipelineEnv, State
-from brax.io import mjcf
-from mujoco import mjx
+from mjx_mips import backend
 
-from mjx_mips.rollout import contact_penetration, check_model
-from tasks.base import Task
+mjx = backend.mjx()  # before brax, which imports mujoco.mjx too
+
+from brax.envs.base import PipelineEnv, State  # noqa: E402
+from brax.io import mjcf  # noqa: E402
+
+from mjx_mips.rollout import check_model, contact_penetration  # noqa: E402
+from tasks.base import Task  # noqa: E402
 
 
 class TaskEnv(PipelineEnv):

@@ -24,13 +24,13 @@ episode reward equals the data set's R). Success: |y_50 - 1.2| <= 0.01.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import jax
 import jax.numpy as jnp
 from jax import Array
 
 from mjx_mips.promp import ProMP, fit
+from mjx_mips.task import record_at
 from tasks.base import Target, Task
 
 VIA = 1.2
@@ -60,7 +60,7 @@ def sample_dataset(key: Array, K: int, horizon: int = 100) -> tuple[Array, Array
     k_g, k_e = jax.random.split(key)
     g = jax.random.normal(k_g, (K, N_BUMPS)) @ B.T
     y = jnp.sin(jnp.pi * z) + std_profile(z) * g + NOISE_STD * jax.random.normal(k_e, (K, horizon))
-    t_via = int(math.floor(VIA_PHASE * (horizon - 1) + 0.5))  # as Task.target_indices
+    t_via = record_at(VIA_PHASE, horizon)
     R = -jnp.abs(y[:, t_via] - VIA)
     return y[..., None], R
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from brax.envs.base import PipelineEnv
 
-from mjx_mips.rollout import compiler_options
+from mjx_mips.backend import compiler_options
 from tasks import get_task, make_brax_env
 
 # A planar arm without contacts and the contact-rich task (reach7's environment is the same

@@ -5,10 +5,12 @@ import math
 import pytest
 
 from _cli import metrics, run_cli
-from sweeps.config import ConfigError
-from sweeps.run import validate_all
+from mjx_mips.experiment.cli import validate_all
+from mjx_mips.validation import ConfigError
+from sweeps.run import CONF_DIR
 
 METHODS = ("mi_em", "reward_em", "pi2", "cmaes")
+TASKS = ("synthetic", "viapoint")
 
 
 def test_every_method_runs_the_default_task(tmp_path):
@@ -33,12 +35,15 @@ def test_every_method_runs_the_default_task(tmp_path):
         (["method=ppo"], "error: method='ppo': choose one of mi_em, reward_em, pi2, cmaes"),
         (["batch=0"], "error: batch=0: must be an integer >= 2"),
         (["iterations=-3"], "error: iterations=-3: must be an integer >= 1"),
-        (["epsilon=0"], "error: epsilon=0: must be > 0"),
-        (["batch=32", "n_bins=1"], "error: n_bins=1: must be between 2 and batch/2 = 16"),
-        (["batch=32", "n_bins=17"], "error: n_bins=17: must be between 2 and batch/2 = 16"),
-        (["batch=["], "error: malformed override"),
-        (["colour=red"], "error: unknown key 'colour': allowed keys are"),
+        (["method.epsilon=0"], "error: method.epsilon=0: must be > 0"),
+        (["method=pi2", "method.epsilon=1"], "error: method.epsilon='1': unknown key for method pi2: its keys are min_std, h"),
+        (["batch=32", "mi.n_bins=1"], "error: mi.n_bins=1: must be an integer >= 2"),
+        (["batch=32", "mi.n_bins=17"], "error: mi.n_bins=17: must be between 2 and batch/2 = 16"),
+        (["batch=["], "error: override='batch=[': malformed"),
+        (["colour=red"], "error: colour='red': unknown key: allowed keys are task, seed"),
         (["-m", "seed=0,-1"], "error: seed=-1: must be an integer >= 0"),
+        (["seed=1", "seed=2"], "error: seed='2': seed is given twice"),
+        (["~task"], "error: ~task='null': settings can be set, not added (+) or deleted (~)"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
@@ -57,8 +62,8 @@ def test_debug_flag_shows_the_traceback(tmp_path):
 
 def test_a_multirun_is_validated_whole_before_any_job_runs():
     with pytest.raises(ConfigError, match="epsilon=-1"):
-        validate_all(["-m", "task=synthetic", "epsilon=0.5,-1"])
-    jobs = validate_all(["-m", "task=synthetic,viapoint", "method=mi_em,pi2", "seed=0,1", "batch=64"])
-    assert len(jobs) == 8 and {(j.task, j.method, j.seed) for j in jobs} == {
+        validate_all(["-m", "task=synthetic", "method.epsilon=0.5,-1"], CONF_DIR, TASKS)
+    jobs = validate_all(["-m", "task=synthetic,viapoint", "method=mi_em,pi2", "seed=0,1", "batch=64"], CONF_DIR, TASKS)
+    assert len(jobs) == 8 and {(j.run.task, j.method, j.run.seed) for j in jobs} == {
         (t, m, s) for t in ("synthetic", "viapoint") for m in ("mi_em", "pi2") for s in (0, 1)
     }

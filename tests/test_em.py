@@ -14,36 +14,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mjx_mips import em, promp as pm, reps
+from mjx_mips import em, oracles, promp as pm, reps
+from mjx_mips.oracles import posterior as posterior_literal
 from test_mi import mi_oracle  # the float64 histogram oracle of tests/test_mi.py
 
 
 
 # --------------------------------------------------------------------------- float64 oracles
-
-
-def psi_T(phi: np.ndarray, D: int) -> np.ndarray:
-    """Psi^T [T*D, M]: the rows Psi_t^T = I_D kron phi_t^T stacked over t."""
-    return np.concatenate([np.kron(np.eye(D), phi[t][None, :]) for t in range(phi.shape[0])])
-
-
-def posterior_literal(mu_w, Sw, Sy, phi, Y, c):
-    """Eqs 2-3 as printed, with the (T*D) x (T*D) matrix inverted directly.
-
-    c [K, T] > 0 scales the precision of observation (k, t): noise block t is Sy / c_kt
-    (c = 1 is kron(I_T, Sy)). -> mu [K, M], Sigma [K, M, M].
-    """
-    K, T, D = Y.shape
-    P = psi_T(phi, D)
-    mus, Sigmas = [], []
-    for k in range(K):
-        noise = np.zeros((T * D, T * D))
-        for t in range(T):
-            noise[t * D : (t + 1) * D, t * D : (t + 1) * D] = Sy / c[k, t]
-        inv = np.linalg.inv(noise + P @ Sw @ P.T)
-        mus.append(mu_w + Sw @ P.T @ inv @ (Y[k].reshape(-1) - P @ mu_w))
-        Sigmas.append(Sw - Sw @ P.T @ inv @ P @ Sw)
-    return np.array(mus), np.array(Sigmas)
 
 
 def mstep_loops(mu_k, Sigma_k, Y, delta, phi):
@@ -75,6 +52,14 @@ def em_step_oracle(params, Y, delta, estep):
     c = delta / delta.mean(1, keepdims=True) if estep == "weighted" else np.ones_like(delta)
     mu_k, Sigma_k = posterior_literal(mu, Sw, Sy, phi, Y, c)
     return mstep_loops(mu_k, Sigma_k, Y, delta, phi)
+
+
+def test_the_vectorised_oracle_is_the_loop_oracle():
+    """mjx_mips.oracles (also behind sweeps/bench.py) against the term-by-term loops above."""
+    p, params, Y, delta = _problem(3)
+    for estep in ("trajectory", "weighted"):
+        for got, want in zip(oracles.em_step(*params, Y, delta, estep), em_step_oracle(params, Y, delta, estep)):
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
 
 
 def _close(got, want, frac=1e-4):

@@ -10,31 +10,27 @@ import time
 import jax
 import numpy as np
 import pytest
-import yaml
 
 from _cli import metrics, run_cli, start_cli
+from mjx_mips.experiment.config import default_config, experiment_from_config
+from mjx_mips.experiment.runner import RunError, execute
+from mjx_mips.methods import make_method
+from mjx_mips.mi import MISettings
 from mjx_mips.promp import sample_weights
 from mjx_mips.rollout import make_rollout
 from mjx_mips.search import make_search
-from mjx_mips.strategies import MethodConfig
-from sweeps.config import validate
-from sweeps.runner import RunError, execute
 from tasks import get_task
 
 SYNTH = ["task=synthetic", "batch=64", "progress=false"]
 
 
-def _raw(**over):
-    with open(pathlib.Path(__file__).resolve().parent.parent / "sweeps" / "conf" / "config.yaml") as f:
-        raw = yaml.safe_load(f)
-    for k in ("defaults", "hydra"):
-        raw.pop(k)
-    return raw | over
+def _exp(task_names=("synthetic", "viapoint"), method="mi_em", **run):
+    return experiment_from_config(default_config() | run, method, task_names)
 
 
 def test_diverged_samples_are_counted_and_kept_out_of_every_update():
     task = dataclasses.replace(get_task("viapoint"), horizon=20)
-    search = make_search(task, MethodConfig(name="mi_em", n_bins=4), batch=16)
+    search = make_search(task, make_method("mi_em", 16, task.n_weights), MISettings(n_bins=4))
     state = search.init()
     W = sample_weights(state.promp, jax.random.PRNGKey(0), 16)
     bad = W.at[:3].set(1e8)  # servo forces overflow: these three states turn NaN
@@ -46,7 +42,7 @@ def test_diverged_samples_are_counted_and_kept_out_of_every_update():
     assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(new))
     # the update equals one made from the 13 good samples alone
     good = jax.tree.map(lambda x: x[3:], ro)
-    search13 = make_search(task, MethodConfig(name="mi_em", n_bins=4), batch=13)
+    search13 = make_search(task, make_method("mi_em", 13, task.n_weights), MISettings(n_bins=4))
     ref, _ = jax.jit(search13.update_phase)(state, bad[3:], good)
     np.testing.assert_allclose(np.asarray(new.promp.mu_w), np.asarray(ref.promp.mu_w), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(np.asarray(new.promp.Sigma_w), np.asarray(ref.promp.Sigma_w), rtol=1e-4, atol=1e-6)  # float32 sums in another order
@@ -54,10 +50,10 @@ def test_diverged_samples_are_counted_and_kept_out_of_every_update():
 
 def test_a_batch_that_diverges_entirely_stops_the_run(tmp_path):
     task = dataclasses.replace(get_task("viapoint"), horizon=10, init_std=1e9)
-    cfg = validate(_raw(task="viapoint", batch=8, iterations=3, out=str(tmp_path), progress=False), ["viapoint"])
-    search = make_search(task, cfg.method_config, cfg.batch)
+    exp = _exp(task="viapoint", batch=8, iterations=3, out=str(tmp_path), progress=False)
+    method = make_method("mi_em", 8, task.n_weights)
     with pytest.raises(RunError, match="all 8 rollouts diverged"):
-        execute(cfg, task, search)
+        execute(exp, lambda n: make_search(task, method, exp.mi, n_seeds=n))
     folder = tmp_path / "viapoint" / "mi_em" / "seed0"
     assert not (folder / "summary.json").exists()
     assert (folder / "metrics.jsonl").read_text() == ""  # no NaN row was logged
@@ -105,16 +101,16 @@ def test_another_configuration_never_overwrites_results(tmp_path):
     assert first.returncode == 0
     folder = tmp_path / "synthetic" / "mi_em" / "seed0"
     before = (folder / "metrics.jsonl").read_bytes()
-    other = run_cli(*SYNTH, "iterations=3", "epsilon=1.5", f"out={tmp_path}")
+    other = run_cli(*SYNTH, "iterations=3", "method.epsilon=1.5", f"out={tmp_path}")
     assert other.returncode == 2
-    assert "holds a run with another configuration (epsilon=0.5->1.5)" in other.stderr
+    assert "holds a run with another configuration (method.epsilon=0.5->1.5)" in other.stderr
     assert (folder / "metrics.jsonl").read_bytes() == before
 
 
 def test_an_invalid_mjcf_file_is_a_one_line_error(tmp_path, monkeypatch):
     import tasks
-    from sweeps.config import ConfigError
-    from sweeps.run import run_job
+    from mjx_mips.experiment.cli import run_experiment
+    from mjx_mips.validation import ConfigError
 
     bad = tmp_path / "broken.xml"
     bad.write_text("<mujoco><worldbody><body></mujoco>")
@@ -123,6 +119,7 @@ def test_an_invalid_mjcf_file_is_a_one_line_error(tmp_path, monkeypatch):
         monkeypatch.setitem(tasks._REGISTRY, name, dataclasses.replace(get_task("viapoint"), name=name, xml=str(xml)))
     for name in ("broken_xml", "missing_xml"):
         with pytest.raises(ConfigError) as e:
-            run_job(_raw(task=name, batch=8, iterations=1, out=str(tmp_path / "out")))
+            exp = _exp(tasks.task_names(), task=name, batch=8, iterations=1, out=str(tmp_path / "out"))
+            run_experiment(exp, tasks.get_task)
         assert "\n" not in str(e.value) and ("xml" in str(e.value).lower())
     assert not (tmp_path / "out").exists()

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from mjx_mips.promp import condition, least_squares_weights, sample_weights
-from mjx_mips.rollout import Rollout, check_model, compiler_options, controls, make_rollout, rollout
+from mjx_mips.backend import compiler_options
+from mjx_mips.rollout import Rollout, check_model, controls, make_rollout, rollout
 from tasks import get_task, task_names
 
 K = 8
@@ -192,7 +193,7 @@ def test_chunked_rollout_equals_unchunked_under_jit():
 def test_chunking_without_physics(k, chunk):
     t = get_task("synthetic")
     W = sample_weights(t.init_promp(), jax.random.PRNGKey(3), k)
-    a = jax.jit(make_rollout(t, chunk_size=chunk))(W)
+    a = jax.jit(make_rollout(t, chunk_size=chunk), compiler_options=compiler_options())(W)
     b = rollout(t, W)
     for field, x, y in zip(Rollout._fields, a, b):
         np.testing.assert_allclose(np.asarray(x, np.float64), np.asarray(y, np.float64), atol=1e-6, err_msg=field)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import tasks
+from mjx_mips import backend
 from mjx_mips.promp import ProMP, least_squares_weights, mean_trajectory, trajectories
 from mjx_mips.rollout import check_model, make_rollout
 from tasks import Target, Task, get_task, task_names
@@ -151,8 +152,10 @@ def test_hitting_the_targets_scores_best(name):
     assert np.all(np.asarray(r[1, others]) == 0.0)
     np.testing.assert_array_equal(t.success(ee), [True, False])
     np.testing.assert_allclose(t.target_errors(ee)[1], 0.05, rtol=1e-5)
-    errs = t.metrics(ee)
-    assert set(errs) == {f"{tg.name}_error" for tg in t.targets}
+    score = t.score(ee, qvel, jnp.zeros(ee.shape[:-1]))
+    np.testing.assert_array_equal(score.rewards, r)
+    np.testing.assert_array_equal(score.target_error, t.target_errors(ee))
+    np.testing.assert_array_equal(score.success, [True, False])
 
 
 def test_success_threshold_is_inclusive_per_target():
@@ -216,7 +219,7 @@ def test_synthetic_rollout_is_the_trajectory_and_scores_like_the_dataset():
     Y, R = sample_dataset(jax.random.PRNGKey(1), 64)
     phi, _ = t.basis()
     W = least_squares_weights(Y, phi)
-    ro = jax.jit(make_rollout(t))(W)
+    ro = backend.jit(make_rollout(t))(W)
     np.testing.assert_allclose(ro.q_des, trajectories(W, phi), atol=1e-6)
     np.testing.assert_array_equal(ro.q, ro.q_des)
     np.testing.assert_array_equal(ro.ee[..., 0], ro.q_des[..., 0])

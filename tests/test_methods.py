@@ -1,21 +1,21 @@
-"""Policy-search strategies: the update rules against float64 NumPy oracles, and a few iterations
-of every method on the physics-free task (each must improve the mean trajectory's reward)."""
+"""Policy-search methods: the update rules against float64 NumPy oracles, the registry, and a few
+iterations of every method on the physics-free task (each must improve the mean trajectory's reward)."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from mjx_mips import backend
 from mjx_mips.promp import make_promp
+from mjx_mips.methods import Method, apply_floor, get_method, make_method, method_names, register
+from mjx_mips.methods.pi2 import pi2_probabilities, pi2_update
+from mjx_mips.methods.reward_em import reward_proportional_weights
+from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_key, make_search
-from mjx_mips.strategies import (
-    METHODS,
-    MethodConfig,
-    apply_floor,
-    pi2_probabilities,
-    pi2_update,
-    reward_proportional_weights,
-)
+from mjx_mips.validation import ConfigError
 from tasks import get_task
+
+METHODS = method_names()
 
 
 def _np_pi2_probabilities(r, valid, h):
@@ -84,17 +84,34 @@ def test_apply_floor_raises_only_small_variances():
 
 
 def test_unknown_method_and_variants_are_refused():
-    with pytest.raises(ValueError, match="method='ppo': choose one of mi_em, reward_em, pi2, cmaes"):
-        MethodConfig(name="ppo")
-    with pytest.raises(ValueError, match="estep='x'"):
-        MethodConfig(estep="x")
+    with pytest.raises(ConfigError, match="method='ppo': choose one of mi_em, reward_em, pi2, cmaes"):
+        get_method("ppo")
+    with pytest.raises(ConfigError, match="estep='x'"):
+        get_method("mi_em").Params(estep="x")
+    with pytest.raises(TypeError, match="mi_em takes EMParams, got PI2Params"):
+        get_method("mi_em")(get_method("pi2").Params(), 16, 20)
+    with pytest.raises(ConfigError, match="batch=1: must be an integer >= 2"):
+        make_method("pi2", 1, 20)
+
+
+def test_registry_takes_new_methods_and_refuses_clashes():
+    assert METHODS[:4] == ["mi_em", "reward_em", "pi2", "cmaes"]
+    with pytest.raises(TypeError):
+        register(object)
+
+    class Other(get_method("pi2")):
+        pass
+
+    with pytest.raises(ValueError, match="a different method named 'pi2' is registered already"):
+        register(Other)
+    assert issubclass(get_method("pi2"), Method)
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_every_method_improves_the_synthetic_task(method):
     task = get_task("synthetic")
-    search = make_search(task, MethodConfig(name=method, n_bins=6), batch=64)
-    step = jax.jit(search.iteration)
+    search = make_search(task, make_method(method, 64, task.n_weights), MISettings(n_bins=6))
+    step = backend.jit(search.iteration)
     state = search.init()
     key = jax.random.PRNGKey(0)
     first = None

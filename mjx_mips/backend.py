@@ -1,0 +1,126 @@
+"""What this library needs from the installed JAX, XLA and MuJoCo: compiler options chosen by what
+the running jaxlib accepts, a quiet import of MuJoCo MJX, and the versions a result was made with.
+
+Nothing here runs at import: `import mjx_mips` hands XLA no setting at all.
+
+CPU compile options. XLA's CPU fusion emitters (the default of jaxlib 0.10) turn MJX's
+kinematic-chain code into fusions whose cost grows steeply with chain depth and batch size. One
+vmapped `mjx.step` of the 7-DoF arm at K = 8 on 2 CPU cores (measured 2026-12-14):
+
+    jaxlib 0.10.2, emitters on (default)   compile 40 s, step 739 ms
+    jaxlib 0.10.2, emitters off            compile  5 s, step 2.6 ms
+    jaxlib 0.11.2 (option gone)            compile  9 s, step 2.8 ms
+
+jaxlib 0.11 removed the option: handed to it through XLA_FLAGS it aborts the whole process
+(`Unknown flag in XLA_FLAGS`), handed to it as a per-compilation option it raises
+`INVALID_ARGUMENT: No such compile option`. So the option is never put in XLA_FLAGS; it is passed
+per compilation (`jit` below), and only after a probe compilation showed that this jaxlib accepts
+it. GPU compilations get no options.
+"""
+from __future__ import annotations
+
+import contextlib
+import functools
+import io
+import sys
+from typing import Callable
+
+import jax
+import numpy as np
+
+CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+# What mujoco.mjx prints on import when warp-lang is missing (it uses print, not logging or warnings).
+_WARP_IMPORT_LINES = ("Failed to import warp", "Failed to import mujoco_warp")
+warp_import_message: str | None = None  # what mujoco.mjx said about warp, if anything
+
+
+@functools.lru_cache(maxsize=None)
+def _accepts(backend: str, options: tuple[tuple[str, object], ...]) -> bool:
+    """Whether a probe compilation on `backend` (the default one) takes these options."""
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=dict(options)).lower(np.float32(0)).compile()
+    except Exception:  # jaxlib raises its own error type (XlaRuntimeError / JaxRuntimeError)
+        return False
+    return True
+
+
+def compiler_options() -> dict | None:
+    """Options for `jax.jit(..., compiler_options=...)` of anything that runs MJX on the default
+    backend: CPU_COMPILER_OPTIONS on a CPU whose jaxlib accepts them, else None."""
+    backend = jax.default_backend()
+    if backend != "cpu":
+        return None
+    options = tuple(sorted(CPU_COMPILER_OPTIONS.items()))
+    return dict(options) if _accepts(backend, options) else None
+
+
+def jit(fn: Callable, **kwargs) -> Callable:
+    """jax.jit(fn, **kwargs) with `compiler_options()`: the way to compile MJX code here.
+
+    JAX refuses compiler options on a jit nested inside another traced function, so compile the
+    outermost function with this and call plain functions inside it.
+    """
+    return jax.jit(fn, compiler_options=compiler_options(), **kwargs)
+
+
+def mjx():
+    """The `mujoco.mjx` module, imported without the two lines it prints when warp-lang is absent.
+
+    Those lines go to `warp_import_message` instead (shown when a warp implementation is asked
+    for); anything else MJX prints on import is passed through.
+    """
+    global warp_import_message
+    if "mujoco.mjx" in sys.modules:
+        return sys.modules["mujoco.mjx"]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        from mujoco import mjx as module
+    kept, warp = [], []
+    for line in buf.getvalue().splitlines():
+        (warp if line.startswith(_WARP_IMPORT_LINES) else kept).append(line)
+    if kept:
+        print("\n".join(kept))
+    warp_import_message = "; ".join(warp) or None
+    return module
+
+
+def enable_compilation_cache(path: str | None = None) -> str:
+    """Turn on JAX's persistent compilation cache, so a rerun does not compile again.
+
+    path: the cache folder; default $MJX_MIPS_CACHE, else $XDG_CACHE_HOME/mjx_mips/jax (that is
+    ~/.cache/mjx_mips/jax). Entries are keyed by the program, the jaxlib version and the device,
+    so one folder serves every machine and version. -> the folder used.
+    """
+    import os
+
+    if path is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        path = os.environ.get("MJX_MIPS_CACHE") or os.path.join(base, "mjx_mips", "jax")
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    return path
+
+
+def versions() -> dict:
+    """Versions and device a measurement was made with: jax, jaxlib, mujoco, mujoco-mjx, device."""
+    import importlib.metadata as md
+
+    import jaxlib
+
+    def version(dist: str) -> str | None:
+        try:
+            return md.version(dist)
+        except md.PackageNotFoundError:
+            return None
+
+    dev = jax.devices()[0]
+    return {
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "mujoco": version("mujoco"),
+        "mujoco_mjx": version("mujoco-mjx"),
+        "warp_lang": version("warp-lang"),
+        "device": f"{dev.device_kind} ({dev.platform})",
+        "n_devices": jax.device_count(),
+    }

@@ -1,0 +1,194 @@
+"""The command line of `sweeps/run.py`: check every job of a (multi)run, then let Hydra run them.
+
+    python sweeps/run.py task=viapoint                               # defaults: method=mi_em, seed=0
+    python sweeps/run.py task=reach7 method=reward_em method.weights=reward batch=4096
+    python sweeps/run.py -m task=viapoint,reach7 method=mi_em,pi2 seed=0 n_seeds=5
+
+Before anything compiles, every job of the command line is composed (Hydra's compose API, the
+jobs as Hydra's basic sweeper expands them) and checked (`experiment_from_config`), and its run
+folders are checked for conflicts with results already there. A bad value prints one line
+naming it and what is allowed and exits with status 2 (debug=true shows the traceback); then
+`hydra.main` runs the jobs through whatever launcher the command line picks. Exit status: 0 all
+done, 2 bad input (nothing run), 3 a run failed (the others ran).
+
+The entry point hands the task registry in (`main(..., get_task, task_names)`), so this package
+does not import `tasks/`.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Callable, Iterable
+
+from mjx_mips.experiment.config import Experiment, experiment_from_config, register_hydra_configs
+from mjx_mips.experiment.runner import RunError, execute, seeds_to_run
+from mjx_mips.validation import ConfigError
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 0, 2, 3
+
+
+def parse_overrides(argv: list[str]):
+    """Hydra's own parse of the command line's overrides (flags starting with '-' dropped)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    parser, parsed = OverridesParser.create(), []
+    for arg in (a for a in argv if not a.startswith("-")):
+        try:
+            parsed += parser.parse_overrides([arg])
+        except HydraException as e:
+            raise ConfigError("override", arg, f"malformed: {str(e).splitlines()[0]}") from None
+    seen = set()
+    for o in parsed:
+        key = o.get_key_element()
+        if key in seen:
+            raise ConfigError(key, o.get_value_element_as_str(), f"{key} is given twice; give each setting once")
+        seen.add(key)
+    return parsed
+
+
+def job_overrides(parsed) -> list[list[str]]:
+    """Every job of a (multi)run, as Hydra's basic sweeper expands it. -> one override list each."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+
+    jobs = BasicSweeper.split_arguments([o for o in parsed if not o.get_key_element().startswith("hydra")], None)[0]
+    return jobs or [[]]
+
+
+def compose_job(conf_dir: str, overrides: list[str]) -> tuple[dict, str]:
+    """The composed config of one job as a plain dict, and its method. Raises ConfigError."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        with initialize_config_dir(config_dir=conf_dir, version_base=None):
+            cfg = compose(config_name="config", overrides=overrides, return_hydra_config=True)
+        method = cfg.hydra.runtime.choices.method
+        raw = OmegaConf.to_container(cfg, resolve=True)
+    except (HydraException, OmegaConfBaseException) as e:
+        raise ConfigError("override", " ".join(overrides), str(e).splitlines()[0]) from None
+    raw.pop("hydra", None)
+    return raw, method
+
+
+def _values(o) -> list[str]:
+    return list(o.sweep_string_iterator()) if o.is_sweep_override() else [o.get_value_element_as_str()]
+
+
+def check_keys(parsed) -> None:
+    """Every override names a setting of the method(s) it applies to, and sets (not adds or
+    deletes) it. Done before Hydra composes, whose own messages span several lines."""
+    import dataclasses
+
+    from mjx_mips.experiment.config import RunSettings
+    from mjx_mips.methods import get_method
+    from mjx_mips.mi import MISettings
+
+    methods = ["mi_em"]
+    for o in parsed:
+        if o.get_key_element() == "method":
+            methods = _values(o)
+    for m in methods:
+        get_method(m)  # an unknown method: its one-line ConfigError
+    fields = lambda cls: [f.name for f in dataclasses.fields(cls)]  # noqa: E731
+    groups = {"mi": fields(MISettings)} | {f"method[{m}]": fields(get_method(m).Params) for m in methods}
+    top = fields(RunSettings) + ["mi", "method"]
+    for o in parsed:
+        key = o.get_key_element()
+        if key.startswith(("+", "~")):
+            raise ConfigError(key, o.get_value_element_as_str(), "settings can be set, not added (+) or deleted (~)")
+        head, _, rest = key.partition(".")
+        if head == "hydra":
+            continue
+        if head not in top or (rest and head not in ("mi", "method")) or (not rest and head == "mi"):
+            raise ConfigError(key, o.get_value_element_as_str(), f"unknown key: allowed keys are {', '.join(top)}")
+        if head == "mi" and rest not in groups["mi"]:
+            raise ConfigError(key, o.get_value_element_as_str(), f"unknown key: mi keys are {', '.join(groups['mi'])}")
+        if head == "method" and rest:
+            for m in methods:
+                if rest not in groups[f"method[{m}]"]:
+                    raise ConfigError(key, o.get_value_element_as_str(),
+                                      f"unknown key for method {m}: its keys are {', '.join(groups[f'method[{m}]'])}")
+
+
+def validate_all(argv: list[str], conf_dir: str, task_names: Iterable[str]) -> list[Experiment]:
+    """Check every job of the command line and its run folders before any job runs."""
+    register_hydra_configs()
+    parsed = parse_overrides(argv)
+    check_keys(parsed)
+    names = list(task_names)
+    exps = []
+    for job in job_overrides(parsed):
+        raw, method = compose_job(conf_dir, job)
+        exp = experiment_from_config(raw, method, names)
+        seeds_to_run(exp, quiet=True)  # raises ConfigError on a folder that holds another configuration
+        exps.append(exp)
+    return exps
+
+
+def _wants_debug(argv: list[str]) -> bool:
+    try:
+        parsed = parse_overrides(argv)
+    except ConfigError:
+        return False
+    return any(o.get_key_element() == "debug" and o.value() is True for o in parsed)
+
+
+def run_experiment(exp: Experiment, get_task: Callable) -> list[dict]:
+    """Build the task, method and search of exp and run it. -> the seeds' summaries."""
+    from mjx_mips.methods import get_method
+    from mjx_mips.search import make_search
+
+    try:
+        task = get_task(exp.run.task)
+        method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
+        # Built now, so that an MJCF error is a one-line ConfigError before any folder is touched
+        make = lambda n: make_search(task, method, exp.mi, exp.run.fit_to, exp.run.chunk, exp.run.shard, n)  # noqa: E731
+        make(1)
+    except ConfigError:
+        raise
+    except (ValueError, FileNotFoundError) as e:
+        raise ConfigError("task", exp.run.task, str(e).splitlines()[0]) from e
+    return execute(exp, make)
+
+
+def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterable[str]) -> int:
+    """Validate, then run every job through Hydra. -> exit status."""
+    debug = _wants_debug(argv)
+    names = list(task_names)
+    try:
+        validate_all(argv, conf_dir, names)
+    except ConfigError as e:
+        if debug:
+            raise
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
+
+    failed: list[str] = []
+
+    @hydra.main(config_path=conf_dir, config_name="config", version_base=None)
+    def hydra_entry(cfg) -> None:
+        raw = OmegaConf.to_container(cfg, resolve=True)
+        exp = experiment_from_config(raw, HydraConfig.get().runtime.choices["method"], names)
+        try:
+            run_experiment(exp, get_task)
+        except (ConfigError, RunError) as e:
+            if debug:
+                raise
+            # One failed run must not cost an unattended sweep its other runs: report it, go on,
+            # and exit non-zero at the end.
+            print(f"error: [{exp.run.task}/{exp.label}/seed{exp.run.seed}] {e}", file=sys.stderr)
+            failed.append(str(e))
+
+    saved_argv = sys.argv
+    sys.argv = [saved_argv[0]] + list(argv)  # hydra.main reads the command line from sys.argv
+    try:
+        hydra_entry()
+    finally:
+        sys.argv = saved_argv
+    return EXIT_RUN_FAILED if failed else EXIT_OK

@@ -1,0 +1,164 @@
+"""The configuration of a run: run settings, the MI estimator's and the method's, each defined once.
+
+    RunSettings           this module: task, seed, batch, iterations, where results go, ...
+    mjx_mips.mi.MISettings                the MI estimator (n_bins, miller_madow)
+    <method>.Params       mjx_mips/methods/<method>.py: that method's own settings
+
+Each is a frozen `Settings` dataclass whose fields carry their default, help and check, so a
+constructed instance is a valid one. Hydra only composes: `register_hydra_configs` gives it the
+dataclasses' defaults (the top level = RunSettings plus `mi`, and one `method` group option per
+registered method), and `experiment_from_config` builds the typed, checked `Experiment` from what
+Hydra composed. The command line therefore reads
+    task=reach7 batch=4096 mi.n_bins=8 method=reward_em method.weights=reward
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Iterable, Optional, Union
+
+from mjx_mips.methods import Params, get_method, method_names
+from mjx_mips.mi import MISettings
+from mjx_mips.search import FIT_TARGETS
+from mjx_mips.validation import (
+    ConfigError,
+    Settings,
+    boolean,
+    choice,
+    integer,
+    integer_or_auto,
+    optional,
+    setting,
+)
+
+GPU_BATCH = 4096
+CPU_BATCH = 256
+SEED_LIMIT = 2**32  # jax.random.PRNGKey keeps 32 bits of a seed: larger ones would repeat others
+
+
+def _non_empty_path(name: str, value: Any) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError(name, value, "must be a non-empty path")
+    return value
+
+
+def _folder_name(name: str, value: Any) -> str:
+    if not isinstance(value, str) or not value or "/" in value or value.startswith("."):
+        raise ConfigError(name, value, "must be a plain folder name")
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSettings(Settings):
+    """What to run, how big, where results go. `batch` "auto" is resolved by `resolve_batch`."""
+
+    task: str = setting("viapoint", "task name (tasks/README.md)")  # checked against the registry
+    seed: int = setting(0, "random seed; iteration i uses fold_in(PRNGKey(seed), i)", integer(0, SEED_LIMIT))
+    n_seeds: int = setting(1, "seeds seed .. seed + n_seeds - 1 as one vmapped program, each its own run folder", integer(1))
+    batch: Union[int, str] = setting("auto", f"K rollouts per iteration; auto: {GPU_BATCH} on a GPU, {CPU_BATCH} on the CPU", integer_or_auto(2))
+    iterations: int = setting(100, "policy-search iterations", integer(1))
+    fit_to: str = setting("desired", "trajectories the EM fits: desired (commanded) | executed (simulated)", choice(FIT_TARGETS))
+    chunk: Optional[int] = setting(None, "simulate at most this many worlds at a time (bounds memory); null: all", optional(integer(1)))
+    shard: bool = setting(False, "split the K rollouts over every visible device; batch must divide evenly", boolean)
+    out: str = setting("runs", "results root: runs go to <out>/<task>/<label>/seed<k>/", _non_empty_path)
+    label: Optional[str] = setting(None, "run folder name instead of the method's (default: method + variant)", optional(_folder_name))
+    overwrite: bool = setting(False, "redo a finished run / replace a run made with another configuration", boolean)
+    checkpoint_every: int = setting(10, "iterations between atomic checkpoints", integer(1))
+    progress: bool = setting(True, "progress line on stderr", boolean)
+    debug: bool = setting(False, "show tracebacks instead of one-line errors", boolean)
+
+
+# Settings that change how a run is executed or reported, not its results (chunking, sharding and
+# vmapping seeds change float32 rounding at most), so a run may be resumed with other values.
+NON_IDENTITY = frozenset({"out", "overwrite", "checkpoint_every", "progress", "debug", "label", "chunk", "shard", "n_seeds"})
+
+
+def identity_of(config: dict) -> dict:
+    """The result-deciding part of a configuration as `Experiment.to_dict` writes it."""
+    return {k: v for k, v in config.items() if k not in NON_IDENTITY}
+
+
+def resolve_batch(batch: Union[int, str]) -> int:
+    """batch "auto": GPU_BATCH on a GPU, CPU_BATCH elsewhere."""
+    if batch != "auto":
+        return batch
+    import jax
+
+    return GPU_BATCH if jax.default_backend() == "gpu" else CPU_BATCH
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """A checked, resolved configuration: run settings (batch resolved), MI estimator, method."""
+
+    run: RunSettings
+    mi: MISettings
+    method: str
+    params: Params
+
+    @property
+    def label(self) -> str:
+        """The run folder's name: `label` if set, else the method plus its non-default variants."""
+        return self.run.label or self.method + self.params.variant_suffix()
+
+    def to_dict(self) -> dict:
+        """Everything, as plain data (config.yaml of a run folder)."""
+        return dataclasses.asdict(self.run) | {"label": self.label, "mi": dataclasses.asdict(self.mi),
+                                               "method": {"name": self.method} | dataclasses.asdict(self.params)}
+
+    def identity(self) -> dict:
+        """The values that decide a run's results: two runs agree on these or are different runs."""
+        return identity_of(self.to_dict())
+
+    def for_seed(self, seed: int) -> "Experiment":
+        """The same experiment, one seed (a member of an n_seeds group)."""
+        return dataclasses.replace(self, run=dataclasses.replace(self.run, seed=seed, n_seeds=1))
+
+
+def _settings(cls, values: dict, prefix: str = ""):
+    """cls(**values) with ConfigErrors reported under prefix and unknown keys refused."""
+    known = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        where = f"{prefix.rstrip('.')} keys" if prefix else "top-level keys"
+        raise ConfigError(prefix + unknown[0], values[unknown[0]], f"unknown key; {where} are {', '.join(known)}")
+    try:
+        return cls(**values)
+    except ConfigError as e:
+        raise e.under(prefix) from None
+
+
+def experiment_from_config(config: dict, method: str, task_names: Iterable[str]) -> Experiment:
+    """The Experiment of a composed config (a plain dict: run settings, "mi", "method"), with
+    `method` the chosen method. Raises ConfigError (one line) on any value not allowed."""
+    config = dict(config)
+    cls = get_method(method)
+    mi_values = config.pop("mi", {}) or {}
+    method_values = config.pop("method", {}) or {}
+    run = _settings(RunSettings, config)
+    choice(sorted(task_names))("task", run.task)
+    if run.seed + run.n_seeds > SEED_LIMIT:
+        raise ConfigError("n_seeds", run.n_seeds, f"seed + n_seeds must stay below {SEED_LIMIT}")
+    run = dataclasses.replace(run, batch=resolve_batch(run.batch))
+    mi = _settings(MISettings, mi_values, "mi.")
+    try:
+        mi.bins(run.batch)
+    except ConfigError as e:
+        raise (e.under("mi.") if e.key == "n_bins" else e) from None
+    params = _settings(cls.Params, method_values, "method.")
+    return Experiment(run, mi, method, params)
+
+
+def default_config() -> dict:
+    """The defaults of every setting, as Hydra composes them (method options in their group)."""
+    return {f.name: f.default for f in dataclasses.fields(RunSettings)} | {"mi": dataclasses.asdict(MISettings())}
+
+
+def register_hydra_configs() -> None:
+    """Give Hydra's ConfigStore the defaults: "schema" (the top level) and group "method"."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="schema", node=default_config())
+    for name in method_names():
+        cls = get_method(name)
+        cs.store(group="method", name=name, node=dataclasses.asdict(cls.Params()))

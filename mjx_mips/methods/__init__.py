@@ -1,0 +1,62 @@
+"""Policy-search methods, one module each, registered by name.
+
+    from mjx_mips.methods import get_method, method_names
+    Method = get_method("mi_em")                          # the class; Method.Params its settings
+    method = Method(Method.Params(epsilon=0.3), batch=256, n_weights=50)
+    method = make_method("mi_em", 256, 50, epsilon=0.3)   # the same
+
+| name | module | update |
+|---|---|---|
+| mi_em | mi_em.py | the paper: REPS d_k, MI eta_t, delta_kt = eta_t d_k, weighted EM |
+| reward_em | reward_em.py | the reference [6]: the same EM with delta_kt = d_k |
+| pi2 | pi2.py | PI2, per-timestep cost-to-go probabilities |
+| cmaes | cmaes.py | CMA-ES (evosax) over the weights |
+
+Adding a method: a module defining a `Method` subclass (name, Params, tell), and one line below.
+"""
+from __future__ import annotations
+
+from mjx_mips.methods.base import Batch, Method, Params, SearchState, apply_floor
+from mjx_mips.methods.cmaes import CMAES
+from mjx_mips.methods.mi_em import MIEM
+from mjx_mips.methods.pi2 import PI2
+from mjx_mips.methods.reward_em import RewardEM
+from mjx_mips.validation import ConfigError
+
+__all__ = ["Batch", "Method", "Params", "SearchState", "apply_floor", "get_method", "make_method", "method_names", "register"]
+
+_REGISTRY: dict[str, type[Method]] = {}
+
+
+def register(cls: type[Method]) -> type[Method]:
+    """Add a Method subclass under cls.name (new names only). Returns cls."""
+    if not (isinstance(cls, type) and issubclass(cls, Method)):
+        raise TypeError(f"register() takes a Method subclass, got {cls!r}")
+    old = _REGISTRY.get(cls.name)
+    if old is not None and old is not cls:
+        raise ValueError(f"a different method named {cls.name!r} is registered already")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+for _cls in (MIEM, RewardEM, PI2, CMAES):  # the registry: one entry per method
+    register(_cls)
+
+
+def method_names() -> list[str]:
+    """The registered methods, in registration order."""
+    return list(_REGISTRY)
+
+
+def get_method(name: str) -> type[Method]:
+    """The Method class registered as `name`. Raises ConfigError naming the valid methods."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ConfigError("method", name, f"choose one of {', '.join(_REGISTRY)}") from None
+
+
+def make_method(name: str, batch: int, n_weights: int, **params) -> Method:
+    """The method `name` for K = batch samples of M = n_weights weights, with these settings."""
+    cls = get_method(name)
+    return cls(cls.Params(**params), batch, n_weights)

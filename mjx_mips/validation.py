@@ -1,0 +1,134 @@
+"""Settings: one typed definition per setting, checked once, where it is defined.
+
+A group of settings is a frozen dataclass deriving from `Settings`; each field is declared with
+`setting(default, help, check)`: its type, default, one-line documentation and its check live on
+one line. `Settings.__post_init__` runs every field's check, so an instance that exists is valid,
+whether it was built in Python or by Hydra from the command line (`OmegaConf.to_object`).
+A failed check raises `ConfigError`, whose message is one line naming the value and what is
+allowed ("epsilon=0: must be > 0").
+
+Field metadata:
+    help     one line, shown in the docs
+    check    value -> value (normalised), raising ConfigError
+    variant  True for a choice that makes a method a different variant: its non-default value
+             goes into the run folder's name (`Settings.variant_suffix`)
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import operator
+from typing import Any, Callable, Iterable
+
+
+class ConfigError(ValueError):
+    """A setting that is not allowed; the message is one line naming it and what is allowed."""
+
+    def __init__(self, key: str, value: Any, allowed: str):
+        self.key, self.value, self.allowed = key, value, allowed
+        super().__init__(f"{key}={value!r}: {allowed}")
+
+    def under(self, prefix: str) -> "ConfigError":
+        """The same error for the setting seen at `prefix`.key (e.g. "method.")."""
+        return ConfigError(prefix + self.key, self.value, self.allowed)
+
+
+def setting(default: Any = dataclasses.MISSING, help: str = "", check: Callable | None = None, variant: bool = False):
+    """A dataclass field of a Settings class (see the module docstring)."""
+    return dataclasses.field(default=default, metadata={"help": help, "check": check, "variant": variant})
+
+
+class Settings:
+    """Mixin of frozen settings dataclasses: checks every field on construction."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            check = f.metadata.get("check")
+            if check is not None:
+                object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
+
+    def variant_suffix(self) -> str:
+        """"-value" for each variant field that differs from its default, in field order."""
+        parts = []
+        for f in dataclasses.fields(self):
+            if f.metadata.get("variant") and getattr(self, f.name) != f.default:
+                parts.append(f"-{getattr(self, f.name)}")
+        return "".join(parts)
+
+
+# --------------------------------------------------------------------------- checks
+# Each takes (name, value) and returns the value, normalised, or raises ConfigError.
+
+
+def _is_int(value: Any) -> bool:
+    if isinstance(value, bool):
+        return False
+    try:
+        operator.index(value)
+    except TypeError:
+        return isinstance(value, float) and value.is_integer()
+    return True
+
+
+def integer(low: int | None = None, high: int | None = None) -> Callable:
+    """An integer (a float with an integral value is accepted) in [low, high]."""
+    bounds = (f" >= {low}" if low is not None else "") + (f" and < {high}" if high is not None else "")
+
+    def check(name: str, value: Any) -> int:
+        if not _is_int(value):
+            raise ConfigError(name, value, "must be an integer" + bounds)
+        v = int(value)
+        if (low is not None and v < low) or (high is not None and v >= high):
+            raise ConfigError(name, value, "must be an integer" + bounds)
+        return v
+
+    return check
+
+
+def optional(check: Callable) -> Callable:
+    """None, or a value that passes `check`."""
+    return lambda name, value: None if value is None else check(name, value)
+
+
+def number(positive: bool = False, non_negative: bool = False) -> Callable:
+    """A finite number (> 0 or >= 0 if asked)."""
+
+    def check(name: str, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(name, value, "must be a finite number")
+        if positive and not value > 0:
+            raise ConfigError(name, value, "must be > 0")
+        if non_negative and value < 0:
+            raise ConfigError(name, value, "must be >= 0")
+        return float(value)
+
+    return check
+
+
+def choice(allowed: Iterable[str]) -> Callable:
+    """One of the allowed strings."""
+    allowed = tuple(allowed)
+
+    def check(name: str, value: Any) -> str:
+        if value not in allowed:
+            raise ConfigError(name, value, f"choose one of {', '.join(allowed)}")
+        return value
+
+    return check
+
+
+def boolean(name: str, value: Any) -> bool:
+    """true or false."""
+    if not isinstance(value, bool):
+        raise ConfigError(name, value, "must be true or false")
+    return value
+
+
+def integer_or_auto(low: int | None = None) -> Callable:
+    """"auto" (resolved later) or an integer >= low."""
+    as_int = integer(low)
+
+    def check(name: str, value: Any):
+        return value if value == "auto" else as_int(name, value)
+
+    return check

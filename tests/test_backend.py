@@ -1,0 +1,70 @@
+"""The installed jaxlib is never handed a setting it does not know, and MJX's import is quiet.
+
+jaxlib 0.11 aborts the whole process (no Python exception) on an XLA_FLAGS entry it does not know,
+so the check that matters runs `import mjx_mips` and a jitted MJX step in a fresh interpreter and
+asserts a clean exit.
+"""
+import os
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_mips import backend
+
+SCRIPT = r"""
+import os, sys
+flags_before = os.environ.get("XLA_FLAGS")
+import jax, jax.numpy as jnp
+import mjx_mips
+from mjx_mips import backend
+from mjx_mips.rollout import make_rollout
+from tasks import get_task
+import dataclasses
+task = dataclasses.replace(get_task("viapoint"), horizon=4)
+W = task.init_promp().mu_w[None].repeat(2, 0)
+ro = backend.jit(make_rollout(task))(W)
+jax.block_until_ready(ro)
+assert bool(ro.finite.all()), ro.finite
+assert os.environ.get("XLA_FLAGS") == flags_before, os.environ.get("XLA_FLAGS")
+print("ok", jax.__version__, backend.compiler_options())
+"""
+
+
+def test_import_and_a_jitted_mjx_rollout_exit_cleanly_in_a_fresh_process():
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.splitlines()[-1].startswith("ok")
+    # mujoco.mjx prints these when warp-lang is missing; backend.mjx() keeps them from the user
+    assert "Failed to import" not in r.stdout + r.stderr
+
+
+def test_compiler_options_are_exactly_those_this_jaxlib_accepts():
+    def compiles(options) -> bool:
+        try:
+            jax.jit(lambda x: x * 2, compiler_options=options).lower(np.float32(1)).compile()
+        except Exception:
+            return False
+        return True
+
+    opts = backend.compiler_options()
+    if jax.default_backend() != "cpu":
+        assert opts is None
+        return
+    assert opts in (None, backend.CPU_COMPILER_OPTIONS)
+    # a probe of our own, independent of backend's cache: options given iff the jaxlib takes them
+    assert (opts is not None) == compiles(backend.CPU_COMPILER_OPTIONS)
+
+
+def test_unknown_options_are_refused_not_fatal():
+    # the property backend's probe relies on: a bad per-compilation option raises, in-process
+    with pytest.raises(Exception, match="xla_no_such_option"):
+        jax.jit(lambda x: x, compiler_options={"xla_no_such_option": True}).lower(np.float32(1)).compile()
+
+
+def test_versions_name_what_a_record_needs():
+    v = backend.versions()
+    assert v["jax"] == jax.__version__ and v["mujoco"] and v["mujoco_mjx"] and v["device"]
