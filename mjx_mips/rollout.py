@@ -155,25 +155,32 @@ def controls(q_des: Array, qd_des: Array, layout: ModelLayout) -> Array:
     return u[..., jnp.asarray(layout.act_dim)]
 
 
-def simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
-    """Simulate K episodes. m: mjx.Model, q0 [K, D] initial controlled-joint positions,
-    ctrl [K, T, nu] (ctrl[:, 0] unused: record 0 is the initial state).
-    -> (qpos [K, T, nq], qvel [K, T, nv], ee [K, T, 3], penetration [K, T]).
+def model_fingerprint(m) -> str:
+    """A digest of a MuJoCo model's compiled contents (its MJB bytes): equal for equal models."""
+    import hashlib
 
-    Called outside any jit, it runs as one jitted computation (`backend.jit`),
-    the model an argument: tasks sharing an arm (same model, substeps and layout) then share
-    one compilation. Inside a caller's jit it is traced inline (JAX refuses compiler options
-    on a nested jit) and the caller's options apply.
+    import mujoco
+
+    buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
+    mujoco.mj_saveModel(m, None, buf)
+    return hashlib.sha1(buf.tobytes()).hexdigest()
+
+
+_PHYSICS: dict[tuple, object] = {}  # compiled simulations by (model fingerprint, layout, substeps)
+
+
+def shared_physics(m, layout: ModelLayout, substeps: int):
+    """The compiled simulation (q0 [K, D], ctrl [K, T, nu]) -> `_simulate`'s outputs of MjModel m.
+
+    The model is a constant of the program (XLA folds it in: 1.7x faster on the CPU than passing
+    it as an argument), and the program is kept by the model's fingerprint, so every task,
+    method and search on the same arm, substeps and layout shares one compilation per batch size.
     """
-    if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((m, q0, ctrl))):
-        return _simulate(m, q0, ctrl, layout, substeps)
-    return _simulate_jit()(m, q0, ctrl, layout, substeps)
-
-
-@functools.lru_cache(maxsize=1)
-def _simulate_jit():
-    # Built on first use, so that importing this module does not initialise a JAX backend.
-    return backend.jit(_simulate, static_argnames=("layout", "substeps"))
+    key = (model_fingerprint(m), layout, substeps)
+    if key not in _PHYSICS:
+        model = backend.mjx().put_model(m)
+        _PHYSICS[key] = backend.jit(lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps))
+    return _PHYSICS[key]
 
 
 def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
@@ -223,25 +230,36 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
     mj_model = task.load_model()
 
     if mj_model is not None:
-        mjx = backend.mjx()
         layout = check_model(task, mj_model)
-        model = mjx.put_model(mj_model)
+        compiled_physics = shared_physics(mj_model, layout, task.substeps)
+        model = backend.mjx().put_model(mj_model)
+        qpos_adr = jnp.asarray(layout.qpos_adr)
 
-        def physics(q_des, qd_des):
-            ctrl = controls(q_des, qd_des, layout)
-            q, v, ee, pen = simulate(model, q_des[:, 0], ctrl, layout, task.substeps)
-            return q, q[..., jnp.asarray(layout.qpos_adr)], v, ee, pen
+        def prepare(W: Array):
+            q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
+            return q_des, qd_des, q_des[:, 0], controls(q_des, qd_des, layout)
+
+        def physics(q0: Array, ctrl: Array):
+            """-> (q, v, ee, pen); inside a caller's trace, inlined with the caller's options."""
+            if isinstance(q0, jax.core.Tracer):
+                return _simulate(model, q0, ctrl, layout, task.substeps)
+            return compiled_physics(q0, ctrl)
     else:
 
-        def physics(q_des, qd_des):
-            ee = q_des[..., :3]
-            ee = jnp.pad(ee, [(0, 0)] * (ee.ndim - 1) + [(0, 3 - ee.shape[-1])])
-            return q_des, q_des, qd_des, ee, jnp.zeros(q_des.shape[:-1], q_des.dtype)
+        def prepare(W: Array):
+            q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
+            return q_des, qd_des, None, None
 
-    def run(W: Array) -> Rollout:
-        q_des = trajectories(W, phi)
-        qd_des = trajectories(W, dphi)
-        q, qj, v, ee, pen = physics(q_des, qd_des)
+        physics = None
+
+    def finish(W: Array, q_des: Array, qd_des: Array, sim) -> Rollout:
+        if sim is None:  # no physics: the rollout is the desired trajectory
+            q, qj, v = q_des, q_des, qd_des
+            ee = jnp.pad(q_des[..., :3], [(0, 0)] * (q_des.ndim - 1) + [(0, max(0, 3 - q_des.shape[-1]))])
+            pen = jnp.zeros(q_des.shape[:-1], q_des.dtype)
+        else:
+            q, v, ee, pen = sim
+            qj = q[..., qpos_adr]
         finite = jnp.all(jnp.isfinite(q), axis=(-2, -1)) & jnp.all(jnp.isfinite(v), axis=(-2, -1))
         score = task.score(ee, v, pen)
         return Rollout(
@@ -250,17 +268,12 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
             target_error=score.target_error, success=score.success, finite=finite,
         )
 
-    def fn(W: Array) -> Rollout:
-        W = jnp.asarray(W)
-        if W.ndim != 2 or W.shape[1] != M or W.shape[0] < 1:
-            raise ValueError(
-                f"task {task.name!r}: weights have shape {tuple(W.shape)}; expected [K, M] with "
-                f"K >= 1 and M = D * F = {D} * {F} = {M}"
-            )
-        W = W.astype(jnp.float32)
+    def run(W: Array) -> Rollout:
+        q_des, qd_des, q0, ctrl = prepare(W)
+        return finish(W, q_des, qd_des, None if physics is None else physics(q0, ctrl))
+
+    def chunked(W: Array) -> Rollout:
         K = W.shape[0]
-        if chunk_size is None or K <= chunk_size:
-            return run(W)
         n = -(-K // chunk_size)
         Wp = jnp.pad(W, ((0, n * chunk_size - K), (0, 0)), mode="edge").reshape(n, chunk_size, M)
         if sharding is not None:
@@ -271,6 +284,25 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
             Wp = jax.lax.with_sharding_constraint(Wp, jax.sharding.NamedSharding(sharding.mesh, spec))
         out = jax.lax.map(run, Wp)
         return jax.tree.map(lambda x: x.reshape((n * chunk_size,) + x.shape[2:])[:K], out)
+
+    # The rollout runs as three programs: the small ones before and after the simulation are
+    # this task's, the simulation (`simulate`, jitted with the model as an argument) is shared by
+    # every task, method and search on the same model and shapes. Inside a caller's trace all
+    # three are inlined into the caller's program.
+    prepare_c, finish_c, chunked_c = jax.jit(prepare), jax.jit(finish), backend.jit(chunked)
+
+    def fn(W: Array) -> Rollout:
+        W = jnp.asarray(W)
+        if W.ndim != 2 or W.shape[1] != M or W.shape[0] < 1:
+            raise ValueError(
+                f"task {task.name!r}: weights have shape {tuple(W.shape)}; expected [K, M] with "
+                f"K >= 1 and M = D * F = {D} * {F} = {M}"
+            )
+        W = W.astype(jnp.float32)
+        if chunk_size is not None and W.shape[0] > chunk_size:
+            return chunked(W) if isinstance(W, jax.core.Tracer) else chunked_c(W)
+        q_des, qd_des, q0, ctrl = prepare_c(W)
+        return finish_c(W, q_des, qd_des, None if physics is None else physics(q0, ctrl))
 
     return fn
 

@@ -1,14 +1,22 @@
 """One policy-search iteration: sample K weights, roll them out, score, update.
 
-The iteration is split into three pure phases, so a run can time each of them, and fused into
+The iteration is split into two pure phases, so a run can time each of them, and fused into
 one function for benchmarks and for `lax.scan` / vmap use:
 
-    rollout_phase(state, key)  -> (W [K, M], Rollout, state)     sample + physics + rewards
-    update_phase(state, W, ro) -> (state, metrics)               MI, then the method's tell
-    evaluate_phase(state)      -> metrics                        the mean trajectory's rollout
-    iteration(state, key)      -> (state, metrics)               all three
+    rollout_phase(state, key)  -> (W [K, M], Rollout, state, evaluation)   sample + physics + rewards
+    update_phase(state, W, ro) -> (state, metrics)                          MI, then the method's tell
+    iteration(state, key)      -> (state, metrics | evaluation)             both
+    evaluate_phase(state)      -> evaluation                                the mean trajectory alone
 
-Compile them with `mjx_mips.backend.jit` (the CPU needs its compiler options for MJX).
+`evaluation` is the reward and success of the mean trajectory of the distribution the batch was
+sampled from (mean_traj_reward, mean_traj_success). The rollout phase simulates it as one more
+row of the batch (one more per device when sharded), so an iteration is one simulation call;
+`evaluate_phase` simulates it alone, for the final distribution of a run.
+
+Call `rollout_phase` as it is: it runs as a few compiled programs of which the simulation is
+shared by every task and method on the same model and batch size (see rollout.make_rollout), so
+a sweep compiles the physics once per arm. The other phases, and the fused `iteration`, compile
+with `mjx_mips.backend.jit` (the CPU needs its compiler options wherever MJX is inside).
 Iteration i draws its randomness from fold_in(key, i): a run resumed from a checkpoint at
 iteration i continues with exactly the keys an uninterrupted run would have used.
 
@@ -41,6 +49,7 @@ class Search(NamedTuple):
     update_phase: Callable
     evaluate_phase: Callable
     iteration: Callable
+    place: Callable[[SearchState], SearchState]  # commit a state (e.g. a restored one) to the device(s)
 
 
 def iteration_key(key: Array, iteration: int | Array) -> Array:
@@ -116,8 +125,8 @@ def make_search(
     cross-device reductions, so results agree with one device to float32 rounding.
     n_seeds: S > 1 runs S independent searches as one program (purejaxrl-style): every phase
     takes and returns states and keys with a leading axis S, init() gives S identical states,
-    the method's ask / tell are vmapped over seeds, and the S * K rollouts (and the S mean
-    trajectories) are simulated in one call each. Metrics come back as [S] arrays.
+    the method's ask / tell are vmapped over seeds, and the S * K rollouts and the S mean
+    trajectories are simulated in one call. Metrics come back as [S] arrays.
     """
     if fit_to not in FIT_TARGETS:
         raise ValueError(f"fit_to={fit_to!r}: choose one of {', '.join(FIT_TARGETS)}")
@@ -127,21 +136,38 @@ def make_search(
     promp0 = task.init_promp()
     K, S = method.batch, n_seeds
     sharding = batch_sharding(S * K) if shard else None
+    n_dev = 1 if sharding is None else sharding.mesh.size
     rollout = make_rollout(task, chunk_size=chunk_size, sharding=sharding)
     over_seeds = (lambda f: f) if S == 1 else jax.vmap
 
-    def simulate(W: Array) -> Rollout:
-        """W [K, M] or, with seeds, [S, K, M]: one simulation of every row."""
-        if S == 1:
-            return rollout(W)
-        ro = rollout(W.reshape((S * W.shape[1],) + W.shape[2:]))
-        return jax.tree.map(lambda x: x.reshape((S, W.shape[1]) + x.shape[1:]), ro)
+    @jax.jit
+    def sample(state: SearchState, key: Array):
+        """-> (W [K, M] or [S, K, M], the rows to simulate [S * K + P, M], state). The rows are the
+        samples, then the S means of the sampled distributions (before ask) repeated to P, a
+        multiple of the device count, so that they split evenly over the devices."""
+        means = state.promp.mu_w.reshape(S, -1)
+        W, state = over_seeds(method.ask)(key, state)
+        pad = -(-S // n_dev) * n_dev
+        rows = jnp.concatenate([W.reshape(S * K, -1), jnp.resize(means, (pad, means.shape[1]))])
+        if sharding is not None:
+            rows = jax.lax.with_sharding_constraint(rows, sharding)
+        return W, rows, state
+
+    @jax.jit
+    def split(ro: Rollout) -> tuple[Rollout, dict]:
+        """The simulated rows -> (the samples' Rollout, [K] or [S, K] leaves; the means' evaluation)."""
+        samples = jax.tree.map(lambda x: x[: S * K].reshape((S, K) + x.shape[1:]) if S > 1 else x[:K], ro)
+        return samples, evaluation(jax.tree.map(lambda x: x[S * K : S * K + S], ro))
+
+    def evaluation(ro: Rollout) -> dict:
+        """The mean trajectories' metrics, [S] (scalars for one seed)."""
+        squeeze = (lambda x: x[0]) if S == 1 else (lambda x: x)
+        return {"mean_traj_reward": squeeze(ro.returns), "mean_traj_success": squeeze(ro.success.astype(jnp.float32))}
 
     def rollout_phase(state: SearchState, key: Array):
-        W, state = over_seeds(method.ask)(key, state)
-        if sharding is not None:
-            W = jax.lax.with_sharding_constraint(W.reshape(S * K, -1), sharding).reshape(W.shape)
-        return W, simulate(W), state
+        W, rows, state = sample(state, key)
+        ro, ev = split(rollout(rows))
+        return W, ro, state, ev
 
     def update_one(state: SearchState, W: Array, ro: Rollout):
         batch = batch_of(ro, W, fit_to, mi)
@@ -150,21 +176,26 @@ def make_search(
         return state, metrics
 
     def evaluate_phase(state: SearchState) -> dict:
-        mean = state.promp.mu_w[..., None, :]  # [1, M], or [S, 1, M]: the mean trajectory of each seed
-        ro = simulate(mean)
-        return {"mean_traj_reward": ro.returns[..., 0], "mean_traj_success": ro.success[..., 0].astype(jnp.float32)}
+        return evaluation(rollout(state.promp.mu_w.reshape(S, -1)))
 
     def iteration(state: SearchState, key: Array):
-        W, ro, state = rollout_phase(state, key)
+        W, ro, state, ev = rollout_phase(state, key)
         state, metrics = update_phase(state, W, ro)
-        return state, metrics | evaluate_phase(state)
+        return state, metrics | ev
+
+    def place(state: SearchState) -> SearchState:
+        # Committed like the phases' outputs, so that the first iteration's inputs have the same
+        # placement as every later one's and nothing compiles twice.
+        where = jax.devices()[0] if sharding is None else NamedSharding(sharding.mesh, PartitionSpec())
+        return jax.device_put(state, where)
 
     def init() -> SearchState:
         state = method.init(promp0)
-        return state if S == 1 else jax.tree.map(lambda x: jnp.broadcast_to(x, (S,) + jnp.shape(x)), state)
+        state = state if S == 1 else jax.tree.map(lambda x: jnp.broadcast_to(x, (S,) + jnp.shape(x)), state)
+        return place(state)
 
     update_phase = over_seeds(update_one)
-    return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration)
+    return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration, place)
 
 
 def seed_keys(seeds) -> Array:

@@ -1,13 +1,15 @@
 """Benchmarks: batched MJX rollouts against mujoco.rollout, one policy-search iteration by phase,
-and the EM update against a float64 NumPy implementation of the printed equations.
+and the EM update against the printed equations in float64 NumPy.
 
-    python sweeps/bench.py                                    # every physics task, K up to 65536
+    python sweeps/bench.py                                   # viapoint, reach7, hole; K up to 65536
     python sweeps/bench.py --tasks viapoint --K 1024,4096 --cpu-K 1024 --out /tmp/bench
 
-Appends its records to <out>/benchmarks.json (one record per measurement, the fields listed in
-RECORD_FIELDS) and prints a table; `python sweeps/bench_report.py` turns the JSON into
-results/benchmarks.md and the log-log plot. Times are medians over --repeats runs after a
-warm-up (the first call, which also compiles, is timed separately as compile_s).
+The three default tasks are the three arms (the other planar tasks simulate the same arm as
+viapoint). Appends one record per measurement to <out>/benchmarks.json (also, as it goes, to
+benchmarks.json.partial, which survives a kill) and prints a table; `python sweeps/bench_report.py`
+turns the records into results/benchmarks.md and the log-log plot. Every record names the card,
+the date, the command and the jax, jaxlib, mujoco and mujoco-mjx versions. Times are medians over
+--repeats calls after a first call, which compiles and is reported as compile_s.
 """
 from __future__ import annotations
 
@@ -19,21 +21,12 @@ import statistics
 import sys
 import time
 
-import numpy as np
-
 import jax
+import numpy as np
 
 from mjx_mips import backend
 
-RECORD_FIELDS = (
-    "task", "K", "T", "impl", "device", "steps_per_s", "cpu_rollout_steps_per_s", "ratio",
-    "compile_s", "iteration_ms", "date",
-)
-
-
-def device_name() -> str:
-    d = jax.devices()[0]
-    return f"{d.device_kind} ({d.platform})"
+DEFAULT_TASKS = ("viapoint", "reach7", "hole")
 
 
 def peak_memory_bytes() -> int | None:
@@ -66,15 +59,12 @@ def sample_weights(task, K: int, seed: int = 0):
 
 
 def bench_mjx(task, K: int, repeats: int, chunk: int | None) -> dict:
+    """K rollouts as the search runs them (make_rollout: three programs, the physics shared)."""
     from mjx_mips.rollout import make_rollout
 
     W = sample_weights(task, K)
-    fn = backend.jit(make_rollout(task, chunk_size=chunk))
-    t0 = time.perf_counter()
-    compiled = fn.lower(W).compile()
-    compile_s = time.perf_counter() - t0
-    _, t = timed(compiled, W, repeats=repeats)
-    return {"compile_s": compile_s, "seconds": t, "steps_per_s": physics_steps(task, K) / t}
+    first, t = timed(make_rollout(task, chunk_size=chunk), W, repeats=repeats)
+    return {"compile_s": first - t, "seconds": t, "steps_per_s": physics_steps(task, K) / t}
 
 
 def cpu_controls(task, W) -> tuple[np.ndarray, np.ndarray]:
@@ -123,36 +113,47 @@ def bench_cpu(task, K: int, nthread: int) -> dict:
 
 
 def bench_iteration(task, K: int, repeats: int, method: str) -> dict:
-    """One full policy-search iteration at K, split into phases (each its own jit)."""
+    """One policy-search iteration at K as the runner runs it (rollout phase: sample, one
+    simulation of the K samples plus the mean, score; update phase: MI, REPS, EM), and the same
+    iteration compiled as one program."""
     from mjx_mips.methods import make_method
     from mjx_mips.search import iteration_key, make_search
 
     search = make_search(task, make_method(method, K, task.n_weights))
     state = search.init()
     key = iteration_key(jax.random.PRNGKey(0), 0)
-    rollout_phase = backend.jit(search.rollout_phase)
-    update_phase = jax.jit(search.update_phase)
-    evaluate_phase = backend.jit(search.evaluate_phase)
+    first_rollout, rollout_s = timed(search.rollout_phase, state, key, repeats=repeats)
+    W, ro, _, _ = search.rollout_phase(state, key)
+    update = jax.jit(search.update_phase)
+    first_update, update_s = timed(update, state, W, ro, repeats=repeats)
+
+    def runner_iteration(state, key):
+        W, ro, state, _ = search.rollout_phase(state, key)
+        return update(state, W, ro)
+
+    _, iteration_s = timed(runner_iteration, state, key, repeats=repeats)
     fused = backend.jit(search.iteration)
     t0 = time.perf_counter()
     fused_c = fused.lower(state, key).compile()
-    compile_s = time.perf_counter() - t0
-    W, ro, _ = rollout_phase(state, key)
-    out = {"compile_s": compile_s}
-    out["rollout_ms"] = 1e3 * timed(rollout_phase, state, key, repeats=repeats)[1]
-    out["update_ms"] = 1e3 * timed(update_phase, state, W, ro, repeats=repeats)[1]
-    out["evaluate_ms"] = 1e3 * timed(evaluate_phase, state, repeats=repeats)[1]
-    out["iteration_ms"] = 1e3 * timed(fused_c, state, key, repeats=repeats)[1]
-    return out
+    fused_compile_s = time.perf_counter() - t0
+    _, fused_s = timed(fused_c, state, key, repeats=repeats)
+    return {
+        "compile_s": (first_rollout - rollout_s) + (first_update - update_s),
+        "iteration_ms": 1e3 * iteration_s,
+        "phases_ms": {"rollout_ms": 1e3 * rollout_s, "update_ms": 1e3 * update_s},
+        "fused_iteration_ms": 1e3 * fused_s,
+        "fused_compile_s": fused_compile_s,
+    }
 
 
 def bench_em(task, K: int, repeats: int) -> dict:
+    """em_step (both E-steps) at K against mjx_mips.oracles (the printed equations, float64)."""
     from mjx_mips import em, oracles, reps
     from mjx_mips.mi import auto_n_bins
     from mjx_mips.rollout import make_rollout
 
     W = sample_weights(task, K)
-    ro = backend.jit(make_rollout(task))(W)
+    ro = make_rollout(task)(W)
     promp = task.init_promp()
     d, _ = reps.reps_weights(ro.returns, 0.5, mask=ro.finite)
     delta = em.mi_weights(ro.q_des, ro.returns, d, auto_n_bins(K), mask=ro.finite)
@@ -167,12 +168,22 @@ def bench_em(task, K: int, repeats: int) -> dict:
     return {"jax_ms": {e: 1e3 * t for e, t in jax_t.items()}, "numpy_ms": 1e3 * np_t, "mu_rel_err": rel_err}
 
 
+def _parse_ints(name: str, text: str) -> list[int]:
+    try:
+        values = [int(k) for k in text.split(",") if k]
+    except ValueError:
+        values = []
+    if not values or min(values) < 1:
+        raise SystemExit(f"error: {name}={text!r}: must be comma-separated positive integers")
+    return values
+
+
 def main(argv=None) -> int:
     from tasks import get_task, task_names
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     physics = [n for n in task_names() if get_task(n).physics]
-    p.add_argument("--tasks", default=",".join(physics))
+    p.add_argument("--tasks", default=",".join(DEFAULT_TASKS), help=f"physics tasks: {', '.join(physics)}")
     p.add_argument("--K", default="1024,4096,16384,65536", help="batch sizes of the MJX rollout sweep")
     p.add_argument("--cpu-K", type=int, default=4096, help="batch of the mujoco.rollout baseline")
     p.add_argument("--iter-K", type=int, default=4096, help="batch of the iteration and EM benchmarks")
@@ -187,22 +198,18 @@ def main(argv=None) -> int:
         if n not in physics:
             print(f"error: --tasks: {n!r} is not a physics task; choose from {', '.join(physics)}", file=sys.stderr)
             return 2
-    try:
-        Ks = [int(k) for k in a.K.split(",")]
-    except ValueError:
-        print(f"error: --K={a.K!r}: must be comma-separated integers", file=sys.stderr)
-        return 2
+    Ks = _parse_ints("--K", a.K)
     skip = set(a.skip.split(",")) - {""}
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     date = time.strftime("%Y-%m-%d %H:%M")
-    dev = device_name()
+    versions = backend.versions()
     nthread = os.cpu_count() or 1
-    command = "python sweeps/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = ("python sweeps/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
     records, table = [], []
 
     def emit(rec: dict) -> None:
-        rec = {k: rec.get(k) for k in RECORD_FIELDS} | rec | {"date": date, "device": dev, "command": command.strip()}
+        rec = {"device": versions["device"], "date": date, "command": command, "versions": versions} | rec
         records.append(rec)
         with open(out / "benchmarks.json.partial", "a") as f:  # survives a kill mid-run
             f.write(json.dumps(rec) + "\n")
@@ -214,26 +221,23 @@ def main(argv=None) -> int:
         if "cpu" not in skip:
             cpu = bench_cpu(task, a.cpu_K, nthread)
             emit({"task": name, "K": a.cpu_K, "T": T, "impl": f"mujoco.rollout ({nthread} threads)",
-                  "steps_per_s": cpu["steps_per_s"], "cpu_rollout_steps_per_s": cpu["steps_per_s"],
-                  "substeps": task.substeps})
+                  "steps_per_s": cpu["steps_per_s"], "substeps": task.substeps})
             table.append((name, a.cpu_K, "mujoco.rollout", cpu["steps_per_s"], None, None, None))
         if "mjx" not in skip:
             for K in Ks:
                 r = bench_mjx(task, K, a.repeats, a.chunk)
-                cpu_rate = cpu["steps_per_s"] if cpu else None
-                ratio = r["steps_per_s"] / cpu_rate if cpu_rate else None
+                ratio = r["steps_per_s"] / cpu["steps_per_s"] if cpu else None
                 emit({"task": name, "K": K, "T": T, "impl": "mjx", "steps_per_s": r["steps_per_s"],
-                      "cpu_rollout_steps_per_s": cpu_rate, "ratio": ratio, "compile_s": r["compile_s"],
-                      "rollout_ms": 1e3 * r["seconds"], "substeps": task.substeps,
+                      "cpu_rollout_steps_per_s": cpu["steps_per_s"] if cpu else None, "ratio": ratio,
+                      "compile_s": r["compile_s"], "rollout_ms": 1e3 * r["seconds"], "substeps": task.substeps,
                       "peak_bytes": peak_memory_bytes()})
-                table.append((name, K, "mjx", r["steps_per_s"], ratio, r["compile_s"], None))
+                table.append((name, K, "mjx", r["steps_per_s"], ratio, r["compile_s"], 1e3 * r["seconds"]))
         if "iteration" not in skip:
             r = bench_iteration(task, a.iter_K, a.repeats, a.method)
-            emit({"task": name, "K": a.iter_K, "T": T, "impl": f"iteration ({a.method})",
-                  "iteration_ms": r["iteration_ms"], "compile_s": r["compile_s"], "phases_ms": {
-                      k: r[k] for k in ("rollout_ms", "update_ms", "evaluate_ms")},
+            emit({"task": name, "K": a.iter_K, "T": T, "impl": f"iteration ({a.method})", **r,
                   "peak_bytes": peak_memory_bytes()})
             table.append((name, a.iter_K, f"iteration {a.method}", None, None, r["compile_s"], r["iteration_ms"]))
+            table.append((name, a.iter_K, "  fused, one program", None, None, r["fused_compile_s"], r["fused_iteration_ms"]))
         if "em" not in skip:
             r = bench_em(task, a.iter_K, a.repeats)
             emit({"task": name, "K": a.iter_K, "T": T, "impl": "em_step",
@@ -249,7 +253,7 @@ def main(argv=None) -> int:
     tmp.write_text(json.dumps(old + records, indent=1) + "\n")
     os.replace(tmp, path)
     (out / "benchmarks.json.partial").unlink(missing_ok=True)
-    print(f"\n{dev}, {date}, {nthread} host threads")
+    print(f"\n{versions['device']}, {date}, {nthread} host threads, jax {versions['jax']}, mujoco-mjx {versions['mujoco_mjx']}")
     print(f"{'task':16s} {'K':>6s} {'impl':24s} {'steps/s':>10s} {'ratio':>8s} {'compile s':>9s} {'ms':>9s}")
     for name, K, impl, sps, ratio, comp, ms in table:
         f = lambda x, fmt: format(x, fmt) if x is not None else "-"  # noqa: E731

@@ -35,14 +35,16 @@ def rollout_table(recs: list[dict]) -> str:
 
 
 def iteration_table(recs: list[dict]) -> str:
-    lines = ["| task | K | method | iteration ms (one jit) | rollout ms | update ms | evaluate ms | compile s |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | K | method | iteration ms (as the runner runs it) | rollout phase ms (K + 1 rows) | update phase ms | "
+             "compile s | one fused program: ms | its compile s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in recs:
         if r["impl"].startswith("iteration"):
             p = r.get("phases_ms", {})
             lines.append(
                 f"| {r['task']} | {r['K']} | {r['impl'][11:-1]} | {_g(r['iteration_ms'], '.2f')} | {_g(p.get('rollout_ms'), '.2f')} | "
-                f"{_g(p.get('update_ms'), '.2f')} | {_g(p.get('evaluate_ms'), '.2f')} | {_g(r['compile_s'], '.1f')} |"
+                f"{_g(p.get('update_ms'), '.2f')} | {_g(r.get('compile_s'), '.1f')} | {_g(r.get('fused_iteration_ms'), '.2f')} | "
+                f"{_g(r.get('fused_compile_s'), '.1f')} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -56,6 +58,16 @@ def em_table(recs: list[dict]) -> str:
                 f"| {r['task']} | {r['K']} | {r['T']} | {_g(r['em_ms']['trajectory'], '.2f')} | {_g(r['em_ms']['weighted'], '.2f')} | "
                 f"{_g(r['numpy_float64_ms'], '.1f')} | {_g(r['ratio'], '.3g')}x | {_g(r['mu_rel_err_vs_numpy'], '.1e')} |"
             )
+    return "\n".join(lines) + "\n"
+
+
+def default_run_table(recs: list[dict]) -> str:
+    lines = ["| command | cache | wall s (start-up included) | compile s | iterations s | median ms / iteration |",
+             "|---|---|---|---|---|---|"]
+    for r in recs:
+        if r["impl"].startswith("default run"):
+            lines.append(f"| `{r['command']}` | {r['impl'].split(', ')[1]} | {_g(r['wall_s'], '.1f')} | {_g(r['compile_s'], '.1f')} | "
+                         f"{_g(r['loop_s'], '.1f')} | {_g(r['median_iteration_ms'], '.1f')} |")
     return "\n".join(lines) + "\n"
 
 
@@ -90,9 +102,11 @@ def report(recs: list[dict], extra: str = "") -> str:
     devices = sorted({r["device"] for r in recs})
     dates = sorted({r["date"] for r in recs})
     commands = sorted({r.get("command", "") for r in recs})
+    stacks = sorted({", ".join(f"{k} {v}" for k, v in r["versions"].items() if k in ("jax", "jaxlib", "mujoco", "mujoco_mjx", "warp_lang") and v)
+                     for r in recs if r.get("versions")})
     head = (
         "# Benchmarks\n\n"
-        f"Device: {', '.join(devices)}. Date: {', '.join(dates)}. Made by: "
+        f"Device: {', '.join(devices)}. Date: {', '.join(dates)}. Software: {'; '.join(stacks) or 'not recorded'}. Made by: "
         + "; ".join(f"`{c}`" for c in commands)
         + " (records in `benchmarks.json`; this page by `python sweeps/bench_report.py`).\n\n"
         "Steps are physics steps (K x (T - 1) x substeps per rollout batch). Times are medians of "
@@ -106,6 +120,8 @@ def report(recs: list[dict], extra: str = "") -> str:
         + iteration_table(recs)
         + "\n## EM update against the printed equations in float64 NumPy\n\n"
         + em_table(recs)
+        + "\n## The main job, start to exit (`sweeps/bench_default_run.py`)\n\n"
+        + default_run_table(recs)
         + extra
     )
 

@@ -18,7 +18,7 @@ def start_cli(*args) -> subprocess.Popen:
     return subprocess.Popen(RUN + list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=ROOT)
 
 
-TIMING = {"t_rollout_ms", "t_update_ms", "t_eval_ms", "t_iter_ms"}
+TIMING = {"t_rollout_ms", "t_update_ms", "t_iter_ms"}
 
 
 def metrics(folder: pathlib.Path) -> list[dict]:

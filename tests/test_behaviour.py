@@ -1,27 +1,29 @@
 """Behaviour is pinned: 3 iterations of every method variant on synthetic and viapoint (T = 20)
-give the metrics of tests/fixtures/behaviour.json, made before the architecture change (at
-commit 4210794, whose `import mjx_mips` put --xla_cpu_use_fusion_emitters=false into XLA_FLAGS).
+give the metrics of tests/fixtures/behaviour.json.
 
-The cases run in a fresh interpreter under that same XLA setting wherever the installed jaxlib
-accepts it (jaxlib 0.10; 0.11 aborts on it, see mjx_mips/backend.py): the setting also changes
-how XLA compiles eager, op-by-op work such as synthetic's initial ProMP fit, which now runs
-without it. Where the fixture's platform is this one (same jaxlib, same CPU model) the metrics
-must be equal bit for bit: same code, same inputs, same compiler. Elsewhere XLA may vectorise
-reductions in another order, and rank-based statistics (equal-frequency MI, REPS, CMA-ES's
-ranking) turn a last-bit difference into another sample ordering, so no tolerance bounds later
-iterations. There the check is the first iteration's statistics of the initial distribution's
-samples, which no ranking touches: sums over K = 16-32 float32 rewards, each a 20-step MJX
-simulation that agrees with float64 MuJoCo to 1e-4 rad (tests/test_rollout.py), so rtol 1e-4.
+History: the fixture was first made at commit 4210794, before the architecture change, and the
+refactored code (1846c73) reproduced it bit for bit under the XLA setting it was made with. It
+was then remade once, on purpose, when the mean trajectory came to be simulated as one more row
+of the batch (it is now the mean of the distribution the batch is sampled from) and the rollout
+became three programs with the physics shared between tasks (the commit says so).
+
+Where the fixture's platform is this one (same jaxlib, same CPU model) the metrics must be equal
+bit for bit: same code, same inputs, same compiler. Elsewhere XLA may vectorise reductions in
+another order, and rank-based statistics (equal-frequency MI, REPS, CMA-ES's ranking) turn a
+last-bit difference into another sample ordering, so no tolerance bounds later iterations.
+There the check is the first iteration's statistics of the initial distribution's samples,
+which neither a ranking nor a threshold (success) touches: the mean and best of K = 16-32 float32
+rewards, each a 20-step MJX simulation that agrees with float64 MuJoCo to 1e-4 rad
+(tests/test_rollout.py), so to 1e-4 relative or 1e-4 in the reward's unit (m; best_reward is a
+distance near 0, a small difference of O(1) positions). Seen: 1.8e-5 on synthetic, jaxlib 0.11.
 
 Regenerate (after an intended change of behaviour, saying why in the commit):
     python tests/test_behaviour.py tests/fixtures/behaviour.json
 """
 import dataclasses
 import json
-import os
 import pathlib
 import platform
-import subprocess
 import sys
 
 import jax
@@ -29,14 +31,13 @@ import jaxlib
 import numpy as np
 import pytest
 
-from mjx_mips import backend
 from mjx_mips.methods import get_method
 from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_key, make_search
 from tasks import get_task
 
 FIXTURE = pathlib.Path(__file__).resolve().parent / "fixtures" / "behaviour.json"
-RANK_FREE = ("mean_reward", "best_reward", "success_rate", "n_diverged")
+RANK_FREE = ("mean_reward", "best_reward", "n_diverged")
 
 
 def cpu_model() -> str:
@@ -50,19 +51,18 @@ def cpu_model() -> str:
 
 
 def run_case(task_name: str, batch: int, method: dict, n_bins: int, horizon: int, iterations: int) -> dict:
-    """The metrics rows and final mean / diag(Sigma_w) of one case, phases jitted as the runner does."""
+    """The metrics rows and final mean / diag(Sigma_w) of one case, the phases run as the runner runs them."""
     task = dataclasses.replace(get_task(task_name), horizon=horizon)
     method = dict(method)
     cls = get_method(method.pop("name"))
     params = cls.Params(**{("h" if k == "pi2_h" else k): v for k, v in method.items()})
     search = make_search(task, cls(params, batch, task.n_weights), MISettings(n_bins=n_bins))
-    rp, up, ep = backend.jit(search.rollout_phase), backend.jit(search.update_phase), backend.jit(search.evaluate_phase)
+    update = jax.jit(search.update_phase)
     state, key, rows = search.init(), jax.random.PRNGKey(0), []
     for i in range(iterations):
-        W, ro, state = rp(state, iteration_key(key, i))
-        state, m = up(state, W, ro)
-        m = m | ep(state)
-        rows.append({k: float(np.asarray(v)) for k, v in sorted(m.items())})
+        W, ro, state, evaluation = search.rollout_phase(state, iteration_key(key, i))
+        state, m = update(state, W, ro)
+        rows.append({k: float(np.asarray(v)) for k, v in sorted((m | evaluation).items())})
     return {"rows": rows, "mu_w": [float(x) for x in np.asarray(state.promp.mu_w)],
             "Sigma_w_diag": [float(x) for x in np.diag(np.asarray(state.promp.Sigma_w))]}
 
@@ -81,13 +81,7 @@ def run_all() -> list[dict]:
 
 @pytest.fixture(scope="module")
 def results():
-    """Every case, in a fresh interpreter under the fixture's XLA setting where this jaxlib takes it."""
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    if backend.compiler_options():  # this jaxlib knows the option the fixture was made with
-        env["XLA_FLAGS"] = " ".join(f"--{k}={str(v).lower()}" for k, v in backend.CPU_COMPILER_OPTIONS.items())
-    r = subprocess.run([sys.executable, __file__, "--print"], capture_output=True, text=True, env=env, timeout=1800)
-    assert r.returncode == 0, r.stderr[-3000:]
-    return json.loads(r.stdout.splitlines()[-1])
+    return run_all()
 
 
 @pytest.mark.parametrize("index", range(len(FIX["cases"])), ids=[_case_id(c) for c in FIX["cases"]])
@@ -98,7 +92,7 @@ def test_metrics_match_the_fixture(results, index):
         assert got["mu_w"] == case["mu_w"] and got["Sigma_w_diag"] == case["Sigma_w_diag"]
     else:
         for k in RANK_FREE:
-            np.testing.assert_allclose(got["rows"][0][k], case["rows"][0][k], rtol=1e-4, err_msg=k)
+            np.testing.assert_allclose(got["rows"][0][k], case["rows"][0][k], rtol=1e-4, atol=1e-4, err_msg=k)
     assert set(got["rows"][0]) == set(case["rows"][0])  # the same metrics, no more, no fewer
 
 
@@ -106,7 +100,7 @@ def regenerate(path: str) -> None:
     import time
 
     out = {k: FIX[k] for k in ("horizon", "iterations")} | {
-        "made_by": "python tests/test_behaviour.py (run_case, the phases jitted as the runner does)",
+        "made_by": "python tests/test_behaviour.py (run_case: the phases run as the runner runs them)",
         "jaxlib": jaxlib.__version__, "cpu": cpu_model(), "date": time.strftime("%Y-%m-%d"), "cases": []}
     for case, got in zip(FIX["cases"], run_all()):
         out["cases"].append({k: case[k] for k in ("task", "batch", "n_bins", "method")} | got)
@@ -114,7 +108,4 @@ def regenerate(path: str) -> None:
 
 
 if __name__ == "__main__":
-    if sys.argv[1] == "--print":
-        print(json.dumps(run_all()))
-    else:
-        regenerate(sys.argv[1])
+    regenerate(sys.argv[1])

@@ -35,7 +35,7 @@ from mjx_mips.experiment.config import Experiment, identity_of
 from mjx_mips.search import Search, iteration_keys, seed_keys
 from mjx_mips.validation import ConfigError
 
-TIMING_KEYS = ("t_rollout_ms", "t_update_ms", "t_eval_ms", "t_iter_ms")
+TIMING_KEYS = ("t_rollout_ms", "t_update_ms", "t_iter_ms")
 
 
 class RunError(RuntimeError):
@@ -102,6 +102,13 @@ def _to_python(metrics: dict) -> dict:
         v = np.asarray(v)
         out[k] = int(v) if np.issubdtype(v.dtype, np.integer) else float(v)
     return out
+
+
+def _to_python_seeds(metrics: dict, n_seeds: int) -> list[dict]:
+    """Metrics of S seeds ([S] arrays, or scalars for one) -> one plain dict per seed."""
+    if n_seeds == 1:
+        return [_to_python(metrics)]
+    return [_to_python({k: np.asarray(v)[s] for k, v in metrics.items()}) for s in range(n_seeds)]
 
 
 def _check_finite(row: dict, iteration: int) -> None:
@@ -183,7 +190,7 @@ def _summary(exp: Experiment, last: dict, compile_s: float, wall_s: float) -> di
         "device": jax.devices()[0].device_kind,
         "backend": jax.default_backend(),
         "versions": backend.versions(),
-        "compile_s": compile_s,
+        "compile_s": compile_s,  # includes one rollout phase's run
         "wall_s_this_session": wall_s,
         "final": {k: v for k, v in last.items() if k not in TIMING_KEYS},
         "date": time.strftime("%Y-%m-%d"),
@@ -228,13 +235,6 @@ def _execute_group(exps: list[Experiment], search: Search) -> list[dict]:
     state = search.init()
     keys = seed_keys(exps[0].run.seed if S == 1 else [e.run.seed for e in exps])
 
-    t0 = time.perf_counter()
-    rollout_c = backend.jit(search.rollout_phase).lower(state, iteration_keys(keys, 0)).compile()
-    W, ro, _ = jax.eval_shape(search.rollout_phase, state, iteration_keys(keys, 0))
-    update_c = jax.jit(search.update_phase).lower(state, W, ro).compile()
-    eval_c = backend.jit(search.evaluate_phase).lower(state).compile()
-    compile_s = time.perf_counter() - t0
-
     starts, rows = [], []
     for i, (e, (folder, mode)) in enumerate(zip(exps, modes)):
         one_like = state if S == 1 else jax.tree.map(lambda x: x[0], state)
@@ -257,6 +257,14 @@ def _execute_group(exps: list[Experiment], search: Search) -> list[dict]:
         raise ConfigError("n_seeds", S, f"the seeds' checkpoints disagree ({where}): resume them with n_seeds=1")
     start = starts[0]
     run = exps[0].run
+    state = search.place(state)
+
+    # Compile: the rollout phase's programs by a first call (its result discarded: it costs one
+    # batch, and keeps every iteration's timing free of compilation), the update ahead of time.
+    t0 = time.perf_counter()
+    W, ro, _, _ = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start)))
+    update_c = jax.jit(search.update_phase).lower(state, W, ro).compile()
+    compile_s = time.perf_counter() - t0
 
     progress = Progress(_name(exps[0]) + (f"+{S - 1} seeds" if S > 1 else ""), run.iterations, run.progress)
     run_t0 = time.perf_counter()
@@ -265,18 +273,15 @@ def _execute_group(exps: list[Experiment], search: Search) -> list[dict]:
         for i in range(start, run.iterations):
             k = iteration_keys(keys, i)
             ta = time.perf_counter()
-            W, ro, state = jax.block_until_ready(rollout_c(state, k))
+            W, ro, state, evaluation = jax.block_until_ready(search.rollout_phase(state, k))
             tb = time.perf_counter()
             state, metrics = jax.block_until_ready(update_c(state, W, ro))
             tc = time.perf_counter()
-            metrics = metrics | jax.block_until_ready(eval_c(state))
-            td = time.perf_counter()
-            timing = {"t_rollout_ms": 1e3 * (tb - ta), "t_update_ms": 1e3 * (tc - tb),
-                      "t_eval_ms": 1e3 * (td - tc), "t_iter_ms": 1e3 * (td - ta)}
-            for s, (e, log) in enumerate(zip(exps, logs)):
-                m = metrics if S == 1 else jax.tree.map(lambda x: x[s], metrics)
+            metrics = metrics | evaluation
+            timing = {"t_rollout_ms": 1e3 * (tb - ta), "t_update_ms": 1e3 * (tc - tb), "t_iter_ms": 1e3 * (tc - ta)}
+            for s, (e, log, m) in enumerate(zip(exps, logs, _to_python_seeds(metrics, S))):
                 st = state if S == 1 else jax.tree.map(lambda x: x[s], state)
-                row = {"iteration": i, "rollouts": (i + 1) * run.batch} | _to_python(m)
+                row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
                 if row["n_diverged"] == run.batch:
                     raise RunError(
                         f"[{_name(e)}] all {run.batch} rollouts diverged (non-finite state) at iteration {i}: "
@@ -300,9 +305,12 @@ def _execute_group(exps: list[Experiment], search: Search) -> list[dict]:
             log.close()
 
     wall = time.perf_counter() - run_t0
+    # The last update's mean: one more rollout phase (its samples unused) reuses the compiled
+    # programs, where evaluate_phase alone (other shapes) would compile the simulation again.
+    final = _to_python_seeds(search.rollout_phase(state, iteration_keys(keys, run.iterations))[3], S)
     summaries = []
-    for e, (folder, _), r in zip(exps, modes, rows):
-        summary = _summary(e, r[-1], compile_s, wall) | {"n_seeds_together": S}
+    for s, (e, (folder, _), r) in enumerate(zip(exps, modes, rows)):
+        summary = _summary(e, r[-1], compile_s, wall) | {"n_seeds_together": S, "final_distribution": final[s]}
         atomic_write(folder / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
         summaries.append(summary)
     return summaries
