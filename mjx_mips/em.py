@@ -88,6 +88,24 @@ def timestep_trace_cov(Y: Array, mask: Array | None = None) -> Array:
     return jnp.sum(w * (Yv - mean) ** 2, axis=(0, 2)) / n_valid  # trace of Cov = sum of variances
 
 
+def timestep_relevance(mi_t: Array, trace_cov: Array | None, floor: float | Array = 0.0) -> Array:
+    """e_t in [0, 1]: how much timestep t's values tell about the reward, relative to the most
+    telling timestep. mi_t [T]; trace_cov [T] or None; floor: the MI read where there is no
+    information (`MISettings.independence_level`) -> [T].
+
+        e_t = s_t / max_t s_t,   s_t = max(MI_t - floor, 0) * (trace_cov_t, if given)
+
+    With trace_cov, s_t is eq 1's eta_t (on the debiased MI); without it, the information alone,
+    which does not drop where the variance has already collapsed. All zeros when no timestep
+    reads above the floor.
+    """
+    score = jnp.maximum(mi_t - floor, 0.0)
+    if trace_cov is not None:
+        score = score * trace_cov
+    top = jnp.max(score)
+    return jnp.where(top > 0, score / jnp.where(top > 0, top, 1.0), 0.0)
+
+
 @functools.partial(jax.jit, static_argnames=("n_bins", "miller_madow"))
 def mi_weights(
     Y: Array,

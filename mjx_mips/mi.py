@@ -154,6 +154,12 @@ def timestep_mi(
 # --------------------------------------------------------------------------- the estimator's settings
 
 
+def independence_bias(n_bins: int, batch: int) -> float:
+    """The plug-in MI's first-order bias for independent variables, (B - 1)^2 / (2K) nats
+    (each of the three plug-in entropies is biased by -(cells - 1) / (2K))."""
+    return (n_bins - 1) ** 2 / (2.0 * batch)
+
+
 def auto_n_bins(batch: int) -> int:
     """round(K^(1/3)) clipped to [4, 20] and to K // 2: the plug-in MI's bias grows like n_bins^2 / K."""
     return min(max(4, min(20, round(batch ** (1 / 3)))), batch // 2)
@@ -180,3 +186,11 @@ class MISettings(Settings):
     def profile(self, Y: Array, R: Array, mask: Array | None = None) -> Array:
         """MI_t between each timestep's values and the rewards. Y [K, T, D], R [K] -> [T] nats."""
         return timestep_mi(Y, R, self.bins(Y.shape[0]), miller_madow=self.miller_madow, mask=mask)
+
+    def independence_level(self, batch: int, n_dims: int) -> float:
+        """What `profile` reads, in expectation, where the values carry no information about the
+        reward: n_dims * (B - 1)^2 / (2K) nats for the plug-in estimate (its first-order bias,
+        summed over the D joints), 0 with the Miller-Madow correction, which removes that term."""
+        if self.miller_madow:
+            return 0.0
+        return n_dims * independence_bias(self.bins(batch), batch)

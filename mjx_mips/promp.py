@@ -215,3 +215,32 @@ def condition(promp: ProMP, t_index: int | Array, y: Array, Sigma_obs: Array) ->
     mu_w = promp.mu_w + gain @ (y - P @ promp.mu_w)
     Sigma_w = make_spd(promp.Sigma_w - gain @ SP.T)
     return promp._replace(mu_w=mu_w, Sigma_w=Sigma_w)
+
+
+def blend_per_timestep(old: ProMP, new: ProMP, e: Array) -> ProMP:
+    """The ProMP whose trajectory distribution moves from `old` to `new` by e_t at timestep t.
+
+    e [T] in [0, 1]. In trajectory space, with E = diag(e) acting on every joint alike, the
+    blend is the distribution of (I - E)^(1/2) y_old + E^(1/2) y_new for independent draws (mean
+    (I - E) m_old + E m_new), so each timestep's marginal covariance is the convex combination
+    (1 - e_t) C_old,t + e_t C_new,t and cross-time covariances mix accordingly. Projected back
+    through the basis by least squares, P = I_D kron pinv(phi):
+
+        mu_w    = (I_D kron pinv(phi) (I - E) phi) mu_old + (I_D kron pinv(phi) E phi) mu_new
+        Sigma_w = A_o Sigma_old A_o^T + A_n Sigma_new A_n^T,  A_o = I_D kron pinv(phi) (I - E)^(1/2) phi,
+                                                                A_n = I_D kron pinv(phi) E^(1/2) phi
+
+    so e = 0 gives old and e = 1 gives new exactly (pinv(phi) phi = I for T >= F). Sigma_y is new's.
+    """
+    phi = old.phi
+    D = old.n_dims
+    pinv = jnp.linalg.pinv(phi)  # [F, T]
+    e = jnp.clip(e, 0.0, 1.0)
+
+    def through(weights_t: Array) -> Array:  # [T] -> I_D kron (pinv diag(w) phi) [M, M]
+        return jnp.kron(jnp.eye(D, dtype=phi.dtype), pinv @ (weights_t[:, None] * phi))
+
+    mu_w = through(1.0 - e) @ old.mu_w + through(e) @ new.mu_w
+    A_o, A_n = through(jnp.sqrt(1.0 - e)), through(jnp.sqrt(e))
+    Sigma_w = A_o @ old.Sigma_w @ A_o.T + A_n @ new.Sigma_w @ A_n.T
+    return new._replace(mu_w=mu_w, Sigma_w=make_spd(Sigma_w))

@@ -86,7 +86,8 @@ def batch_of(ro: Rollout, W: Array, fit_to: str, mi: MISettings) -> Batch:
     Y = jnp.where(valid[:, None, None], Y, 0.0)
     rewards = jnp.where(valid[:, None], ro.rewards, 0.0)
     returns = jnp.where(valid, ro.returns, 0.0)
-    return Batch(W, Y, rewards, returns, valid, mi.profile(Y, returns, mask=valid))
+    floor = mi.independence_level(Y.shape[0], Y.shape[2])
+    return Batch(W, Y, rewards, returns, valid, mi.profile(Y, returns, mask=valid), floor)
 
 
 def batch_sharding(batch: int, devices=None) -> NamedSharding | None:

@@ -123,3 +123,49 @@ def test_every_method_improves_the_synthetic_task(method):
     assert m["mean_reward"] > first["mean_reward"]
     floor = np.asarray(state.floor_var)
     assert np.all(np.diag(np.asarray(state.promp.Sigma_w)) >= floor * (1 - 1e-4))
+
+
+def test_tempered_weights_and_relevance_match_oracles():
+    from mjx_mips.em import timestep_relevance
+    from mjx_mips.methods.mi_em_tempered import tempered_weights
+
+    rng = np.random.default_rng(3)
+    K, T = 9, 6
+    d = rng.dirichlet(np.ones(K))
+    valid = np.ones(K, bool)
+    valid[4] = False
+    d[4] = 0.0
+    d /= d.sum()
+    e = np.array([0.0, 0.25, 0.5, 1.0, 0.75, 0.1])
+    got = np.asarray(tempered_weights(jnp.asarray(d, jnp.float32), jnp.asarray(e, jnp.float32), jnp.asarray(valid)))
+    want = np.where(valid[:, None], d[:, None] ** e[None, :], 0.0)
+    want /= want.sum(0)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(got[:, 0][valid], 1 / valid.sum(), rtol=1e-6)  # e = 0: uniform
+    mi = np.array([0.1, 0.9, 0.3, 0.05, 0.6, 0.2])
+    tr = np.array([1.0, 0.5, 2.0, 1.0, 1.0, 3.0])
+    for trace, floor in ((None, 0.0), (tr, 0.0), (None, 0.2), (tr, 0.2)):
+        s = np.maximum(mi - floor, 0) * (1 if trace is None else trace)
+        out = timestep_relevance(jnp.asarray(mi), None if trace is None else jnp.asarray(tr), floor)
+        np.testing.assert_allclose(np.asarray(out), s / s.max(), rtol=1e-6)
+    assert np.all(np.asarray(timestep_relevance(jnp.asarray(mi), None, 5.0)) == 0)  # nothing above the floor
+
+
+def test_blend_keeps_uninformative_timesteps_and_moves_informative_ones():
+    """mi_em_blend on synthetic: where e_t = 0 the distribution stays, where e_t = 1 it is the reference's."""
+    task = get_task("synthetic")
+    K = 128
+    search = make_search(task, make_method("mi_em_blend", K, task.n_weights), MISettings(n_bins=6))
+    state = search.init()
+    W, ro, _, _ = search.rollout_phase(state, iteration_key(jax.random.PRNGKey(0), 0))
+    new, m = jax.jit(search.update_phase)(state, W, ro)
+    ref_search = make_search(task, make_method("reward_em", K, task.n_weights), MISettings(n_bins=6))
+    ref, _ = jax.jit(ref_search.update_phase)(state, W, ro)
+    from mjx_mips.promp import trajectory_covariance
+
+    std = lambda p: np.sqrt(np.asarray(trajectory_covariance(p, include_noise=False)[0])[:, 0, 0])  # noqa: E731
+    s_new, s_old, s_ref = std(new.promp), std(state.promp), std(ref.promp)
+    t_via = task.target_indices[0]
+    assert 0.4 <= float(m["relevance_argmax_phase"]) <= 0.6  # the via-point is the informative part
+    assert abs(s_new[t_via] - s_ref[t_via]) < 0.2 * s_old[t_via]  # moved to the reference there ...
+    assert abs(s_new[-1] - s_old[-1]) < 0.05 * s_old[-1]  # ... and kept at the end, where R says nothing

@@ -128,3 +128,39 @@ def test_fit_recovers_sample_moments_and_samples_have_the_moments():
     # Monte Carlo: 3000 samples give the moments to ~3 / sqrt(K) of the std.
     np.testing.assert_allclose(W64.mean(0), np.asarray(p.mu_w), atol=0.05)
     np.testing.assert_allclose(np.cov(W64.T), np.asarray(p.Sigma_w), atol=0.03)
+
+
+def _blend_oracle(mu_o, S_o, mu_n, S_n, phi, D, e):
+    """The blend written out in trajectory space (float64): the [T*D] time-major trajectory
+    distributions of both ProMPs, E = diag(e_t) on every joint, then least squares back to w."""
+    P = np.concatenate([_psi_t(phi[t], D) for t in range(phi.shape[0])])  # Psi^T [T*D, M]
+    E = np.kron(np.diag(e), np.eye(D))
+    I = np.eye(E.shape[0])
+    m = (I - E) @ P @ mu_o + E @ P @ mu_n
+    C = np.sqrt(I - E) @ P @ S_o @ P.T @ np.sqrt(I - E) + np.sqrt(E) @ P @ S_n @ P.T @ np.sqrt(E)
+    back = np.linalg.pinv(P)
+    return back @ m, back @ C @ back.T
+
+
+def test_blend_per_timestep_matches_the_trajectory_space_oracle():
+    rng = np.random.default_rng(5)
+    T, F, D = 30, 6, 2
+    M = D * F
+    old = pm.make_promp(T, F, D, 1.0)._replace(mu_w=jnp.asarray(rng.normal(size=M), jnp.float32),
+                                              Sigma_w=jnp.asarray(_random_spd(rng, M), jnp.float32))
+    new = old._replace(mu_w=jnp.asarray(rng.normal(size=M), jnp.float32),
+                       Sigma_w=jnp.asarray(_random_spd(rng, M, 0.3), jnp.float32),
+                       Sigma_y=jnp.asarray(_random_spd(rng, D, 0.01), jnp.float32))
+    phi = np.asarray(old.phi, np.float64)
+    args = [np.asarray(x, np.float64) for x in (old.mu_w, old.Sigma_w, new.mu_w, new.Sigma_w)]
+    blend = jax.jit(pm.blend_per_timestep)
+    for e in (rng.uniform(size=T), np.zeros(T), np.ones(T), (np.arange(T) > T // 2).astype(float)):
+        got = blend(old, new, jnp.asarray(e, jnp.float32))
+        want_mu, want_S = _blend_oracle(*args, phi, D, e)
+        # pinv of the basis (cond ~1e2 here) and products of M x M matrices in float32
+        np.testing.assert_allclose(np.asarray(got.mu_w), want_mu, atol=1e-4 * np.abs(want_mu).max())
+        np.testing.assert_allclose(np.asarray(got.Sigma_w), want_S, atol=1e-4 * np.abs(want_S).max())
+        np.testing.assert_array_equal(np.asarray(got.Sigma_y), np.asarray(new.Sigma_y))
+    # the ends of the blend are the two ProMPs themselves
+    np.testing.assert_allclose(np.asarray(blend(old, new, jnp.zeros(T)).mu_w), args[0], atol=1e-4 * np.abs(args[0]).max())
+    np.testing.assert_allclose(np.asarray(blend(old, new, jnp.ones(T)).Sigma_w), args[3], atol=1e-4 * np.abs(args[3]).max())

@@ -11,6 +11,8 @@
 | reward_em | reward_em.py | the reference [6]: the same EM with delta_kt = d_k |
 | pi2 | pi2.py | PI2, per-timestep cost-to-go probabilities |
 | cmaes | cmaes.py | CMA-ES (evosax) over the weights |
+| mi_em_tempered | mi_em_tempered.py | per-timestep tempered REPS weights d_k^(e_t) in the weighted E-step |
+| mi_em_blend | mi_em_blend.py | each timestep's marginal moved towards the reference's fit by e_t |
 
 Adding a method: a module defining a `Method` subclass (name, Params, tell), and one line below.
 """
@@ -19,6 +21,8 @@ from __future__ import annotations
 from mjx_mips.methods.base import Batch, Method, Params, SearchState, apply_floor
 from mjx_mips.methods.cmaes import CMAES
 from mjx_mips.methods.mi_em import MIEM
+from mjx_mips.methods.mi_em_blend import MIEMBlend
+from mjx_mips.methods.mi_em_tempered import MIEMTempered
 from mjx_mips.methods.pi2 import PI2
 from mjx_mips.methods.reward_em import RewardEM
 from mjx_mips.validation import ConfigError
@@ -39,7 +43,7 @@ def register(cls: type[Method]) -> type[Method]:
     return cls
 
 
-for _cls in (MIEM, RewardEM, PI2, CMAES):  # the registry: one entry per method
+for _cls in (MIEM, RewardEM, PI2, CMAES, MIEMTempered, MIEMBlend):  # the registry: one entry per method
     register(_cls)
 
 

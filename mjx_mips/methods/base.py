@@ -40,7 +40,8 @@ class Batch(NamedTuple):
     W [K, M]: the sampled weights; Y [K, T, D]: the trajectories fitted (desired or executed);
     rewards [K, T]; returns [K] = sum_t rewards; valid [K] bool;
     mi_t [T]: MI between each timestep's values Y[:, t] and the returns (eq 1's MI), measured once
-    per batch by the search with the run's `MISettings`.
+    per batch by the search with the run's `MISettings`; mi_floor: what that estimator reads, in
+    expectation, for values that carry no information (`MISettings.independence_level`).
     """
 
     W: Array
@@ -49,6 +50,7 @@ class Batch(NamedTuple):
     returns: Array
     valid: Array
     mi_t: Array
+    mi_floor: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
