@@ -112,7 +112,7 @@ def bench_cpu(task, K: int, nthread: int) -> dict:
     return {"seconds": t, "steps_per_s": physics_steps(task, K) / t, "nthread": nthread}
 
 
-def bench_iteration(task, K: int, repeats: int, method: str) -> dict:
+def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True) -> dict:
     """One policy-search iteration at K as the runner runs it (rollout phase: sample, one
     simulation of the K samples plus the mean, score; update phase: MI, REPS, EM), and the same
     iteration compiled as one program."""
@@ -132,18 +132,17 @@ def bench_iteration(task, K: int, repeats: int, method: str) -> dict:
         return update(state, W, ro)
 
     _, iteration_s = timed(runner_iteration, state, key, repeats=repeats)
-    fused = backend.jit(search.iteration)
-    t0 = time.perf_counter()
-    fused_c = fused.lower(state, key).compile()
-    fused_compile_s = time.perf_counter() - t0
-    _, fused_s = timed(fused_c, state, key, repeats=repeats)
-    return {
+    out = {
         "compile_s": (first_rollout - rollout_s) + (first_update - update_s),
         "iteration_ms": 1e3 * iteration_s,
         "phases_ms": {"rollout_ms": 1e3 * rollout_s, "update_ms": 1e3 * update_s},
-        "fused_iteration_ms": 1e3 * fused_s,
-        "fused_compile_s": fused_compile_s,
     }
+    if fused:
+        t0 = time.perf_counter()
+        fused_c = backend.jit(search.iteration).lower(state, key).compile()
+        out["fused_compile_s"] = time.perf_counter() - t0
+        out["fused_iteration_ms"] = 1e3 * timed(fused_c, state, key, repeats=repeats)[1]
+    return out
 
 
 def bench_em(task, K: int, repeats: int) -> dict:
@@ -190,7 +189,7 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--chunk", type=int, default=None, help="rollout chunk size (bounds memory)")
     p.add_argument("--method", default="mi_em")
-    p.add_argument("--skip", default="", help="comma-separated parts to skip: mjx,cpu,iteration,em")
+    p.add_argument("--skip", default="", help="comma-separated parts to skip: mjx,cpu,iteration,fused,em")
     p.add_argument("--out", default="results")
     a = p.parse_args(argv)
     names = [t for t in a.tasks.split(",") if t]
@@ -233,11 +232,12 @@ def main(argv=None) -> int:
                       "peak_bytes": peak_memory_bytes()})
                 table.append((name, K, "mjx", r["steps_per_s"], ratio, r["compile_s"], 1e3 * r["seconds"]))
         if "iteration" not in skip:
-            r = bench_iteration(task, a.iter_K, a.repeats, a.method)
+            r = bench_iteration(task, a.iter_K, a.repeats, a.method, fused="fused" not in skip)
             emit({"task": name, "K": a.iter_K, "T": T, "impl": f"iteration ({a.method})", **r,
                   "peak_bytes": peak_memory_bytes()})
             table.append((name, a.iter_K, f"iteration {a.method}", None, None, r["compile_s"], r["iteration_ms"]))
-            table.append((name, a.iter_K, "  fused, one program", None, None, r["fused_compile_s"], r["fused_iteration_ms"]))
+            if "fused_iteration_ms" in r:
+                table.append((name, a.iter_K, "  fused, one program", None, None, r["fused_compile_s"], r["fused_iteration_ms"]))
         if "em" not in skip:
             r = bench_em(task, a.iter_K, a.repeats)
             emit({"task": name, "K": a.iter_K, "T": T, "impl": "em_step",

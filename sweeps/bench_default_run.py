@@ -39,9 +39,9 @@ def timed_run(args: list[str], cache: str, out: str) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="results", help="folder of benchmarks.json")
-    p.add_argument("--run", default="task=viapoint batch=4096 iterations=100", help="the run.py overrides")
+    p.add_argument("--run", nargs="*", default=["task=viapoint", "batch=4096", "iterations=100"], help="the run.py overrides")
     a = p.parse_args(argv)
-    args = a.run.split()
+    args = a.run
     records = []
     with tempfile.TemporaryDirectory() as tmp:
         cache = os.path.join(tmp, "cache")
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
             r = timed_run(args, cache, os.path.join(tmp, which))
             records.append({"task": "viapoint", "impl": f"default run, {which} cache", "K": None, "T": None,
                             "device": r["versions"]["device"], "date": time.strftime("%Y-%m-%d %H:%M"),
-                            "command": f"python sweeps/run.py {a.run}", **r})
+                            "command": f"python sweeps/run.py {' '.join(args)}", **r})
             print(f"{which} cache: {r['wall_s']:.1f} s wall (compile {r['compile_s']:.1f} s, iterations "
                   f"{r['loop_s']:.1f} s, median {r['median_iteration_ms']:.1f} ms/iteration)")
     out = pathlib.Path(a.out)

@@ -18,6 +18,12 @@ from jax import Array
 from mjx_mips.linalg import make_spd
 from mjx_mips.methods.base import Batch, Method, Params, SearchState, floor_variance
 from mjx_mips.promp import ProMP
+from mjx_mips.validation import number, setting
+
+
+@dataclasses.dataclass(frozen=True)
+class CMAESParams(Params):
+    std_init: float = setting(1.0, "initial step size, in units of the initial ProMP's std of each weight", number(positive=True))
 
 
 class CMAState(NamedTuple):
@@ -31,7 +37,7 @@ class CMAState(NamedTuple):
 @dataclasses.dataclass(frozen=True)
 class CMAES(Method):
     name: ClassVar[str] = "cmaes"
-    Params: ClassVar[type] = Params
+    Params: ClassVar[type] = CMAESParams
 
     @functools.cached_property
     def _es(self):
@@ -41,7 +47,7 @@ class CMAES(Method):
 
         with jax.ensure_compile_time_eval():
             es = CMA_ES(population_size=self.batch, solution=jnp.zeros(self.n_weights))
-            return es, es.default_params.replace(std_init=1.0, std_min=self.params.min_std)
+            return es, es.default_params.replace(std_init=self.params.std_init, std_min=self.params.min_std)
 
     def _to_promp(self, promp: ProMP, inner: CMAState) -> ProMP:
         st = inner.es_state
