@@ -71,6 +71,46 @@ def default_run_table(recs: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# The performance targets (one H100): (what, task, how to read it off the records, target, unit).
+def _mjx(recs, task, K=65536):
+    return next((r for r in recs if r["impl"] == "mjx" and r["task"] == task and r["K"] == K), None)
+
+
+def _iteration(recs, task, K=4096):
+    return next((r for r in recs if r["impl"].startswith("iteration") and r["task"] == task and r["K"] == K), None)
+
+
+def _default(recs, which):
+    return next((r for r in recs if r["impl"] == f"default run, {which} cache"), None)
+
+
+TARGETS = (
+    ("reach7 physics steps/s, K = 65536", lambda R: (_mjx(R, "reach7") or {}).get("steps_per_s"), ">= 2.5e8", ".3g"),
+    ("reach7 vs mujoco.rollout on all host threads", lambda R: (_mjx(R, "reach7") or {}).get("ratio"), ">= 100x", ".1f"),
+    ("planar 5-link (viapoint) physics steps/s, K = 65536", lambda R: (_mjx(R, "viapoint") or {}).get("steps_per_s"), ">= 4e8", ".3g"),
+    ("hole vs mujoco.rollout on all host threads", lambda R: (_mjx(R, "hole") or {}).get("ratio"), ">= 10x", ".1f"),
+    ("one iteration, reach7, K = 4096 (ms)", lambda R: (_iteration(R, "reach7") or {}).get("iteration_ms"), "<= 15", ".1f"),
+    ("one iteration, viapoint, K = 4096 (ms)", lambda R: (_iteration(R, "viapoint") or {}).get("iteration_ms"), "<= 15", ".1f"),
+    ("default run, cold cache, start to exit (s)", lambda R: (_default(R, "cold") or {}).get("wall_s"), "<= 20", ".1f"),
+    ("default run, warm cache, start to exit (s)", lambda R: (_default(R, "warm") or {}).get("wall_s"), "<= 10", ".1f"),
+)
+
+
+def targets_table(recs: list[dict]) -> str:
+    lines = ["| target | goal | measured |", "|---|---|---|"]
+    for what, read, goal, fmt in TARGETS:
+        v = read(recs)
+        lines.append(f"| {what} | {goal} | {'not measured' if v is None else format(v, fmt)} |")
+    return "\n".join(lines) + "\n"
+
+
+def _section(title: str, table: str) -> str:
+    """A section of the report, or one line saying the records hold none of it."""
+    if table.count("\n") <= 2:  # the header rows only
+        return f"\n## {title}\n\nNot measured in these records.\n"
+    return f"\n## {title}\n\n{table}"
+
+
 def plot(recs: list[dict], path: pathlib.Path) -> None:
     import matplotlib
 
@@ -114,14 +154,12 @@ def report(recs: list[dict], extra: str = "") -> str:
     )
     return (
         head
-        + "## Batched MJX rollouts against mujoco.rollout\n\n![steps/s](benchmarks.png)\n\n"
+        + "## Targets\n\n" + targets_table(recs)
+        + "\n## Batched MJX rollouts against mujoco.rollout\n\n![steps/s](benchmarks.png)\n\n"
         + rollout_table(recs)
-        + "\n## One policy-search iteration, by phase\n\n"
-        + iteration_table(recs)
-        + "\n## EM update against the printed equations in float64 NumPy\n\n"
-        + em_table(recs)
-        + "\n## The main job, start to exit (`sweeps/bench_default_run.py`)\n\n"
-        + default_run_table(recs)
+        + _section("One policy-search iteration, by phase", iteration_table(recs))
+        + _section("EM update against the printed equations in float64 NumPy", em_table(recs))
+        + _section("The main job, start to exit (`sweeps/bench_default_run.py`)", default_run_table(recs))
         + extra
     )
 
