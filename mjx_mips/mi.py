@@ -161,15 +161,21 @@ def independence_bias(n_bins: int, batch: int) -> float:
 
 
 def auto_n_bins(batch: int) -> int:
-    """round(K^(1/3)) clipped to [4, 20] and to K // 2: the plug-in MI's bias grows like n_bins^2 / K."""
-    return min(max(4, min(20, round(batch ** (1 / 3)))), batch // 2)
+    """round(K^(1/4)) clipped to [4, 16] and to K // 2 (4 up to K ~ 1000, 8 at 4096, 11 at 16384).
+
+    Measured (results/mi_estimator.md): fewer bins tell an informative timestep from an
+    uninformative one best at every K (the spread of the estimate grows with B), more bins
+    resolve strong dependencies better once K is large; K^(1/4) keeps the plug-in bias
+    (B - 1)^2 / (2K) ~ 1 / (2 sqrt K) vanishing and the bins few.
+    """
+    return min(max(4, min(16, round(batch ** 0.25))), batch // 2)
 
 
 @dataclasses.dataclass(frozen=True)
 class MISettings(Settings):
     """The MI estimator of eq 1 (`timestep_mi`), as every method and the metrics use it."""
 
-    n_bins: Union[int, str] = setting("auto", "equal-frequency bins; auto: round(K^(1/3)) in [4, 20]", integer_or_auto(2))
+    n_bins: Union[int, str] = setting("auto", "equal-frequency bins; auto: round(K^(1/4)) in [4, 16]", integer_or_auto(2))
     miller_madow: bool = setting(False, "Miller-Madow bias correction of the plug-in MI", boolean)
 
     def bins(self, batch: int) -> int:
