@@ -3,10 +3,13 @@
 The iteration is split into two pure phases, so a run can time each of them, and fused into
 one function for benchmarks and for `lax.scan` / vmap use:
 
-    rollout_phase(state, key)  -> (W [K, M], Rollout, state, evaluation)   sample + physics + rewards
-    update_phase(state, W, ro) -> (state, metrics)                          MI, then the method's tell
-    iteration(state, key)      -> (state, metrics | evaluation)             both
-    evaluate_phase(state)      -> evaluation                                the mean trajectory alone
+    rollout_phase(state, key, i) -> (W [K, M], Rollout, state, evaluation)   sample + physics + rewards
+    update_phase(state, W, ro)   -> (state, metrics)                          MI, then the method's tell
+    iteration(state, key, i)     -> (state, metrics | evaluation)             both
+    evaluate_phase(state, i)     -> evaluation                                the mean trajectory alone
+
+i is the iteration (a Python int, default 0): it picks the task in effect then,
+`task.at_iteration(i)`, which is the task itself except for tasks that change during a search.
 
 `evaluation` is the reward and success of the mean trajectory of the distribution the batch was
 sampled from (mean_traj_reward, mean_traj_success). The rollout phase simulates it as one more
@@ -138,8 +141,16 @@ def make_search(
     K, S = method.batch, n_seeds
     sharding = batch_sharding(S * K) if shard else None
     n_dev = 1 if sharding is None else sharding.mesh.size
-    rollout = make_rollout(task, chunk_size=chunk_size, sharding=sharding)
+    rollouts = {}  # one rollout per task variant in effect during the search (physics shared)
     over_seeds = (lambda f: f) if S == 1 else jax.vmap
+
+    def rollout(rows: Array, iteration: int) -> Rollout:
+        variant = task.at_iteration(iteration)
+        if variant not in rollouts:
+            rollouts[variant] = make_rollout(variant, chunk_size=chunk_size, sharding=sharding)
+        return rollouts[variant](rows)
+
+    rollouts[task.at_iteration(0)] = make_rollout(task.at_iteration(0), chunk_size=chunk_size, sharding=sharding)  # checks the MJCF now
 
     @jax.jit
     def sample(state: SearchState, key: Array):
@@ -165,9 +176,9 @@ def make_search(
         squeeze = (lambda x: x[0]) if S == 1 else (lambda x: x)
         return {"mean_traj_reward": squeeze(ro.returns), "mean_traj_success": squeeze(ro.success.astype(jnp.float32))}
 
-    def rollout_phase(state: SearchState, key: Array):
+    def rollout_phase(state: SearchState, key: Array, iteration: int = 0):
         W, rows, state = sample(state, key)
-        ro, ev = split(rollout(rows))
+        ro, ev = split(rollout(rows, iteration))
         return W, ro, state, ev
 
     def update_one(state: SearchState, W: Array, ro: Rollout):
@@ -176,11 +187,11 @@ def make_search(
         metrics = sample_metrics(ro, batch.valid, batch.mi_t) | distribution_metrics(state) | info
         return state, metrics
 
-    def evaluate_phase(state: SearchState) -> dict:
-        return evaluation(rollout(state.promp.mu_w.reshape(S, -1)))
+    def evaluate_phase(state: SearchState, iteration: int = 0) -> dict:
+        return evaluation(rollout(state.promp.mu_w.reshape(S, -1), iteration))
 
-    def iteration(state: SearchState, key: Array):
-        W, ro, state, ev = rollout_phase(state, key)
+    def iteration(state: SearchState, key: Array, iteration: int = 0):
+        W, ro, state, ev = rollout_phase(state, key, iteration)
         state, metrics = update_phase(state, W, ro)
         return state, metrics | ev
 

@@ -62,3 +62,8 @@ class TaskSpec(Protocol):
     def score(self, ee: Array, qvel: Array, penetration: Array) -> Score:
         """Rewards, target errors and success of rollouts: ee [..., T, 3] (m), qvel [..., T, nv],
         penetration [..., T] (m) -> Score."""
+
+    def at_iteration(self, iteration: int) -> "TaskSpec":
+        """The task in effect at this search iteration (hashable): the task itself, except for a
+        task whose targets change during a search (e.g. a goal that appears). The physics (model,
+        substeps, joints) must be the same for every iteration."""

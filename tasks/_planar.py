@@ -15,11 +15,12 @@ INIT_STD = 0.3  # rad, every weight: joint-space std of the trajectory ~0.2 rad
 ACCEL_WEIGHT = 1e-5  # effort ~0.01 (reward units = m) for an initial sample
 
 
-def planar_task(name: str, description: str, targets) -> "Task":
-    """A task of the planar 5-link arm with these settings; only its targets differ."""
+def planar_task(name: str, description: str, targets, cls=None, **extra) -> "Task":
+    """A task of the planar 5-link arm with these settings; only its targets differ.
+    cls: a Task subclass to build (default Task), extra: its own fields."""
     from tasks.base import Task
 
-    return Task(
+    return (cls or Task)(
         name=name,
         description=description,
         horizon=HORIZON,
@@ -32,4 +33,5 @@ def planar_task(name: str, description: str, targets) -> "Task":
         targets=tuple(targets),
         xml=XML,
         accel_weight=ACCEL_WEIGHT,
+        **extra,
     )

@@ -223,6 +223,10 @@ class Task:
             ok = ok & (jnp.max(penetration, axis=-1) <= self.max_penetration)
         return ok
 
+    def at_iteration(self, iteration: int) -> "Task":
+        """The task in effect at a search iteration (`TaskSpec.at_iteration`): this one, always."""
+        return self
+
     def score(self, ee: Array, qvel: Array, penetration: Array) -> Score:
         """Rewards, target errors and success together (`TaskSpec.score`)."""
         return Score(self.rewards(ee, qvel, penetration), self.target_errors(ee), self.success(ee, penetration))

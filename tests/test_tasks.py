@@ -236,3 +236,22 @@ def test_synthetic_init_promp_resembles_the_dataset():
     pos, _ = mean_trajectory(pm)
     Y, _ = sample_dataset(jax.random.PRNGKey(5), 4000)
     np.testing.assert_allclose(pos[:, 0], Y[..., 0].mean(0), atol=0.03)
+
+
+def test_viapoint_switch_scores_the_goal_from_its_switch_iteration_on():
+    import dataclasses as dc
+
+    from mjx_mips.methods import make_method
+    from mjx_mips.search import iteration_key, make_search
+
+    t = dc.replace(get_task("viapoint_switch"), horizon=12, switch_iteration=2)
+    goal = get_task("viapoint_goal")
+    assert t.at_iteration(1) is t and t.at_iteration(2).targets == goal.targets
+    search = make_search(t, make_method("mi_em", 8, t.n_weights))
+    state = search.init()
+    W, before, _, _ = search.rollout_phase(state, iteration_key(jax.random.PRNGKey(0), 1), 1)
+    _, after, _, _ = search.rollout_phase(state, iteration_key(jax.random.PRNGKey(0), 1), 2)
+    assert before.target_error.shape == (8, 1) and after.target_error.shape == (8, 2)
+    np.testing.assert_array_equal(before.q, after.q)  # the same samples and physics, scored twice
+    # after the switch the goal's distance counts: returns drop by exactly that distance
+    np.testing.assert_allclose(np.asarray(after.returns), np.asarray(before.returns - after.target_error[:, 1]), rtol=1e-5, atol=1e-6)

@@ -262,7 +262,7 @@ def _execute_group(exps: list[Experiment], search: Search) -> list[dict]:
     # Compile: the rollout phase's programs by a first call (its result discarded: it costs one
     # batch, and keeps every iteration's timing free of compilation), the update ahead of time.
     t0 = time.perf_counter()
-    W, ro, _, _ = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start)))
+    W, ro, _, _ = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start), start))
     update_c = jax.jit(search.update_phase).lower(state, W, ro).compile()
     compile_s = time.perf_counter() - t0
 
@@ -273,7 +273,7 @@ def _execute_group(exps: list[Experiment], search: Search) -> list[dict]:
         for i in range(start, run.iterations):
             k = iteration_keys(keys, i)
             ta = time.perf_counter()
-            W, ro, state, evaluation = jax.block_until_ready(search.rollout_phase(state, k))
+            W, ro, state, evaluation = jax.block_until_ready(search.rollout_phase(state, k, i))
             tb = time.perf_counter()
             state, metrics = jax.block_until_ready(update_c(state, W, ro))
             tc = time.perf_counter()
@@ -307,7 +307,7 @@ def _execute_group(exps: list[Experiment], search: Search) -> list[dict]:
     wall = time.perf_counter() - run_t0
     # The last update's mean: one more rollout phase (its samples unused) reuses the compiled
     # programs, where evaluate_phase alone (other shapes) would compile the simulation again.
-    final = _to_python_seeds(search.rollout_phase(state, iteration_keys(keys, run.iterations))[3], S)
+    final = _to_python_seeds(search.rollout_phase(state, iteration_keys(keys, run.iterations), run.iterations)[3], S)
     summaries = []
     for s, (e, (folder, _), r) in enumerate(zip(exps, modes, rows)):
         summary = _summary(e, r[-1], compile_s, wall) | {"n_seeds_together": S, "final_distribution": final[s]}

@@ -1,0 +1,44 @@
+"""viapoint_switch: the planar 5-link arm through a via-point; after a given iteration of the search
+a goal at the end of the movement starts to count as well.
+
+Until iteration SWITCH_ITERATION the task is `viapoint` (via-point (0.70, 0.30, 0) at record 50,
+the end free); from then on it is `viapoint_goal`'s reward, via-point and goal (0.20, 0.70, 0) at
+the last record. A search that kept exploring the end point while the end did not matter has
+samples near the new goal when it appears; one that let the end's variance collapse must widen
+it again. Success before the switch: via error <= 1 cm; after: both errors <= 1 cm. Same arm,
+horizon, timing and initial ProMP as `viapoint` (tasks/_planar.py).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from tasks import _planar as P
+from tasks import viapoint_goal
+from tasks.base import Target, Task
+
+SWITCH_ITERATION = 20
+VIA, GOAL = viapoint_goal.TASK.targets  # the same via-point and goal as viapoint_goal
+
+
+@dataclasses.dataclass(frozen=True)
+class SwitchTask(Task):
+    """A task whose targets become `targets_after` from search iteration `switch_iteration` on."""
+
+    switch_iteration: int = SWITCH_ITERATION
+    targets_after: tuple[Target, ...] = ()
+
+    def at_iteration(self, iteration: int) -> Task:
+        if iteration < self.switch_iteration:
+            return self
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(Task)}
+        return Task(**(fields | {"name": f"{self.name}@after", "targets": self.targets_after}))
+
+
+TASK = P.planar_task(
+    "viapoint_switch",
+    f"viapoint, then from iteration {SWITCH_ITERATION} on a goal at the end too (viapoint_goal's reward)",
+    targets=(VIA,),
+    cls=SwitchTask,
+    switch_iteration=SWITCH_ITERATION,
+    targets_after=(VIA, GOAL),
+)
