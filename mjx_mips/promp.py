@@ -200,13 +200,28 @@ def trajectory_covariance(promp: ProMP, include_noise: bool = True) -> tuple[Arr
     return pos, vel
 
 
+def _raise_outside(t_index, n_steps: int) -> None:
+    if not 0 <= int(t_index) < n_steps:
+        raise ValueError(f"t_index={int(t_index)}: must be in [0, {n_steps}), a timestep of the ProMP")
+
+
+def _check_t_index(t_index, n_steps: int) -> None:
+    if isinstance(t_index, jax.core.Tracer):
+        jax.debug.callback(_raise_outside, t_index, n_steps)
+    else:
+        _raise_outside(t_index, n_steps)
+
+
 def condition(promp: ProMP, t_index: int | Array, y: Array, Sigma_obs: Array) -> ProMP:
     """Condition on passing through y [D] at timestep t_index with covariance Sigma_obs [D, D].
 
     Standard Gaussian conditioning: L = Sigma_w Psi_t (Sigma_obs + Psi_t^T Sigma_w Psi_t)^-1,
     mu_w' = mu_w + L (y - Psi_t^T mu_w), Sigma_w' = Sigma_w - L Psi_t^T Sigma_w.
-    t_index may be a traced integer.
+    t_index must lie in [0, T): a ValueError says otherwise, at once for a Python integer and,
+    for a traced one, when the computation runs (a host callback raises; JAX reports it as an
+    XLA runtime error carrying the message), never a silent condition on another timestep.
     """
+    _check_t_index(t_index, promp.n_steps)
     D = promp.n_dims
     P = psi_t(promp.phi[t_index], D)  # [D, M]
     SP = promp.Sigma_w @ P.T  # [M, D]

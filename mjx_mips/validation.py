@@ -124,9 +124,9 @@ def boolean(name: str, value: Any) -> bool:
     return value
 
 
-def integer_or_auto(low: int | None = None) -> Callable:
-    """"auto" (resolved later) or an integer >= low."""
-    as_int = integer(low)
+def integer_or_auto(low: int | None = None, high: int | None = None) -> Callable:
+    """"auto" (resolved later) or an integer in [low, high)."""
+    as_int = integer(low, high)
 
     def check(name: str, value: Any):
         return value if value == "auto" else as_int(name, value)

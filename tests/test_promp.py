@@ -164,3 +164,15 @@ def test_blend_per_timestep_matches_the_trajectory_space_oracle():
     # the ends of the blend are the two ProMPs themselves
     np.testing.assert_allclose(np.asarray(blend(old, new, jnp.zeros(T)).mu_w), args[0], atol=1e-4 * np.abs(args[0]).max())
     np.testing.assert_allclose(np.asarray(blend(old, new, jnp.ones(T)).Sigma_w), args[3], atol=1e-4 * np.abs(args[3]).max())
+
+
+def test_condition_refuses_a_timestep_past_the_horizon():
+    p = pm.make_promp(11, 4, 2, 1.0)
+    y, S = jnp.zeros(2), 1e-4 * jnp.eye(2)
+    with pytest.raises(ValueError, match=r"t_index=11: must be in \[0, 11\)"):
+        pm.condition(p, 11, y, S)
+    with pytest.raises(ValueError, match=r"t_index=-1"):
+        pm.condition(p, -1, y, S)
+    with pytest.raises(Exception, match=r"t_index=150: must be in \[0, 11\)"):  # traced: raised when it runs
+        jax.block_until_ready(condition(p, jnp.asarray(150), y, S))
+    jax.block_until_ready(condition(p, jnp.asarray(10), y, S))  # the last timestep is fine

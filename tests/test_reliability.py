@@ -55,8 +55,8 @@ def test_a_batch_that_diverges_entirely_stops_the_run(tmp_path):
     with pytest.raises(RunError, match="all 8 rollouts diverged"):
         execute(exp, lambda n: make_search(task, method, exp.mi, n_seeds=n))
     folder = tmp_path / "viapoint" / "mi_em" / "seed0"
-    assert not (folder / "summary.json").exists()
-    assert (folder / "metrics.jsonl").read_text() == ""  # no NaN row was logged
+    # it failed before its first checkpoint: nothing half-written is left, no NaN row was logged
+    assert not folder.exists() and not (tmp_path / "viapoint" / "mi_em" / "seed0.partial").exists()
 
 
 def test_kill_and_resume_gives_the_uninterrupted_metrics(tmp_path):
@@ -123,3 +123,157 @@ def test_an_invalid_mjcf_file_is_a_one_line_error(tmp_path, monkeypatch):
             run_experiment(exp, tasks.get_task)
         assert "\n" not in str(e.value) and ("xml" in str(e.value).lower())
     assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- second pass (issue: no lost runs)
+# Each of these failed before the run folder got a lock, checked metrics and a staging folder.
+
+def _wait_for(path: pathlib.Path, lines: int = 0, timeout: float = 300) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if path.exists() and (lines == 0 or path.read_text().count("\n") >= lines):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{path} did not appear in {timeout} s")
+
+
+def _one_line(r, status: int, needle: str) -> None:
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == status, r.stderr[-2000:]
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_second_process_on_a_live_run_is_refused_naming_the_holder(tmp_path):
+    args = SYNTH + ["iterations=3000", "checkpoint_every=50", f"out={tmp_path}"]
+    first = start_cli(*args)
+    try:
+        owner = tmp_path / "synthetic" / "mi_em" / "seed0.owner"
+        _wait_for(owner)
+        second = run_cli(*args)
+        _one_line(second, 4, f"is being written by pid {first.pid} on ")
+        assert first.poll() is None  # the live run goes on, untouched
+    finally:
+        first.kill()
+        first.wait()
+
+
+def test_resume_refuses_metrics_that_do_not_cover_the_checkpoint_and_deletes_nothing(tmp_path):
+    ok = run_cli(*SYNTH, "iterations=30", "checkpoint_every=10", f"out={tmp_path}")
+    assert ok.returncode == 0
+    folder = tmp_path / "synthetic" / "mi_em" / "seed0"
+    (folder / "summary.json").unlink()  # as if killed after the last checkpoint
+    log = folder / "metrics.jsonl"
+    rows = log.read_text().splitlines()
+    for damage in ("\n".join(rows[:10] + [""] + rows[11:]) + "\n",   # a blank line in the middle
+                   "\n".join(rows[:10] + ["{torn"] + rows[11:]) + "\n",  # a torn line in the middle
+                   "\n".join(rows[:12]) + "\n",                      # rows 0-11 only, checkpoint at 30
+                   ""):                                              # deleted
+        log.write_text(damage)
+        r = run_cli(*SYNTH, "iterations=30", "checkpoint_every=10", f"out={tmp_path}")
+        _one_line(r, 5, "overwrite=true starts this run again")
+        assert log.read_text() == damage and (folder / "checkpoint.npz").exists()  # nothing deleted
+    log.write_text("\n".join(rows) + "\n" + rows[-1][:20])  # only the last line torn: that one is redone
+    r = run_cli(*SYNTH, "iterations=30", "checkpoint_every=10", f"out={tmp_path}")
+    assert r.returncode == 0 and [x["iteration"] for x in metrics(folder)] == list(range(30))
+
+
+def test_a_checkpoint_of_another_configuration_is_refused(tmp_path):
+    for eps, out in (("0.5", "a"), ("2.0", "b")):
+        r = run_cli(*SYNTH, "iterations=10", "checkpoint_every=5", f"method.epsilon={eps}", f"out={tmp_path / out}")
+        assert r.returncode == 0
+    a = tmp_path / "a" / "synthetic" / "mi_em" / "seed0"
+    (a / "summary.json").unlink()
+    (a / "checkpoint.npz").write_bytes((tmp_path / "b" / "synthetic" / "mi_em" / "seed0" / "checkpoint.npz").read_bytes())
+    r = run_cli(*SYNTH, "iterations=10", "checkpoint_every=5", f"out={tmp_path / 'a'}")
+    _one_line(r, 5, "was written by another configuration (method.epsilon=2.0->0.5)")
+
+
+@pytest.mark.parametrize("name, damage", [("checkpoint.npz", b"PK\x03\x04 not a zip"), ("config.yaml", b"task: [unclosed"),
+                                          ("summary.json", b'{"task": ')])
+def test_a_damaged_file_is_one_line_and_kept(tmp_path, name, damage):
+    assert run_cli(*SYNTH, "iterations=5", f"out={tmp_path}").returncode == 0
+    folder = tmp_path / "synthetic" / "mi_em" / "seed0"
+    if name == "checkpoint.npz":
+        (folder / "summary.json").unlink()  # so that the rerun tries to resume from it
+    (folder / name).write_bytes(damage)
+    r = run_cli(*SYNTH, "iterations=5", f"out={tmp_path}")
+    _one_line(r, 5, f"{name} is damaged")
+    assert (folder / name).read_bytes() == damage
+
+
+def test_a_failed_first_attempt_neither_blocks_the_retry_nor_costs_a_finished_run(tmp_path):
+    # a run killed before its first checkpoint (as an out-of-memory crash would be) leaves nothing behind
+    args = SYNTH + ["iterations=3000", "checkpoint_every=2000", f"out={tmp_path}"]
+    proc = start_cli(*args)
+    partial = tmp_path / "synthetic" / "mi_em" / "seed0.partial"
+    _wait_for(partial / "metrics.jsonl", lines=20)
+    proc.kill()
+    proc.wait()
+    retry = run_cli("task=synthetic", "progress=false", "batch=32", "iterations=4", f"out={tmp_path}")  # another configuration: allowed
+    assert retry.returncode == 0, retry.stderr
+    folder = tmp_path / "synthetic" / "mi_em" / "seed0"
+    done = metrics(folder)
+    # overwrite=true that dies before its first checkpoint: the finished run is still there
+    proc = start_cli(*SYNTH, "iterations=3000", "checkpoint_every=2000", "overwrite=true", f"out={tmp_path}")
+    _wait_for(partial / "metrics.jsonl", lines=20)
+    proc.kill()
+    proc.wait()
+    assert metrics(folder) == done and (folder / "summary.json").exists()
+
+
+def test_a_folder_conflict_is_found_before_a_multirun_starts(tmp_path):
+    other = run_cli(*SYNTH, "iterations=3", "seed=1", "method.epsilon=1.5", f"out={tmp_path}")
+    assert other.returncode == 0
+    r = run_cli("-m", *SYNTH, "iterations=3", "seed=0,1,2", f"out={tmp_path}")
+    _one_line(r, 2, "seed1 holds a run with another configuration (method.epsilon=1.5->0.5)")
+    assert not (tmp_path / "synthetic" / "mi_em" / "seed0").exists()  # nothing ran
+    r = run_cli("-m", "task=synthetic", "batch=64", "method=cmaes", "method.std_init=0.5,1.0", f"out={tmp_path / 'c'}")
+    _one_line(r, 2, "two jobs of this command write")
+
+
+@pytest.mark.parametrize("args, status, needle", [
+    (["out=${oc.env:MJX_MIPS_NO_SUCH_VARIABLE}"], 2, "MJX_MIPS_NO_SUCH_VARIABLE"),
+    (["batch=16777216"], 2, "batch=16777216: must be an integer >= 2 and < 16777216"),
+])
+def test_more_bad_input_is_one_line(tmp_path, args, status, needle):
+    _one_line(run_cli("task=synthetic", *args, timeout=120), status, needle)
+
+
+def test_an_out_that_is_a_file_is_one_line(tmp_path):
+    f = tmp_path / "results"
+    f.write_text("not a folder")
+    _one_line(run_cli(*SYNTH, f"out={f}", timeout=120), 2, "is a file, not a folder")
+
+
+def test_ctrl_c_says_how_to_resume_and_the_rerun_resumes(tmp_path):
+    args = SYNTH + ["iterations=600", "checkpoint_every=20", f"out={tmp_path}"]
+    proc = start_cli(*args)
+    folder = tmp_path / "synthetic" / "mi_em" / "seed0"
+    _wait_for(folder / "checkpoint.npz")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.decode().strip().splitlines()[-1] == "interrupted; rerun the same command to resume"
+    assert "Traceback" not in err.decode()
+    assert not (folder / "summary.json").exists(), "the run finished before it could be interrupted"
+    resumed = run_cli(*args)
+    assert resumed.returncode == 0 and "resuming at iteration" in resumed.stderr
+    assert [r["iteration"] for r in metrics(folder)] == list(range(600))
+
+
+def test_write_failures_are_one_line_and_leave_no_temp_file(tmp_path, monkeypatch):
+    from mjx_mips.experiment import store
+    from mjx_mips.experiment.cli import failure
+
+    target = tmp_path / "f.json"
+
+    def full_disk(src, dst):
+        raise OSError(28, "No space left on device", str(dst))
+
+    monkeypatch.setattr(store.os, "replace", full_disk)
+    with pytest.raises(OSError) as e:
+        store.atomic_write(target, b"{}")
+    assert list(tmp_path.iterdir()) == []  # neither the file nor its temp
+    status, message = failure(e.value, _exp(task="synthetic"))
+    assert status == 6 and message.startswith("[synthetic/mi_em/seed0] cannot write") and "No space left on device" in message

@@ -8,22 +8,35 @@ Before anything compiles, every job of the command line is composed (Hydra's com
 jobs as Hydra's basic sweeper expands them) and checked (`experiment_from_config`), and its run
 folders are checked for conflicts with results already there. A bad value prints one line
 naming it and what is allowed and exits with status 2 (debug=true shows the traceback); then
-`hydra.main` runs the jobs through whatever launcher the command line picks. Exit status: 0 all
-done, 2 bad input (nothing run), 3 a run failed (the others ran).
+`hydra.main` runs the jobs through whatever launcher the command line picks. Every failure ends
+in one line and the exit status of EXIT_STATUS.
 
 The entry point hands the task registry in (`main(..., get_task, task_names)`), so this package
 does not import `tasks/`.
 """
 from __future__ import annotations
 
+import os
+import pathlib
 import sys
 from typing import Callable, Iterable
 
 from mjx_mips.experiment.config import Experiment, experiment_from_config, register_hydra_configs
-from mjx_mips.experiment.runner import RunError, execute, seeds_to_run
+from mjx_mips.experiment.runner import RunError, check_folders, execute
 from mjx_mips.validation import ConfigError
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 0, 2, 3
+# Exit statuses of sweeps/run.py (a multirun exits with the largest of its runs').
+EXIT_STATUS = {
+    0: "every run finished (or had finished already)",
+    1: "an unexpected error (a bug: debug=true shows the traceback)",
+    2: "bad input: a setting, an override or a run folder holding another configuration; nothing ran",
+    3: "a run failed: every rollout diverged or the search distribution became non-finite (the others ran)",
+    4: "a run folder is being written by another process",
+    5: "a run folder is damaged or inconsistent (nothing was deleted; overwrite=true starts it again)",
+    6: "out of resources: a file could not be written (disk full, read-only) or the device ran out of memory",
+    130: "interrupted (Ctrl-C); rerun the same command to resume",
+}
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_RESOURCES, EXIT_INTERRUPTED = 0, 1, 2, 3, 6, 130
 
 
 def parse_overrides(argv: list[str]):
@@ -112,18 +125,28 @@ def check_keys(parsed) -> None:
                                       f"unknown key for method {m}: its keys are {', '.join(groups[f'method[{m}]'])}")
 
 
+def check_out_writable(out: str) -> None:
+    """out= is a folder this process can write into, or can be made in one. Raises ConfigError."""
+    path = pathlib.Path(out).absolute()
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError("out", out, f"{probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError("out", out, f"{probe} is not writable")
+
+
 def validate_all(argv: list[str], conf_dir: str, task_names: Iterable[str]) -> list[Experiment]:
     """Check every job of the command line and its run folders before any job runs."""
     register_hydra_configs()
     parsed = parse_overrides(argv)
     check_keys(parsed)
     names = list(task_names)
-    exps = []
-    for job in job_overrides(parsed):
-        raw, method = compose_job(conf_dir, job)
-        exp = experiment_from_config(raw, method, names)
-        seeds_to_run(exp, quiet=True)  # raises ConfigError on a folder that holds another configuration
-        exps.append(exp)
+    exps = [experiment_from_config(*compose_job(conf_dir, job), names) for job in job_overrides(parsed)]
+    for out in sorted({e.run.out for e in exps}):
+        check_out_writable(out)
+    check_folders(exps)
     return exps
 
 
@@ -153,23 +176,45 @@ def run_experiment(exp: Experiment, get_task: Callable) -> list[dict]:
     return execute(exp, make)
 
 
+def failure(e: BaseException, exp: Experiment | None = None) -> tuple[int, str]:
+    """The exit status and one-line message of an exception a run ended with."""
+    where = f"[{exp.run.task}/{exp.label}/seed{exp.run.seed}] " if exp is not None else ""
+    first = str(e).splitlines()[0] if str(e) else ""
+    if isinstance(e, ConfigError):
+        return EXIT_BAD_INPUT, f"{where}{first}"
+    if isinstance(e, RunError):
+        return e.exit_status, f"{where}{first}" if not first.startswith("[") else first
+    if isinstance(e, OSError):
+        target = f" {e.filename}" if getattr(e, "filename", None) else ""
+        return EXIT_RESOURCES, f"{where}cannot write{target}: {e.strerror or first}; finished work and the last checkpoint are kept"
+    if "RESOURCE_EXHAUSTED" in first or "out of memory" in first.lower():
+        batch = exp.run.batch if exp is not None else "?"
+        return EXIT_RESOURCES, (f"{where}out of device memory at batch={batch}: set chunk= (e.g. chunk=1024) to simulate "
+                                "fewer worlds at a time, or a smaller batch=")
+    return EXIT_INTERNAL, f"{where}unexpected {type(e).__name__}: {first} (debug=true shows the traceback)"
+
+
 def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterable[str]) -> int:
-    """Validate, then run every job through Hydra. -> exit status."""
+    """Validate, then run every job through Hydra. -> exit status (EXIT_STATUS documents them)."""
     debug = _wants_debug(argv)
     names = list(task_names)
     try:
         validate_all(argv, conf_dir, names)
-    except ConfigError as e:
+    except KeyboardInterrupt:
+        print("interrupted before any run started", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as e:  # noqa: BLE001 - every failure ends in one line
         if debug:
             raise
-        print(f"error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        status, message = failure(e)
+        print(f"error: {message}", file=sys.stderr)
+        return status
 
     import hydra
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import OmegaConf
 
-    failed: list[str] = []
+    statuses: list[int] = []
 
     @hydra.main(config_path=conf_dir, config_name="config", version_base=None)
     def hydra_entry(cfg) -> None:
@@ -177,18 +222,20 @@ def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterabl
         exp = experiment_from_config(raw, HydraConfig.get().runtime.choices["method"], names)
         try:
             run_experiment(exp, get_task)
-        except (ConfigError, RunError) as e:
+        except Exception as e:  # noqa: BLE001 - one failed run must not cost a sweep its other runs
             if debug:
                 raise
-            # One failed run must not cost an unattended sweep its other runs: report it, go on,
-            # and exit non-zero at the end.
-            print(f"error: [{exp.run.task}/{exp.label}/seed{exp.run.seed}] {e}", file=sys.stderr)
-            failed.append(str(e))
+            status, message = failure(e, exp)
+            print(f"error: {message}", file=sys.stderr)
+            statuses.append(status)
 
     saved_argv = sys.argv
     sys.argv = [saved_argv[0]] + list(argv)  # hydra.main reads the command line from sys.argv
     try:
         hydra_entry()
+    except KeyboardInterrupt:
+        print("interrupted; rerun the same command to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
     finally:
         sys.argv = saved_argv
-    return EXIT_RUN_FAILED if failed else EXIT_OK
+    return max(statuses, default=EXIT_OK)

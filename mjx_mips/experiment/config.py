@@ -33,6 +33,7 @@ from mjx_mips.validation import (
 GPU_BATCH = 4096
 CPU_BATCH = 256
 SEED_LIMIT = 2**32  # jax.random.PRNGKey keeps 32 bits of a seed: larger ones would repeat others
+BATCH_LIMIT = 2**24  # the MI histogram's float32 counts are exact up to 2^24 samples (mi.py)
 
 
 def _non_empty_path(name: str, value: Any) -> str:
@@ -54,7 +55,8 @@ class RunSettings(Settings):
     task: str = setting("viapoint", "task name (tasks/README.md)")  # checked against the registry
     seed: int = setting(0, "random seed; iteration i uses fold_in(PRNGKey(seed), i)", integer(0, SEED_LIMIT))
     n_seeds: int = setting(1, "seeds seed .. seed + n_seeds - 1 as one vmapped program, each its own run folder", integer(1))
-    batch: Union[int, str] = setting("auto", f"K rollouts per iteration; auto: {GPU_BATCH} on a GPU, {CPU_BATCH} on the CPU", integer_or_auto(2))
+    batch: Union[int, str] = setting("auto", f"K rollouts per iteration; auto: {GPU_BATCH} on a GPU, {CPU_BATCH} on the CPU",
+                                     integer_or_auto(2, BATCH_LIMIT))
     iterations: int = setting(100, "policy-search iterations", integer(1))
     fit_to: str = setting("desired", "trajectories the EM fits: desired (commanded) | executed (simulated)", choice(FIT_TARGETS))
     chunk: Optional[int] = setting(None, "simulate at most this many worlds at a time (bounds memory); null: all", optional(integer(1)))
