@@ -1,121 +1,172 @@
-"""Reproduce the paper's Fig. 1 on the `synthetic` task, plus the MI profile and a std table.
+"""The paper's Fig. 1 on the `synthetic` task: the printed method, the two per-timestep variants and
+both references, as a one-shot fit to a data set and after the sampling loop.
 
     python sweeps/figure1.py                       # -> results/figure1.png, results/figure1.md
 
-Left: the data (random trajectories with high variance around the via-point and at the end),
-their least-squares fits, the ML ProMP's mean and std band, the via-point. Right: the ProMP
-fitted by the MI-weighted EM (black) against the reference reward-weighted EM [6] (green), for
-each E-step variant. A third panel shows MI_t and eta_t = trace(Cov y_t) MI_t. The table gives
-the fitted std at the via-point and at the end for every method and variant.
+One-shot (as the paper's figure): K = 500 random trajectories with high variance around the
+via-point and at the end; every method starts from their least-squares ML ProMP and fits them
+once (`--em-iters` EM iterations) with the same REPS weights d_k (epsilon), each through its own
+`tell`. With REPS weights the reference already keeps the end-point variance there (d_k does not
+depend on the end point), so the effect can only show where repeated reweighting makes the
+reference lose it:
 
-Both methods start from the least-squares ML ProMP and run `--em-iters` EM iterations on the
-same data with the same REPS weights d_k (epsilon), so they differ only in delta_kt:
-  reference:          delta_kt = d_k
-  reference (r = d):  delta_kt proportional to R_k - min R (the paper's "r = d")
-  MI:                 delta_kt = eta_t d_k
+After the loop: `--iterations` iterations of K = `--batch` samples from the task's initial ProMP,
+`--seeds` seeds (one program per method). Reported: std of y at the via-point and at the end
+(mean and 95% CI over seeds) and their ratio to the reference [6] with REPS weights, the mean
+trajectory's via-point error, and the samples' success rate. The paper's target: end-point std
+>= 1.5x the reference's while the via-point is learned as well.
+
+A third table varies how the variants read e_t (relevance with or without the trace factor,
+debiasing, n_bins, Miller-Madow).
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import pathlib
 import sys
 import time
 
-import numpy as np
-
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from mjx_mips import em, promp as pm, reps
-from mjx_mips.methods.reward_em import reward_proportional_weights
+from mjx_mips import promp as pm
+from mjx_mips.methods import SearchState, get_method
+from mjx_mips.methods.base import Batch, floor_variance
+from mjx_mips.mi import MISettings
+from mjx_mips.search import iteration_keys, make_search, seed_keys
 from mjx_mips.task import record_at
-from tasks import synthetic
+from tasks import get_task, synthetic
+
+# (label, method, its settings): the printed method, both references, the variants
+METHODS = (
+    ("reference [6] (REPS d_k)", "reward_em", {}),
+    ("reference [6], r = d", "reward_em", {"weights": "reward"}),
+    ("MI, as printed", "mi_em", {}),
+    ("MI, weighted E-step", "mi_em", {"estep": "weighted"}),
+    ("MI blend", "mi_em_blend", {}),
+    ("MI tempered", "mi_em_tempered", {}),
+)
+# (label, method, its settings, MI settings): how the variants read e_t
+CHOICES = (
+    ("blend: MI, debiased, auto bins (default)", "mi_em_blend", {}, {}),
+    ("blend: MI, not debiased", "mi_em_blend", {"debias": False}, {}),
+    ("blend: eta (trace x MI), debiased", "mi_em_blend", {"relevance": "eta"}, {}),
+    ("blend: eta, not debiased", "mi_em_blend", {"relevance": "eta", "debias": False}, {}),
+    ("blend: MI, debiased, 8 bins", "mi_em_blend", {}, {"n_bins": 8}),
+    ("blend: MI, debiased, 16 bins", "mi_em_blend", {}, {"n_bins": 16}),
+    ("blend: MI, Miller-Madow", "mi_em_blend", {}, {"miller_madow": True}),
+    ("tempered: MI, debiased (default)", "mi_em_tempered", {}, {}),
+    ("tempered: eta, debiased", "mi_em_tempered", {"relevance": "eta"}, {}),
+)
 
 
-def fit_all(K: int, seed: int, epsilon: float, n_bins: int, em_iters: int, miller_madow: bool = False) -> dict:
-    """Data, ML fit, MI profile and every method's fitted ProMP. -> dict of arrays and ProMPs."""
+def std_profile(p: pm.ProMP) -> np.ndarray:
+    """Std of y_t under the ProMP (1-D task, Sigma_w only). -> [T] (or [S, T] for stacked ProMPs)."""
+    cov = jax.vmap(lambda q: pm.trajectory_covariance(q, include_noise=False)[0])(p) if p.mu_w.ndim == 2 else \
+        pm.trajectory_covariance(p, include_noise=False)[0][None]
+    return np.sqrt(np.asarray(cov[..., 0, 0]))
+
+
+def mean_ci(x: np.ndarray) -> tuple[float, float]:
+    from scipy import stats
+
+    x = np.asarray(x, np.float64)
+    if x.size < 2:
+        return float(x.mean()), float("nan")
+    return float(x.mean()), float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
+
+
+def one_shot(K: int, seed: int, epsilon: float, em_iters: int, mi: MISettings) -> dict:
+    """Every method's fit of one data set, from the ML ProMP, through its own tell."""
     task = synthetic.TASK
     Y, R = synthetic.sample_dataset(jax.random.PRNGKey(seed), K, task.horizon)
     phi, dphi = task.basis()
     ml = pm.fit(Y, phi, dphi)
-    d, _ = reps.reps_weights(R, epsilon)
-    mi_t, eta_t = em.mi_profile(Y, R, n_bins, miller_madow=miller_madow)
-    delta_mi = em.mi_weights(Y, R, d, n_bins, miller_madow=miller_madow)
-    T = task.horizon
-    d_r = reward_proportional_weights(R, jnp.ones(K, bool))
-    fits = {}
-    for estep in ("trajectory", "weighted"):
-        fits[f"reference [6], {estep}"] = em.em_fit(ml, Y, em.reward_weighted_delta(d, T), em_iters, estep)
-        fits[f"reference [6] r=d, {estep}"] = em.em_fit(ml, Y, em.reward_weighted_delta(d_r, T), em_iters, estep)
-        fits[f"MI (ours), {estep}"] = em.em_fit(ml, Y, delta_mi, em_iters, estep)
-    return {"Y": Y, "R": R, "ml": ml, "mi_t": mi_t, "eta_t": eta_t, "fits": fits, "phi": phi}
+    valid = jnp.ones(K, bool)
+    mi_t = mi.profile(Y, R, mask=valid)
+    batch = Batch(jnp.zeros((K, ml.mu_w.shape[0])), Y, jnp.zeros(Y.shape[:2]), R, valid, mi_t,
+                  mi.independence_level(K, Y.shape[2]))
+    fits, e_t = {}, None
+    for label, name, kw in METHODS:
+        cls = get_method(name)
+        method = cls(cls.Params(epsilon=epsilon, em_iters=em_iters, min_std=0.0, **kw), K, ml.mu_w.shape[0])
+        state, info = jax.jit(method.tell)(SearchState(ml, floor_variance(ml, 0.0)), batch)
+        fits[label] = state.promp
+    from mjx_mips.methods._relevance import relevance
+
+    e_t = relevance(get_method("mi_em_blend").Params(), batch)
+    return {"Y": Y, "ml": ml, "fits": fits, "mi_t": mi_t, "e_t": e_t, "phi": phi}
 
 
-def std_profile(p: pm.ProMP, with_noise: bool) -> np.ndarray:
-    """Std of y_t under the ProMP [T] (1-D task), with or without the observation noise Sigma_y."""
-    cov, _ = pm.trajectory_covariance(p, include_noise=with_noise)
-    return np.sqrt(np.asarray(cov[:, 0, 0]))
+def loop(name: str, kw: dict, mi_kw: dict, batch: int, iterations: int, seeds: int, epsilon: float) -> dict:
+    """`iterations` of policy search on synthetic, `seeds` seeds as one program. -> final stats [S]."""
+    task = get_task("synthetic")
+    cls = get_method(name)
+    method = cls(cls.Params(epsilon=epsilon, **kw), batch, task.n_weights)
+    search = make_search(task, method, MISettings(**mi_kw), n_seeds=seeds)
+    state, keys = search.init(), seed_keys(list(range(seeds)))
+    update = jax.jit(search.update_phase)
+    for i in range(iterations):
+        W, ro, state, _ = search.rollout_phase(state, iteration_keys(keys, i), i)
+        state, m = update(state, W, ro)
+    t_via = record_at(synthetic.VIA_PHASE, task.horizon)
+    std = std_profile(state.promp)  # [S, T]
+    mean = np.asarray(jax.vmap(lambda p: pm.mean_trajectory(p)[0])(state.promp))[..., 0]
+    return {"std": std, "std_via": std[:, t_via], "std_end": std[:, -1], "via_err": np.abs(mean[:, t_via] - synthetic.VIA),
+            "success": np.asarray(m["success_rate"])}
 
 
-def table(res: dict, t_via: int) -> str:
-    head = "| method, E-step | std at via (Sigma_w) | std at end (Sigma_w) | std at via (+Sigma_y) | std at end (+Sigma_y) | end/via (Sigma_w) | mean at via |"
-    lines = [head, "|" + "---|" * 7]
-    for name, p in [("least-squares ML (data)", res["ml"])] + list(res["fits"].items()):
-        s, sn = std_profile(p, False), std_profile(p, True)
-        mean = np.asarray(pm.mean_trajectory(p)[0][:, 0])
-        lines.append(
-            f"| {name} | {s[t_via]:.4f} | {s[-1]:.4f} | {sn[t_via]:.4f} | {sn[-1]:.4f} | {s[-1] / s[t_via]:.2f} | {mean[t_via]:.4f} |"
-        )
-    return "\n".join(lines) + "\n"
+def _cell(x) -> str:
+    m, h = mean_ci(x)
+    return f"{m:.4f}" if np.isnan(h) else f"{m:.4f} ± {h:.4f}"
 
 
-def plot(res: dict, path: pathlib.Path, t_via: int) -> None:
+def _cell_e(x) -> str:
+    m, h = mean_ci(x)
+    return f"{m:.1e}" if np.isnan(h) else f"{m:.1e} ± {h:.1e}"
+
+
+def plot(shot: dict, loops: dict, path: pathlib.Path, t_via: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    Y = np.asarray(res["Y"][..., 0])
-    T = Y.shape[1]
-    z = np.linspace(0, 1, T)
-    W = pm.least_squares_weights(res["Y"], res["phi"])
-    Yfit = np.asarray(pm.trajectories(W, res["phi"])[..., 0])
-    fig, ax = plt.subplots(1, 4, figsize=(20, 4.2))
-
-    n_show = min(60, Y.shape[0])
-    ax[0].plot(z, Y[:n_show].T, color="0.75", lw=0.5)
-    ax[0].plot(z, Yfit[:n_show].T, color="tab:blue", lw=0.4, alpha=0.5)
-    m, s = np.asarray(pm.mean_trajectory(res["ml"])[0][:, 0]), std_profile(res["ml"], True)
+    Y = np.asarray(shot["Y"][..., 0])
+    z = np.linspace(0, 1, Y.shape[1])
+    fig, ax = plt.subplots(1, 4, figsize=(21, 4.3))
+    ax[0].plot(z, Y[:60].T, color="0.75", lw=0.5)
+    m, s = np.asarray(pm.mean_trajectory(shot["ml"])[0][:, 0]), std_profile(shot["ml"])[0]
     ax[0].plot(z, m, "k", lw=1.5)
     ax[0].fill_between(z, m - s, m + s, color="k", alpha=0.15)
     ax[0].plot(z[t_via], synthetic.VIA, "o", color="red", ms=7)
-    ax[0].set_title(f"data ({Y.shape[0]} trajectories, grey) and least-squares fits (blue)")
-
-    for a, estep in zip(ax[1:3], ("trajectory", "weighted")):
-        curves = (
-            (f"reference [6] r=d, {estep}", "tab:blue", "--"),
-            (f"reference [6], {estep}", "tab:green", "-"),
-            (f"MI (ours), {estep}", "k", "-"),
-        )
-        for name, color, ls in curves:
-            p = res["fits"][name]
-            m, s = np.asarray(pm.mean_trajectory(p)[0][:, 0]), std_profile(p, True)
-            a.plot(z, m, color=color, lw=1.5, ls=ls, label=name)
-            a.plot(z, m - s, color=color, lw=0.8, ls=ls)
-            a.plot(z, m + s, color=color, lw=0.8, ls=ls)
-            a.fill_between(z, m - s, m + s, color=color, alpha=0.12)
-        a.plot(z[t_via], synthetic.VIA, "o", color="red", ms=7)
-        a.set_title(f"fitted ProMP, mean ± std, E-step = {estep}")
-        a.legend(fontsize=8, loc="lower center")
-
-    ax[3].plot(z, np.asarray(res["mi_t"]), label="MI_t (nats)")
-    eta = np.asarray(res["eta_t"])
-    ax3b = ax[3].twinx()
-    ax3b.plot(z, eta, color="tab:orange", label="eta_t = tr Cov(y_t) MI_t")
+    ax[0].set_title(f"data ({Y.shape[0]} trajectories) and their ML ProMP, mean ± std")
+    styles = {"reference [6] (REPS d_k)": ("tab:green", "-"), "reference [6], r = d": ("tab:blue", "--"),
+              "MI, as printed": ("k", ":"), "MI blend": ("tab:red", "-"), "MI tempered": ("tab:purple", "-.")}
+    for label, (color, ls) in styles.items():
+        p = shot["fits"][label]
+        m, s = np.asarray(pm.mean_trajectory(p)[0][:, 0]), std_profile(p)[0]
+        ax[1].plot(z, m, color=color, ls=ls, lw=1.3, label=label)
+        ax[1].fill_between(z, m - s, m + s, color=color, alpha=0.08)
+    ax[1].plot(z[t_via], synthetic.VIA, "o", color="red", ms=7)
+    ax[1].set_title("one-shot fit: mean ± std")
+    ax[1].legend(fontsize=7, loc="lower center")
+    for label, (color, ls) in styles.items():
+        if label in loops:
+            std = loops[label]["std"]
+            ax[2].plot(z, std.mean(0), color=color, ls=ls, lw=1.5, label=label)
+            ax[2].fill_between(z, std.min(0), std.max(0), color=color, alpha=0.12)
+    ax[2].axvline(z[t_via], color="red", lw=0.8, ls=":")
+    ax[2].set_yscale("log")
+    ax[2].set_title("after the sampling loop: std of y_t (mean, range over seeds)")
+    ax[2].legend(fontsize=7)
+    ax[3].plot(z, np.asarray(shot["mi_t"]), label="MI_t (nats), one-shot data")
+    ax[3].plot(z, np.asarray(shot["e_t"]), label="relevance e_t (debiased MI / max)")
     ax[3].axvline(z[t_via], color="red", lw=0.8, ls=":")
-    ax[3].set_title("MI between y_t and R, and eta_t")
-    ax[3].legend(loc="upper left", fontsize=8)
-    ax3b.legend(loc="upper right", fontsize=8)
+    ax[3].set_title("MI profile and relevance")
+    ax[3].legend(fontsize=8)
     for a in ax:
         a.set_xlabel("phase")
     fig.tight_layout()
@@ -125,32 +176,62 @@ def plot(res: dict, path: pathlib.Path, t_via: int) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--K", type=int, default=500, help="number of data trajectories")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--K", type=int, default=500, help="trajectories of the one-shot data set")
+    p.add_argument("--data-seed", type=int, default=1)
     p.add_argument("--epsilon", type=float, default=0.5, help="REPS KL bound")
-    p.add_argument("--n-bins", type=int, default=10)
-    p.add_argument("--em-iters", type=int, default=20)
+    p.add_argument("--em-iters", type=int, default=20, help="EM iterations of the one-shot fit")
+    p.add_argument("--batch", type=int, default=256, help="samples per iteration of the loop")
+    p.add_argument("--iterations", type=int, default=40)
+    p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--out", default="results")
     a = p.parse_args(argv)
-    if a.K < 4 or not 2 <= a.n_bins <= a.K // 2 or a.epsilon <= 0 or a.em_iters < 1:
-        print(f"error: need K >= 4, 2 <= n_bins <= K/2, epsilon > 0, em_iters >= 1 (got {vars(a)})", file=sys.stderr)
+    if a.K < 8 or a.batch < 8 or a.epsilon <= 0 or a.em_iters < 1 or a.iterations < 1 or a.seeds < 1:
+        print(f"error: need K >= 8, batch >= 8, epsilon > 0, em_iters, iterations, seeds >= 1 (got {vars(a)})", file=sys.stderr)
         return 2
+    t0 = time.time()
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    t_via = record_at(synthetic.VIA_PHASE, synthetic.TASK.horizon)
-    res = fit_all(a.K, a.seed, a.epsilon, a.n_bins, a.em_iters)
-    plot(res, out / "figure1.png", t_via)
-    mi = np.asarray(res["mi_t"])
-    cmd = "python sweeps/figure1.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    md = (
-        "# Fig. 1 of the paper, reproduced on `synthetic`\n\n"
-        f"Made by `{cmd.strip()}` on {time.strftime('%Y-%m-%d')}, device: {jax.devices()[0].device_kind} "
-        f"({jax.default_backend()}). K={a.K} trajectories, seed {a.seed}, REPS epsilon={a.epsilon}, "
-        f"n_bins={a.n_bins}, {a.em_iters} EM iterations from the least-squares ML ProMP.\n\n"
-        f"MI_t at the via-point (record {t_via}): {mi[t_via]:.3f} nats; at the end: {mi[-1]:.3f} nats; "
-        f"max {mi.max():.3f} at phase {mi.argmax() / (len(mi) - 1):.2f}.\n\n"
-        "![figure 1](figure1.png)\n\n" + table(res, t_via)
-    )
+    task = synthetic.TASK
+    t_via = record_at(synthetic.VIA_PHASE, task.horizon)
+    shot = one_shot(a.K, a.data_seed, a.epsilon, a.em_iters, MISettings())
+    loops = {label: loop(name, kw, {}, a.batch, a.iterations, a.seeds, a.epsilon) for label, name, kw in METHODS}
+    choices = {label: loop(name, kw, mi_kw, a.batch, a.iterations, a.seeds, a.epsilon) for label, name, kw, mi_kw in CHOICES}
+    plot(shot, loops, out / "figure1.png", t_via)
+
+    command = " ".join(["python sweeps/figure1.py"] + list(argv if argv is not None else sys.argv[1:]))
+    ref = shot["fits"]["reference [6] (REPS d_k)"]
+    s_ref = std_profile(ref)[0]
+    lines = [
+        "# Fig. 1 of the paper on `synthetic`: the printed method, the per-timestep variants, both references",
+        "",
+        f"Made by `{command}` on {time.strftime('%Y-%m-%d')}, {jax.devices()[0].device_kind} ({jax.default_backend()}), "
+        f"{time.time() - t0:.0f} s. REPS epsilon = {a.epsilon}; MI with `mi.n_bins=auto`; relevance e_t = debiased MI / max "
+        "(the variants' default).",
+        "",
+        "![figure 1](figure1.png)",
+        "",
+        f"## One-shot fit: K = {a.K} trajectories (data seed {a.data_seed}), {a.em_iters} EM iterations from their ML ProMP",
+        "",
+        "| method | std at via | std at end | end / via | via std / reference's | end std / reference's | mean at via |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, fit in [("least-squares ML (the data)", shot["ml"])] + list(shot["fits"].items()):
+        s = std_profile(fit)[0]
+        mean = np.asarray(pm.mean_trajectory(fit)[0][:, 0])
+        lines.append(f"| {label} | {s[t_via]:.4f} | {s[-1]:.4f} | {s[-1] / s[t_via]:.2f} | {s[t_via] / s_ref[t_via]:.2f} | "
+                     f"{s[-1] / s_ref[-1]:.2f} | {mean[t_via]:.4f} |")
+    ref_loop = loops["reference [6] (REPS d_k)"]
+    head = ["| method | std at via | std at end | end std / reference's | via error of the mean | samples' success |",
+            "|---|---|---|---|---|---|"]
+    lines += ["", f"## After the loop: {a.iterations} iterations of K = {a.batch}, {a.seeds} seeds (mean ± 95% CI)", ""] + head
+    for label, r in loops.items():
+        lines.append(f"| {label} | {_cell(r['std_via'])} | {_cell(r['std_end'])} | "
+                     f"{np.mean(r['std_end']) / np.mean(ref_loop['std_end']):.2f} | {_cell_e(r['via_err'])} | {_cell(r['success'])} |")
+    lines += ["", "## How the variants read e_t (after the same loop)", ""] + head
+    for label, r in choices.items():
+        lines.append(f"| {label} | {_cell(r['std_via'])} | {_cell(r['std_end'])} | "
+                     f"{np.mean(r['std_end']) / np.mean(ref_loop['std_end']):.2f} | {_cell_e(r['via_err'])} | {_cell(r['success'])} |")
+    md = "\n".join(lines) + "\n"
     (out / "figure1.md").write_text(md)
     print(md)
     return 0

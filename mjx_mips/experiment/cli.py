@@ -39,13 +39,31 @@ EXIT_STATUS = {
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_RESOURCES, EXIT_INTERRUPTED = 0, 1, 2, 3, 6, 130
 
 
+# Hydra's command-line flags that take a value (the next word, or after "=").
+_FLAGS_WITH_VALUE = {"--cfg", "-c", "--package", "-p", "--config-name", "-cn", "--config-path", "-cp",
+                     "--config-dir", "-cd", "--experimental-rerun", "--shell-completion", "-sc", "--info", "-i"}
+
+
+def override_words(argv: list[str]) -> list[str]:
+    """The overrides of a command line: every word but Hydra's flags and their values."""
+    words, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a.startswith("-"):
+            skip = a in _FLAGS_WITH_VALUE and a not in ("--info", "-i")
+        else:
+            words.append(a)
+    return words
+
+
 def parse_overrides(argv: list[str]):
-    """Hydra's own parse of the command line's overrides (flags starting with '-' dropped)."""
+    """Hydra's own parse of the command line's overrides (its flags left out)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
     parser, parsed = OverridesParser.create(), []
-    for arg in (a for a in argv if not a.startswith("-")):
+    for arg in override_words(argv):
         try:
             parsed += parser.parse_overrides([arg])
         except HydraException as e:
