@@ -64,6 +64,40 @@ def jit(fn: Callable, **kwargs) -> Callable:
     return jax.jit(fn, compiler_options=compiler_options(), **kwargs)
 
 
+def xla_flags_for_cpu() -> str:
+    """The CPU_COMPILER_OPTIONS as an XLA_FLAGS string for a *new* process whose own code jits MJX
+    (brax.training, say), or "" where this jaxlib does not accept them (0.11 aborts on them).
+    Decided by the probe in this process, so call it from the parent with the same jaxlib."""
+    if compiler_options() is None:
+        return ""
+    return " ".join(f"--{k}={str(v).lower()}" for k, v in CPU_COMPILER_OPTIONS.items())
+
+
+def install_device_put_replicated() -> bool:
+    """Give jax back `device_put_replicated` (removed in JAX 0.10), which brax 0.14.2's trainers
+    (PPO, SAC, APG, brax.training.pmap) still call: x -> a leading axis of len(devices), one
+    slice on each device, as pmap expects. Does nothing where jax still has it. -> True if added.
+
+    Call it before brax.training trains; it is the only change those trainers need here.
+    """
+    if hasattr(jax, "device_put_replicated"):
+        return False
+
+    def device_put_replicated(x, devices):
+        devices = list(devices)
+        mesh = jax.sharding.Mesh(np.asarray(devices), ("d",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("d"))
+
+        def put(a):
+            a = np.asarray(a) if not isinstance(a, jax.Array) else a
+            return jax.device_put(jax.numpy.broadcast_to(a, (len(devices),) + tuple(a.shape)), sharding)
+
+        return jax.tree.map(put, x)
+
+    jax.device_put_replicated = device_put_replicated
+    return True
+
+
 def mjx():
     """The `mujoco.mjx` module, imported without the two lines it prints when warp-lang is absent.
 

@@ -16,7 +16,9 @@ wrappers and trainers (e.g. PPO with episode_length = task.horizon - 1) apply.
   a_t = (qvel_t - qvel_{t-1}) / control_dt and pen_t the penetration of the contacts found in
   the last substep. Summing over steps 1 .. T-1 gives an episode reward comparable to
   `Rollout.returns` (record 0 only scores targets at phase 0).
-- done = 1 once t reaches T - 1. `state.info["t"]` counts steps (int32).
+- done = 1 once t reaches T - 1. The step t is read off the pipeline state's simulated time
+  (t = time / control_dt), so brax's AutoResetWrapper, which restores the first pipeline state
+  at done, restarts it too; `state.info["t"]` reports it (int32).
 - reset(rng): the rest posture plus uniform noise of +-reset_noise rad (default 0), at rest.
 """
 from __future__ import annotations
@@ -24,9 +26,18 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import warnings
+
 from mjx_mips import backend
 
 mjx = backend.mjx()  # before brax, which imports mujoco.mjx too
+
+# What brax 0.14.2 says on every use, about itself and its dependencies, not about this project:
+# that its System API is unmaintained, that jaxopt is, and that MJX moved contacts to Data._impl.
+for _message in (r"Brax System, piplines and environments are not actively being maintained",
+                 r"JAXopt is no longer maintained",
+                 r"Accessing `(contact|ncon)` directly from `Data` is deprecated"):
+    warnings.filterwarnings("ignore", message=_message)
 
 from brax.envs.base import PipelineEnv, State  # noqa: E402
 from brax.io import mjcf  # noqa: E402
@@ -55,6 +66,10 @@ class TaskEnv(PipelineEnv):
         self._ctrl_rest = jnp.asarray(np.asarray(task.rest, np.float32)[list(self.layout.act_dim)])
         self._qpos_adr = jnp.asarray(self.layout.qpos_adr)
 
+    def _step_of(self, ps) -> jax.Array:
+        """The step (record) index of a pipeline state: its simulated time over control_dt."""
+        return jnp.round(ps.time / self.task.control_dt).astype(jnp.int32)
+
     def _obs(self, ps, t) -> jax.Array:
         phase = jnp.asarray(t, jnp.float32)[None] / (self.task.horizon - 1)
         return jnp.concatenate([ps.qpos, ps.qvel, phase])
@@ -72,7 +87,7 @@ class TaskEnv(PipelineEnv):
         ctrl = self._ctrl_rest + self.task.action_scale * jnp.clip(action, -1.0, 1.0)
         prev = state.pipeline_state
         ps = self.pipeline_step(prev, ctrl)
-        t = state.info["t"] + 1
+        t = self._step_of(ps)
         ee = mjx.kinematics(self.sys, ps).site_xpos[self.layout.site]
         acc = (ps.qvel - prev.qvel) / self.task.control_dt
         reward = self.task.step_reward(t, ee, acc, contact_penetration(ps))
