@@ -2,56 +2,24 @@
 
     python sweeps/tabulate.py --root runs --out results/tables
 
-For each task: a Markdown table of methods with the mean and 95% confidence interval over seeds
-(Student t) of the reward at fixed iterations, the final success rate, and the iterations each
-seed needed to reach a success-rate threshold; and a PNG of learning curves with CI bands.
+For each task: a Markdown table of methods (run labels) with the mean and 95% Student-t
+confidence interval over seeds of the mean trajectory's reward at fixed iterations, the final
+success rate, and the iterations each seed needed to reach a success-rate threshold; a PNG of
+learning curves with CI bands. For a task whose targets change during the search
+(`viapoint_switch`), also the iterations each method needed after the change to reach 50% and
+100% success again. The runs are read by `mjx_mips.experiment.results.load_runs`, a DataFrame a
+notebook can use too.
 """
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import pathlib
 import sys
-from collections import defaultdict
 
 import numpy as np
 
-
-def load_runs(root: pathlib.Path) -> dict:
-    """{task: {label: {seed: [metric rows]}}} of every run folder with a metrics.jsonl under root."""
-    runs: dict = defaultdict(lambda: defaultdict(dict))
-    for metrics in sorted(root.glob("*/*/seed*/metrics.jsonl")):
-        seed_dir = metrics.parent
-        rows = [json.loads(line) for line in metrics.read_text().splitlines() if line.strip()]
-        if rows:
-            runs[seed_dir.parent.parent.name][seed_dir.parent.name][int(seed_dir.name[4:])] = rows
-    return runs
-
-
-def mean_ci(values) -> tuple[float, float]:
-    """Mean and half-width of the 95% Student-t confidence interval. n = 1 gives a NaN width."""
-    from scipy import stats  # SciPy comes with JAX; its t quantiles are exact
-
-    x = np.asarray(values, dtype=np.float64)
-    n = x.size
-    if n < 2:
-        return float(x.mean()), math.nan
-    half = stats.t.ppf(0.975, n - 1) * x.std(ddof=1) / math.sqrt(n)
-    return float(x.mean()), float(half)
-
-
-def value_at(rows: list[dict], metric: str, iteration: int) -> float:
-    """The metric at a 1-based iteration count (the last row if the run is shorter)."""
-    return rows[min(iteration, len(rows)) - 1][metric]
-
-
-def iterations_to(rows: list[dict], metric: str, threshold: float) -> int | None:
-    """First 1-based iteration at which metric >= threshold, or None if never."""
-    for r in rows:
-        if r[metric] >= threshold:
-            return r["iteration"] + 1
-    return None
+from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
 
 
 def _fmt(mean: float, half: float, digits: int = 3) -> str:
@@ -60,35 +28,53 @@ def _fmt(mean: float, half: float, digits: int = 3) -> str:
     return f"{mean:.{digits}g} ± {half:.2g}"
 
 
-def task_table(
-    by_label: dict,
-    metric: str = "mean_traj_reward",
-    at: tuple[int, ...] = (10, 25, 50),
-    success_metric: str = "success_rate",
-    threshold: float = 0.5,
-) -> str:
-    """Markdown table of one task: rows are methods (labels), cells mean ± 95% CI over seeds."""
-    n_iter = max(len(rows) for seeds in by_label.values() for rows in seeds.values())
+def _value_at(run, metric: str, iteration: int) -> float:
+    """The metric at a 1-based iteration count (the last row if the run is shorter)."""
+    rows = run.sort_values("iteration")
+    return float(rows[metric].iloc[min(iteration, len(rows)) - 1])
+
+
+def _reached(runs, metric: str, threshold: float, after: int = 0) -> str:
+    its = [iterations_to(r, metric, threshold, after) for _, r in runs]
+    got = [i for i in its if i is not None]
+    n = len(its)
+    return f"{_fmt(*mean_ci(got))} ({len(got)}/{n} seeds)" if got else f"never (0/{n})"
+
+
+def task_table(df, metric: str = "mean_traj_reward", at=(10, 25, 50), success: str = "success_rate",
+               threshold: float = 0.5) -> str:
+    """Markdown table of one task's runs (df rows of one task): rows are labels, cells mean ± 95% CI over seeds."""
+    n_iter = int(df.iteration.max()) + 1
     cols = [c for c in at if c < n_iter] + [n_iter]
-    head = (
-        ["method", "seeds"]
-        + [f"{metric} @ it {c}" for c in cols]
-        + [f"final {success_metric}", f"iterations to {success_metric} >= {threshold:g}"]
-    )
+    head = ["method", "seeds"] + [f"{metric} @ it {c}" for c in cols] + [f"final {success}", f"iterations to {success} >= {threshold:g}"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for label in sorted(by_label):
-        seeds = by_label[label]
-        runs = [seeds[s] for s in sorted(seeds)]
+    for label, g in sorted(df.groupby("label")):
+        runs = list(g.groupby("seed"))
         cells = [label, str(len(runs))]
-        cells += [_fmt(*mean_ci([value_at(r, metric, c) for r in runs])) for c in cols]
-        cells.append(_fmt(*mean_ci([r[-1][success_metric] for r in runs]), digits=2))
-        reached = [i for i in (iterations_to(r, success_metric, threshold) for r in runs) if i is not None]
-        cells.append(f"{_fmt(*mean_ci(reached))} ({len(reached)}/{len(runs)} seeds)" if reached else f"never (0/{len(runs)})")
+        cells += [_fmt(*mean_ci([_value_at(r, metric, c) for _, r in runs])) for c in cols]
+        cells.append(_fmt(*mean_ci([_value_at(r, success, n_iter) for _, r in runs]), digits=2))
+        cells.append(_reached(runs, success, threshold))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def plot_task(task: str, by_label: dict, path: pathlib.Path, metrics=("mean_reward", "mean_traj_reward", "success_rate")):
+def switch_table(df, switch: int, success: str = "success_rate") -> str:
+    """After the targets change at iteration `switch`: iterations until 50% and 100% success again."""
+    head = ["method", "seeds", f"{success} just before", f"{success} at the switch", "iterations to 50% after",
+            "iterations to 100% after", f"final {success}"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, g in sorted(df.groupby("label")):
+        runs = list(g.groupby("seed"))
+        before = [_value_at(r, success, switch) for _, r in runs]
+        at = [_value_at(r, success, switch + 1) for _, r in runs]
+        final = [float(r.sort_values("iteration")[success].iloc[-1]) for _, r in runs]
+        lines.append("| " + " | ".join([label, str(len(runs)), _fmt(*mean_ci(before), digits=2), _fmt(*mean_ci(at), digits=2),
+                                        _reached(runs, success, 0.5, switch), _reached(runs, success, 1.0, switch),
+                                        _fmt(*mean_ci(final), digits=2)]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_task(task: str, df, path: pathlib.Path, metrics=("mean_reward", "mean_traj_reward", "success_rate"), switch=None):
     """Learning curves (mean and 95% CI band over seeds) against rollouts used, one panel a metric."""
     import matplotlib
 
@@ -97,16 +83,16 @@ def plot_task(task: str, by_label: dict, path: pathlib.Path, metrics=("mean_rewa
 
     fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6))
     for ax, metric in zip(np.atleast_1d(axes), metrics):
-        for label in sorted(by_label):
-            runs = list(by_label[label].values())
-            n = min(len(r) for r in runs)
-            Y = np.array([[row[metric] for row in r[:n]] for r in runs])
-            x = np.array([row["rollouts"] for row in runs[0][:n]])
-            stats = [mean_ci(Y[:, i]) for i in range(n)]
+        for label, g in sorted(df.groupby("label")):
+            by_it = g.groupby("iteration")
+            x = by_it.rollouts.first().to_numpy()
+            stats = [mean_ci(v.to_numpy()) for _, v in by_it[metric]]
             m = np.array([s[0] for s in stats])
             h = np.nan_to_num(np.array([s[1] for s in stats]))
-            ax.plot(x, m, label=f"{label} ({len(runs)})")
+            ax.plot(x, m, label=f"{label} ({g.seed.nunique()})")
             ax.fill_between(x, m - h, m + h, alpha=0.2)
+        if switch is not None:
+            ax.axvline(df[df.iteration == switch].rollouts.min(), color="k", ls=":", lw=1)
         ax.set_xlabel("rollouts")
         ax.set_title(metric)
         ax.grid(alpha=0.3)
@@ -115,6 +101,16 @@ def plot_task(task: str, by_label: dict, path: pathlib.Path, metrics=("mean_rewa
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _switch_of(task: str):
+    """The search iteration at which a registered task's targets change, or None."""
+    try:
+        from tasks import get_task
+
+        return getattr(get_task(task), "switch_iteration", None)
+    except ValueError:
+        return None
 
 
 def main(argv=None) -> int:
@@ -127,8 +123,8 @@ def main(argv=None) -> int:
     p.add_argument("--header", default="", help="text put above every table (command, card, date)")
     a = p.parse_args(argv)
     root, out = pathlib.Path(a.root), pathlib.Path(a.out)
-    runs = load_runs(root)
-    if not runs:
+    df = load_runs(root)
+    if df.empty:
         print(f"error: no */*/seed*/metrics.jsonl under {root}", file=sys.stderr)
         return 2
     try:
@@ -136,12 +132,21 @@ def main(argv=None) -> int:
     except ValueError:
         print(f"error: --at={a.at!r}: must be comma-separated integers", file=sys.stderr)
         return 2
+    if a.metric not in df.columns:
+        print(f"error: --metric={a.metric!r}: the runs have {', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}", file=sys.stderr)
+        return 2
     out.mkdir(parents=True, exist_ok=True)
-    for task, by_label in sorted(runs.items()):
-        table = task_table(by_label, a.metric, at, threshold=a.threshold)
-        (out / f"{task}.md").write_text(f"# {task}\n\n{a.header}\n\n{table}")
-        plot_task(task, by_label, out / f"{task}.png")
-        print(f"## {task}\n{table}")
+    for task, g in sorted(df.groupby("task")):
+        table = task_table(g, a.metric, at, threshold=a.threshold)
+        switch = _switch_of(task)
+        extra = ""
+        if switch is not None:
+            extra = (f"\n## After the targets change (iteration {switch})\n\nIterations counted from the first "
+                     f"iteration scored with the new targets; 100% means every sample of a batch succeeds.\n\n"
+                     + switch_table(g, switch))
+        (out / f"{task}.md").write_text(f"# {task}\n\n{a.header}\n\n{table}{extra}")
+        plot_task(task, g, out / f"{task}.png", switch=switch)
+        print(f"## {task}\n{table}{extra}")
     return 0
 
 

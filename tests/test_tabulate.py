@@ -1,7 +1,11 @@
-"""The tabulate step turns a fixture of metrics files into the right numbers."""
+"""The tabulate step turns a fixture of metrics files into the right numbers, through the runs'
+DataFrame (mjx_mips.experiment.results)."""
 import json
 import math
 
+import yaml
+
+from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
 from sweeps import tabulate
 
 # Student-t 97.5% quantiles in closed form, independent of SciPy: for 1 degree of freedom the
@@ -18,6 +22,7 @@ def _write_run(root, task, label, seed, rewards, success):
         for i, (r, s) in enumerate(zip(rewards, success))
     ]
     (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (folder / "config.yaml").write_text(yaml.safe_dump({"task": task, "batch": 8, "method": {"name": label, "epsilon": 0.5}}))
 
 
 def _fixture(tmp_path):
@@ -26,31 +31,52 @@ def _fixture(tmp_path):
     _write_run(tmp_path, "toy", "a", 1, [0.0, 2.0, 5.0], [0.0, 0.6, 0.6])
     _write_run(tmp_path, "toy", "a", 2, [0.0, 3.0, 6.0], [0.5, 0.9, 1.0])
     _write_run(tmp_path, "toy", "b", 0, [-1.0, -1.0, -1.0], [0.0, 0.0, 0.0])
-    return tabulate.load_runs(tmp_path)
+    return load_runs(tmp_path)
 
 
-def test_load_runs_finds_every_seed(tmp_path):
-    runs = _fixture(tmp_path)
-    assert set(runs["toy"]) == {"a", "b"}
-    assert sorted(runs["toy"]["a"]) == [0, 1, 2]
+def test_load_runs_is_one_row_per_run_and_iteration(tmp_path):
+    df = _fixture(tmp_path)
+    assert len(df) == 4 * 3 and set(df.label) == {"a", "b"}
+    assert sorted(df[df.label == "a"].seed.unique()) == [0, 1, 2]
+    assert list(df.columns[:5]) == ["task", "label", "seed", "method", "iteration"]
+    assert (df["method.epsilon"] == 0.5).all() and (df.batch == 8).all()  # the settings, flattened
+    assert df[(df.label == "a") & (df.seed == 2) & (df.iteration == 1)].mean_traj_reward.item() == 3.0
 
 
 def test_mean_ci_matches_student_t():
-    mean, half = tabulate.mean_ci([1.0, 2.0, 3.0])
+    mean, half = mean_ci([1.0, 2.0, 3.0])
     assert mean == 2.0
     assert math.isclose(half, T_975_DF2 * 1.0 / math.sqrt(3), rel_tol=1e-12)
-    assert math.isnan(tabulate.mean_ci([5.0])[1])
+    assert math.isnan(mean_ci([5.0])[1])
 
 
 def test_iterations_to_threshold():
-    rows = [{"iteration": i, "success_rate": s} for i, s in enumerate([0.0, 0.4, 0.5, 0.9])]
-    assert tabulate.iterations_to(rows, "success_rate", 0.5) == 3
-    assert tabulate.iterations_to(rows, "success_rate", 0.95) is None
+    import pandas as pd
+
+    run = pd.DataFrame({"iteration": range(4), "success_rate": [0.0, 0.4, 0.5, 0.9]})
+    assert iterations_to(run, "success_rate", 0.5) == 3
+    assert iterations_to(run, "success_rate", 0.95) is None
+    assert iterations_to(run, "success_rate", 0.5, after=2) == 1  # counted from iteration 2
+    assert iterations_to(run, "success_rate", 0.1, after=1) == 1
+
+
+def test_switch_table_counts_from_the_change(tmp_path):
+    _write_run(tmp_path, "sw", "m", 0, [0.0] * 6, [1.0, 1.0, 0.0, 0.2, 0.6, 1.0])
+    _write_run(tmp_path, "sw", "m", 1, [0.0] * 6, [1.0, 1.0, 0.0, 0.0, 0.0, 0.7])
+    table = tabulate.switch_table(load_runs(tmp_path), switch=2)
+    m = [c.strip() for c in table.strip().splitlines()[2].strip("|").split("|")]
+    assert m[2] == "1 ± 0" and m[3] == "0 ± 0"  # just before: every sample succeeded; at the switch none
+    # 50% again after 3 (seed 0: iteration 4) and 4 (seed 1: iteration 5) iterations; 100% only seed 0
+    assert m[4] == f"{_mean_half([3, 4])} (2/2 seeds)" and m[5] == "4 (1/2 seeds)"
+
+
+def _mean_half(values):
+    return tabulate._fmt(*mean_ci(values))
 
 
 def test_task_table_numbers(tmp_path):
-    runs = _fixture(tmp_path)
-    table = tabulate.task_table(runs["toy"], "mean_traj_reward", at=(2,), threshold=0.5)
+    df = _fixture(tmp_path)
+    table = tabulate.task_table(df[df.task == "toy"], "mean_traj_reward", at=(2,), threshold=0.5)
     lines = table.strip().splitlines()
     assert lines[0] == (
         "| method | seeds | mean_traj_reward @ it 2 | mean_traj_reward @ it 3 | final success_rate | "
