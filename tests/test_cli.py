@@ -67,3 +67,15 @@ def test_a_multirun_is_validated_whole_before_any_job_runs():
     assert len(jobs) == 8 and {(j.run.task, j.method, j.run.seed) for j in jobs} == {
         (t, m, s) for t in ("synthetic", "viapoint") for m in ("mi_em", "pi2") for s in (0, 1)
     }
+
+
+def test_a_multirun_runs_through_hydras_joblib_launcher(tmp_path):
+    """Validation up front, the jobs launched by the plugin in its own worker processes."""
+    r = run_cli("-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "task=synthetic", "seed=0,1",
+                "batch=32", "iterations=3", "progress=false", f"out={tmp_path}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    for seed in (0, 1):
+        folder = tmp_path / "synthetic" / "mi_em" / f"seed{seed}"
+        assert [row["iteration"] for row in metrics(folder)] == [0, 1, 2] and (folder / "summary.json").exists()
+    bad = run_cli("-m", "hydra/launcher=joblib", "task=synthetic", "seed=0,-1", f"out={tmp_path / 'bad'}")
+    assert bad.returncode == 2 and bad.stderr.startswith("error: seed=-1") and not (tmp_path / "bad").exists()

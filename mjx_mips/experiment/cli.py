@@ -23,6 +23,7 @@ from typing import Callable, Iterable
 
 from mjx_mips.experiment.config import Experiment, experiment_from_config, register_hydra_configs
 from mjx_mips.experiment.runner import RunError, check_folders, execute
+from mjx_mips.experiment.store import run_dir
 from mjx_mips.validation import ConfigError
 
 # Exit statuses of sweeps/run.py (a multirun exits with the largest of its runs').
@@ -129,9 +130,9 @@ def check_keys(parsed) -> None:
         key = o.get_key_element()
         if key.startswith(("+", "~")):
             raise ConfigError(key, o.get_value_element_as_str(), "settings can be set, not added (+) or deleted (~)")
-        head, _, rest = key.partition(".")
-        if head == "hydra":
+        if key.startswith("hydra"):  # hydra.*, hydra/launcher=...: Hydra's own
             continue
+        head, _, rest = key.partition(".")
         if head not in top or (rest and head not in ("mi", "method")) or (not rest and head == "mi"):
             raise ConfigError(key, o.get_value_element_as_str(), f"unknown key: allowed keys are {', '.join(top)}")
         if head == "mi" and rest not in groups["mi"]:
@@ -217,7 +218,7 @@ def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterabl
     debug = _wants_debug(argv)
     names = list(task_names)
     try:
-        validate_all(argv, conf_dir, names)
+        exps = validate_all(argv, conf_dir, names)
     except KeyboardInterrupt:
         print("interrupted before any run started", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -256,4 +257,11 @@ def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterabl
         return EXIT_INTERRUPTED
     finally:
         sys.argv = saved_argv
+    if any(o in ("--cfg", "-c", "--help", "-h", "--hydra-help", "--info", "-i") for o in argv):
+        return EXIT_OK  # Hydra printed what was asked and ran nothing
+    # A launcher that runs jobs in other processes (joblib, submitit) reports no failure back
+    # here: a job that did not finish every one of its seeds counts as a failed run.
+    unfinished = [e for e in exps for s in range(e.run.n_seeds) if not (run_dir(e.for_seed(e.run.seed + s)) / "summary.json").exists()]
+    if unfinished and not statuses:
+        statuses.append(EXIT_RUN_FAILED)
     return max(statuses, default=EXIT_OK)
