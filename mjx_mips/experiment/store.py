@@ -216,9 +216,10 @@ def save_checkpoint(folder: pathlib.Path, state, iteration: int, identity: dict)
     atomic_write(folder / "checkpoint.npz", buf.getvalue())
 
 
-def load_checkpoint(folder: pathlib.Path, like_state, identity: dict):
+def load_checkpoint(folder: pathlib.Path, like_state, identity: dict | None):
     """The state saved by save_checkpoint, in the structure of like_state. -> (state, iteration).
-    Raises Damaged if the file does not load, holds other shapes, or belongs to another configuration."""
+    Raises Damaged if the file does not load, holds other shapes, or belongs to another
+    configuration than `identity` (None: any configuration, e.g. to look at a run)."""
     import jax
 
     path = folder / "checkpoint.npz"
@@ -226,12 +227,12 @@ def load_checkpoint(folder: pathlib.Path, like_state, identity: dict):
     try:
         with np.load(path) as z:
             iteration = int(z["iteration"])
-            saved_identity = json.loads(str(z["config"]))
+            saved_identity = json.loads(str(z["config"])) if identity is not None else None
             saved = [z[f"leaf{i}"] for i in range(len(leaves))]
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
         raise Damaged(f"{path} is damaged ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
                       "overwrite=true starts this run again") from None
-    if saved_identity != identity:
+    if identity is not None and saved_identity != identity:
         raise Damaged(f"{path} was written by another configuration ({', '.join(differences(saved_identity, identity))}); "
                       "overwrite=true starts this run again")
     for new, old in zip(saved, leaves):
