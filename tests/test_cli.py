@@ -79,3 +79,11 @@ def test_a_multirun_runs_through_hydras_joblib_launcher(tmp_path):
         assert [row["iteration"] for row in metrics(folder)] == [0, 1, 2] and (folder / "summary.json").exists()
     bad = run_cli("-m", "hydra/launcher=joblib", "task=synthetic", "seed=0,-1", f"out={tmp_path / 'bad'}")
     assert bad.returncode == 2 and bad.stderr.startswith("error: seed=-1") and not (tmp_path / "bad").exists()
+
+
+def test_a_task_whose_targets_change_runs_through_the_switch(tmp_path):
+    """viapoint_switch adds a target at iteration 20: the runs' shapes change mid-search."""
+    r = run_cli("task=viapoint_switch", "batch=16", "iterations=21", "progress=false", f"out={tmp_path}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = metrics(tmp_path / "viapoint_switch" / "mi_em" / "seed0")
+    assert [row["iteration"] for row in rows] == list(range(21))

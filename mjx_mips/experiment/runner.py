@@ -202,13 +202,15 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
     run = exps[0].run
     state = search.place(state)
 
-    # Compile: the rollout phase's programs by a first call (its result discarded: it costs one
-    # batch, and keeps every iteration's timing free of compilation), the update ahead of time.
+    # Compile by a first call of each phase (results discarded: it costs one batch and keeps every
+    # iteration's timing free of compilation). The update is jitted, not compiled ahead of time: a
+    # task whose targets change during the search (TaskSpec.at_iteration) changes its shapes.
     progress = Progress(name_of(exps[0]) + (f" +{S - 1} seeds" if S > 1 else ""), start, run.iterations, run.progress)
     try:
         t0 = time.perf_counter()
         W, ro, _, _ = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start), start))
-        update_c = jax.jit(search.update_phase).lower(state, W, ro).compile()
+        update_c = jax.jit(search.update_phase)
+        jax.block_until_ready(update_c(state, W, ro))
         compile_s = time.perf_counter() - t0
 
         run_t0 = time.perf_counter()
