@@ -63,6 +63,24 @@ def estimates(key, rho, K: int, n_bins: int, miller_madow: bool, reps: int):
     return jax.vmap(one)(jax.random.split(key, reps))
 
 
+def separation_table(stats: dict, hi: float, lo: float, auto: bool = False) -> list[str]:
+    """How well the estimator tells rho = hi from rho = lo: (mean at hi - mean at lo) / std at lo,
+    per K and B, plug-in | Miller-Madow. -> Markdown lines."""
+    lines = ["", f"## Telling rho = {hi} from rho = {lo}: (mean at {hi} - mean at {lo}) / std at {lo}, plug-in | Miller-Madow", "",
+             "| K | " + " | ".join(f"B={B}" for B in BINS) + (" | auto n_bins |" if auto else " |"),
+             "|---|" + "---|" * (len(BINS) + auto)]
+    for K in KS:
+        cells = []
+        for B in BINS:
+            if (K, B, lo, False) not in stats:
+                cells.append("-")
+                continue
+            sep = [(stats[(K, B, hi, mm)][0] - stats[(K, B, lo, mm)][0]) / stats[(K, B, lo, mm)][1] for mm in (False, True)]
+            cells.append(f"{sep[0]:.1f} \\| {sep[1]:.1f}")
+        lines.append(f"| {K} | " + " | ".join(cells) + (f" | {mi.auto_n_bins(K)} |" if auto else " |"))
+    return lines
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=200, help="independent data sets per cell")
@@ -119,28 +137,7 @@ def main(argv=None) -> int:
                 continue
             cells = [f"{stats[(K, B, r, False)][0] - cont[r]:+.4f} \\| {stats[(K, B, r, True)][0] - cont[r]:+.4f}" for r in (0.5, 0.9)]
             lines.append(f"| {K} | {B} | " + " | ".join(cells) + " |")
-    lines += ["", "## Telling rho = 0.5 from rho = 0: (mean at 0.5 - mean at 0) / std at 0, plug-in | Miller-Madow", "",
-              "| K | " + " | ".join(f"B={B}" for B in BINS) + " | auto n_bins |", "|---|" + "---|" * (len(BINS) + 1)]
-    for K in KS:
-        cells = []
-        for B in BINS:
-            if (K, B, 0.0, False) not in stats:
-                cells.append("-")
-                continue
-            sep = [(stats[(K, B, 0.5, mm)][0] - stats[(K, B, 0.0, mm)][0]) / stats[(K, B, 0.0, mm)][1] for mm in (False, True)]
-            cells.append(f"{sep[0]:.1f} \\| {sep[1]:.1f}")
-        lines.append(f"| {K} | " + " | ".join(cells) + f" | {mi.auto_n_bins(K)} |")
-    lines += ["", "## Telling rho = 0.9 from rho = 0.5: (mean at 0.9 - mean at 0.5) / std at 0.5, plug-in | Miller-Madow", "",
-              "| K | " + " | ".join(f"B={B}" for B in BINS) + " |", "|---|" + "---|" * len(BINS)]
-    for K in KS:
-        cells = []
-        for B in BINS:
-            if (K, B, 0.0, False) not in stats:
-                cells.append("-")
-                continue
-            sep = [(stats[(K, B, 0.9, mm)][0] - stats[(K, B, 0.5, mm)][0]) / stats[(K, B, 0.5, mm)][1] for mm in (False, True)]
-            cells.append(f"{sep[0]:.1f} \\| {sep[1]:.1f}")
-        lines.append(f"| {K} | " + " | ".join(cells) + " |")
+    lines += separation_table(stats, 0.5, 0.0, auto=True) + separation_table(stats, 0.9, 0.5)
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "mi_estimator.md").write_text("\n".join(lines) + "\n")

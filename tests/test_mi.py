@@ -142,3 +142,17 @@ def test_jit_and_vmap():
     batched = jax.vmap(lambda y, r, m: f(y, r, n_bins=B, mask=m))(Y, R, mask)
     loop = np.stack([np.asarray(mi.timestep_mi(Y[i], R[i], B, mask=mask[i])) for i in range(3)])
     np.testing.assert_allclose(np.asarray(batched), loop, atol=1e-6)
+
+
+def test_the_estimator_study_truths():
+    """sweeps/mi_estimator.py's exact binned MI: 0 for independent variables, rising with B towards
+    the continuous MI -log(1 - rho^2)/2 (an equal-frequency discretisation can only lose information)."""
+    import math
+
+    from sweeps.mi_estimator import binned_truth
+
+    assert abs(binned_truth(0.0, 4)) < 1e-9
+    cont = -0.5 * math.log(1 - 0.5**2)
+    b4, b8, b16 = (binned_truth(0.5, B) for B in (4, 8, 16))
+    assert 0 < b4 < b8 < b16 < cont
+    assert cont - b16 < 0.02  # close at 16 bins
