@@ -1,8 +1,11 @@
 """mjx-mips: MI-weighted EM for ProMPs, with batched MuJoCo MJX rollouts.
 
-Modules: promp (the ProMP pytree), mi (equal-frequency MI), reps (episodic REPS), em (weighted
-EM, paper and reference variants), strategies (ask/tell policy search), rollout (MJX engine),
-search (one policy-search iteration), backend (compiler options, quiet MJX import, versions).
+Numerics: promp (the ProMP pytree), mi (equal-frequency MI), reps (episodic REPS), em (weighted
+EM, paper and reference variants), oracles (the printed equations in float64). Search: task (what
+the core needs of a task), rollout (MJX engine), methods (one module per policy-search method),
+search (one iteration). Experiments: experiment (settings, run folders, the command line).
+Plumbing: backend (compiler options, quiet MJX import, versions), validation (settings), masking.
+docs/architecture.md draws the layers.
 
 Importing the package has no side effects: no environment variable or XLA flag is set.
 """

@@ -277,3 +277,15 @@ def test_write_failures_are_one_line_and_leave_no_temp_file(tmp_path, monkeypatc
     assert list(tmp_path.iterdir()) == []  # neither the file nor its temp
     status, message = failure(e.value, _exp(task="synthetic"))
     assert status == 6 and message.startswith("[synthetic/mi_em/seed0] cannot write") and "No space left on device" in message
+
+
+def test_device_out_of_memory_and_unexpected_errors_are_one_line():
+    from mjx_mips.experiment.cli import failure
+
+    exp = _exp(task="synthetic", batch=4096)
+    oom = RuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to allocate 81604378624 bytes.\nBufferAssignment ...")
+    status, message = failure(oom, exp)
+    assert status == 6 and message == ("[synthetic/mi_em/seed0] out of device memory at batch=4096: set chunk= (e.g. "
+                                       "chunk=1024) to simulate fewer worlds at a time, or a smaller batch=")
+    status, message = failure(TypeError("bad operand\nmore"), exp)
+    assert status == 1 and message == "[synthetic/mi_em/seed0] unexpected TypeError: bad operand (debug=true shows the traceback)"

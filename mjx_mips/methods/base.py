@@ -1,6 +1,6 @@
 """What every policy-search method is: params, a state pytree, and init / ask / tell (as in evosax).
 
-    method = get_method("mi_em")(MIEMParams(epsilon=0.5), batch=256, n_weights=50)
+    method = get_method("mi_em")(EMParams(epsilon=0.5), batch=256, n_weights=50)
     state = method.init(promp)                    # SearchState
     W, state = method.ask(key, state)             # W [K, M] sampled ProMP weights
     state, info = method.tell(state, batch)       # batch: Batch of the K rollouts; info: metrics
