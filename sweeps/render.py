@@ -126,14 +126,16 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=4, help="sampled trajectories drawn besides the mean")
     p.add_argument("--frames", type=int, default=6, help="stills per row of the filmstrip")
     p.add_argument("--every", type=int, default=2, help="render every n-th record")
+    p.add_argument("--size", type=int, nargs=2, default=(360, 480), metavar=("H", "W"), help="frame size in pixels")
     p.add_argument("--out", default=None, help="folder of render.gif / render.png (default: the run folder)")
     a = p.parse_args(argv)
     folder = pathlib.Path(a.run)
     if not (folder / "checkpoint.npz").is_file() or not (folder / "config.yaml").is_file():
         print(f"error: {folder}: not a run folder with a checkpoint (config.yaml, checkpoint.npz)", file=sys.stderr)
         return 2
-    if a.samples < 0 or a.frames < 1 or a.every < 1:
-        print(f"error: need --samples >= 0, --frames >= 1, --every >= 1 (got {a.samples}, {a.frames}, {a.every})", file=sys.stderr)
+    if a.samples < 0 or a.frames < 1 or a.every < 1 or min(a.size) < 16:
+        print(f"error: need --samples >= 0, --frames >= 1, --every >= 1, --size >= 16 16 "
+              f"(got {a.samples}, {a.frames}, {a.every}, {a.size})", file=sys.stderr)
         return 2
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "osmesa"
@@ -153,7 +155,7 @@ def main(argv=None) -> int:
     except (RunError, ConfigError) as e:
         print(f"error: {folder}: {e}", file=sys.stderr)
         return 2
-    rows = [render_frames(task, trajectories(task, promp, a.samples), a.every) for promp in (task.init_promp(), final)]
+    rows = [render_frames(task, trajectories(task, promp, a.samples), a.every, tuple(a.size)) for promp in (task.init_promp(), final)]
     out = pathlib.Path(a.out) if a.out else folder
     out.mkdir(parents=True, exist_ok=True)
     stem = f"{task.name}-{folder.parent.name}" if a.out else "render"
