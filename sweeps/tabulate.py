@@ -42,11 +42,13 @@ def _reached(runs, metric: str, threshold: float, after: int = 0) -> str:
 
 
 def task_table(df, metric: str = "mean_traj_reward", at=(10, 25, 50), success: str = "success_rate",
-               threshold: float = 0.5) -> str:
+               threshold: float = 0.5, mean_success: str = "mean_traj_success") -> str:
     """Markdown table of one task's runs (df rows of one task): rows are labels, cells mean ± 95% CI over seeds."""
     n_iter = int(df.iteration.max()) + 1
     cols = [c for c in at if c < n_iter] + [n_iter]
-    head = ["method", "seeds"] + [f"{metric} @ it {c}" for c in cols] + [f"final {success}", f"iterations to {success} >= {threshold:g}"]
+    with_mean = mean_success in df.columns
+    head = (["method", "seeds"] + [f"{metric} @ it {c}" for c in cols] + [f"final {success}", f"iterations to {success} >= {threshold:g}"]
+            + (["iterations until the mean trajectory succeeds"] if with_mean else []))
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label, g in sorted(df.groupby("label")):
         runs = list(g.groupby("seed"))
@@ -54,23 +56,27 @@ def task_table(df, metric: str = "mean_traj_reward", at=(10, 25, 50), success: s
         cells += [_fmt(*mean_ci([_value_at(r, metric, c) for _, r in runs])) for c in cols]
         cells.append(_fmt(*mean_ci([_value_at(r, success, n_iter) for _, r in runs]), digits=2))
         cells.append(_reached(runs, success, threshold))
+        if with_mean:
+            cells.append(_reached(runs, mean_success, 1.0))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def switch_table(df, switch: int, success: str = "success_rate") -> str:
-    """After the targets change at iteration `switch`: iterations until 50% and 100% success again."""
+def switch_table(df, switch: int, success: str = "success_rate", mean_success: str = "mean_traj_success") -> str:
+    """After the targets change at iteration `switch`: iterations until the samples reach 50% and
+    100% success again, and until the mean trajectory succeeds again."""
     head = ["method", "seeds", f"{success} just before", f"{success} at the switch", "iterations to 50% after",
-            "iterations to 100% after", f"final {success}"]
+            "iterations to 100% after", "mean trajectory: iterations to success after", f"final {success}"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label, g in sorted(df.groupby("label")):
         runs = list(g.groupby("seed"))
         before = [_value_at(r, success, switch) for _, r in runs]
         at = [_value_at(r, success, switch + 1) for _, r in runs]
         final = [float(r.sort_values("iteration")[success].iloc[-1]) for _, r in runs]
+        mean_after = _reached(runs, mean_success, 1.0, switch) if mean_success in g.columns else "-"
         lines.append("| " + " | ".join([label, str(len(runs)), _fmt(*mean_ci(before), digits=2), _fmt(*mean_ci(at), digits=2),
                                         _reached(runs, success, 0.5, switch), _reached(runs, success, 1.0, switch),
-                                        _fmt(*mean_ci(final), digits=2)]) + " |")
+                                        mean_after, _fmt(*mean_ci(final), digits=2)]) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -84,18 +84,17 @@ hydra:
     hydra:
     - hydra.mode=MULTIRUN
     task:
-    - task=synthetic,viapoint
-    - method=mi_em
-    - estep=weighted
-    - seed=0,1,2,3,4
+    - task=viapoint_switch
+    - method=mi_em,reward_em,pi2,cmaes,mi_em_blend,mi_em_tempered
+    - n_seeds=5
     - batch=256
-    - iterations=40
-    - out=/tmp/cpu_sweep/runs
+    - iterations=60
+    - out=/work/cpu_sweep/runs
     - progress=false
   job:
-    name: run
+    name: cli
     chdir: false
-    override_dirname: batch=256,estep=weighted,iterations=40,method=mi_em,out=/tmp/cpu_sweep/runs,progress=false,seed=0,1,2,3,4,task=synthetic,viapoint
+    override_dirname: batch=256,iterations=60,method=mi_em,reward_em,pi2,cmaes,mi_em_blend,mi_em_tempered,n_seeds=5,out=/work/cpu_sweep/runs,progress=false,task=viapoint_switch
     id: ???
     num: ???
     config_name: config
@@ -109,12 +108,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /work/wt_sweep2
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/sweeps/conf
+    - path: /work/wt_sweep2/sweeps/conf
       schema: file
       provider: main
     - path: ''
@@ -122,6 +121,7 @@ hydra:
       provider: schema
     output_dir: ???
     choices:
+      method: mi_em
       hydra/env: default
       hydra/callbacks: null
       hydra/job_logging: disabled
@@ -132,26 +132,26 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-task: viapoint
-method: mi_em
+task: viapoint_switch
 seed: 0
+n_seeds: 5
 batch: 256
-iterations: 40
-epsilon: 0.5
-n_bins: auto
-estep: weighted
-weights: reps
-em_iters: 1
-miller_madow: false
-min_std: 0.01
-min_obs_std: 0.001
-pi2_h: 10.0
+iterations: 60
 fit_to: desired
 chunk: null
 shard: false
-out: /tmp/cpu_sweep/runs
+out: /work/cpu_sweep/runs
 label: null
 overwrite: false
 checkpoint_every: 10
 progress: false
 debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001

@@ -1,23 +1,24 @@
 task: synthetic
-method: mi_em
 seed: 1
+n_seeds: 1
 batch: 256
 iterations: 40
-epsilon: 0.5
-n_bins: 6
-estep: weighted
-weights: reps
-em_iters: 1
-miller_madow: false
-min_std: 0.01
-min_obs_std: 0.001
-pi2_h: 10.0
 fit_to: desired
 chunk: null
 shard: false
-out: /tmp/cpu_sweep/runs
+out: /work/cpu_sweep/runs
 label: mi_em-weighted
 overwrite: false
 checkpoint_every: 10
 progress: false
 debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em
+  min_std: 0.01
+  epsilon: 0.5
+  estep: weighted
+  em_iters: 1
+  min_obs_std: 0.001

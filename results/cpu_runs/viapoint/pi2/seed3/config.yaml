@@ -1,23 +1,21 @@
 task: viapoint
-method: pi2
 seed: 3
+n_seeds: 1
 batch: 256
 iterations: 40
-epsilon: 0.5
-n_bins: 6
-estep: trajectory
-weights: reps
-em_iters: 1
-miller_madow: false
-min_std: 0.01
-min_obs_std: 0.001
-pi2_h: 10.0
 fit_to: desired
 chunk: null
 shard: false
-out: /tmp/cpu_sweep/runs
+out: /work/cpu_sweep/runs
 label: pi2
 overwrite: false
 checkpoint_every: 10
 progress: false
 debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: pi2
+  min_std: 0.01
+  h: 10.0

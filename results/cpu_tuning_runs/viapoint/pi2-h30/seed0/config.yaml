@@ -1,0 +1,21 @@
+task: viapoint
+seed: 0
+n_seeds: 1
+batch: 256
+iterations: 40
+fit_to: desired
+chunk: null
+shard: false
+out: /work/cpu_sweep/tuning
+label: pi2-h30
+overwrite: false
+checkpoint_every: 10
+progress: false
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: pi2
+  min_std: 0.01
+  h: 30.0
