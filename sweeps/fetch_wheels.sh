@@ -12,7 +12,7 @@ plat=(--platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platfo
 python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp "${plat[@]}" -d .whl \
   mujoco==4.0.1 mujoco-core==4.0.1 mujoco-studio==4.0.1 mujoco-studio-wasm==4.0.1 mujoco-mjx==3.17.0 \
   glfw pyopengl trimesh websockets brax==0.14.2 jaxopt ml-collections tensorboardx flask flask-cors \
-  hydra-core==1.3.8 'omegaconf<2.4' evosax==0.3.2 dotmap==1.3.30 filelock "$@"
+  hydra-core==1.3.8 'omegaconf<2.4' evosax==0.3.2 dotmap==1.3.30 filelock hydra-joblib-launcher==1.2.0 "$@"
 # antlr4-python3-runtime 4.9.3 (Hydra's parser) exists only as a source archive: build its wheel.
 python3 -m pip wheel -q --no-deps -w .whl antlr4-python3-runtime==4.9.3
 du -sh .whl
