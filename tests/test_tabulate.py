@@ -102,3 +102,22 @@ def test_main_writes_tables_and_plots(tmp_path):
     assert (tmp_path / "out" / "toy.md").read_text().count("| a |") == 1
     assert (tmp_path / "out" / "toy.png").stat().st_size > 1000
     assert tabulate.main(["--root", str(tmp_path / "empty"), "--out", str(tmp_path / "o2")]) == 2
+
+
+def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
+    from sweeps import compare_k
+
+    _fixture(tmp_path / "small")  # after 3 iterations a (5 ± ...) beats b (-1)
+    _write_run(tmp_path / "big", "toy", "a", 0, [0.0, -3.0], [0.0, 0.0])
+    _write_run(tmp_path / "big", "toy", "b", 0, [0.0, -2.0], [0.0, 0.0])
+    _write_run(tmp_path / "big", "toy", "c", 0, [0.0, 9.0], [0.0, 0.0])  # only in one root: not ranked
+    out = tmp_path / "k.md"
+    assert compare_k.main(["--roots", str(tmp_path / "small"), str(tmp_path / "big"), "--names", "S", "L",
+                           "--at", "1", "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "| method | S @ it 1 | S @ it 3 | L @ it 1 | L @ it 2 |" in text
+    half = T_975_DF2 / math.sqrt(3)
+    assert f"| a | 0 ± 0 (1) | 5 ± {half:.2g} (1) | 0 (1) | -3 (2) |" in text  # ties keep label order
+    assert "| b | -1 (2) | -1 (2) | 0 (2) | -2 (1) |" in text
+    assert "| c |" not in text and "not the same in every column" in text
+    assert compare_k.main(["--roots", str(tmp_path / "small"), str(tmp_path / "none")]) == 2

@@ -1,0 +1,137 @@
+"""Does the batch size change who wins? Two results roots side by side, e.g. the CPU sweep at
+K = 256 and the GPU sweep at K = 4096.
+
+    python sweeps/compare_k.py --roots results/cpu_runs results/gpu_runs --at 40 --out results/k_ranking.md
+
+Per task and method: the mean trajectory's reward (mean ± 95% CI over seeds) and its rank among
+the methods, at each root's iterations in --at (and each root's last), and whether the order of
+the methods is the same. Then the noise of the MI profile at iteration 0, where every seed samples
+the same prior, so that the spread over seeds of the profile's summaries is the estimator's and
+the sampling's alone.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+from mjx_mips.experiment.results import load_runs, mean_ci
+from mjx_mips.mi import auto_n_bins
+
+
+def value_at(run, metric: str, count: int) -> float:
+    """The metric after `count` iterations (1-based; the last row if the run is shorter)."""
+    rows = run.sort_values("iteration")
+    return float(rows[metric].iloc[min(count, len(rows)) - 1])
+
+
+def scores(df, metric: str, count: int) -> dict[str, tuple[float, float, int]]:
+    """One task's runs -> {label: (mean, 95% CI half-width, n seeds)} of the metric after `count` iterations."""
+    out = {}
+    for label, g in df.groupby("label"):
+        vals = [value_at(r, metric, count) for _, r in g.groupby("seed")]
+        out[label] = (*mean_ci(vals), len(vals))
+    return out
+
+
+def ranks(score: dict[str, tuple[float, float, int]]) -> dict[str, int]:
+    """{label: rank}, 1 = the highest mean (rewards are maximised)."""
+    order = sorted(score, key=lambda k: -score[k][0])
+    return {label: i + 1 for i, label in enumerate(order)}
+
+
+def _cell(s, r) -> str:
+    mean, half, _ = s
+    ci = "" if math.isnan(half) else f" ± {half:.2g}"
+    return f"{mean:.3g}{ci} ({r})"
+
+
+def _batch(df) -> int:
+    return int(df["batch"].iloc[0]) if "batch" in df.columns else -1
+
+
+def ranking_tables(frames: list, names: list[str], metric: str, at: tuple[int, ...]) -> str:
+    """Markdown: per task shared by the roots, one row per method, a column per (root, iteration)."""
+    tasks = sorted(set.intersection(*(set(f.task.unique()) for f in frames)))
+    lines = []
+    for task in tasks:
+        groups = [df[df.task == task] for df in frames]
+        labels = sorted(set.intersection(*(set(g.label.unique()) for g in groups)))  # ranked among these only
+        cols = []  # (header, {label: cell}, ranks)
+        for g, name in zip(groups, names):
+            g = g[g.label.isin(labels)]
+            n_iter = int(g.iteration.max()) + 1
+            for count in sorted({c for c in at if c <= n_iter} | {n_iter}):
+                sc = scores(g, metric, count)
+                rk = ranks(sc)
+                cols.append((f"{name} @ it {count}", {k: _cell(sc[k], rk[k]) for k in sc}, rk))
+        orders = [tuple(sorted(labels, key=lambda k: c[2][k])) for c in cols]
+        same = "the same in every column" if len(set(orders)) == 1 else "not the same in every column"
+        lines += [f"## {task}", "", f"{metric}, mean ± 95% CI over seeds (rank among these methods); "
+                  f"the order of the methods is {same}; best per column: "
+                  + ", ".join(f"{c[0]}: {o[0]}" for c, o in zip(cols, orders)), "",
+                  "| method | " + " | ".join(c[0] for c in cols) + " |", "|---|" + "---|" * len(cols)]
+        for label in labels:
+            lines.append(f"| {label} | " + " | ".join(c[1][label] for c in cols) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def mi_noise_table(frames: list, names: list[str], label: str = "mi_em") -> str:
+    """Markdown: spread over seeds of the MI profile's max and mean at iteration 0 (the prior), per task and root."""
+    head = "| task | root | K | n_bins | seeds | mi_max mean | mi_max sd | mi_mean mean | mi_mean sd | sd / mean (mi_mean) |"
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for task in sorted(set.intersection(*(set(f.task.unique()) for f in frames))):
+        for df, name in zip(frames, names):
+            g = df[(df.task == task) & (df.label == label) & (df.iteration == 0)]
+            if g.empty or "mi_mean" not in g.columns:
+                continue
+            bins = g["mi.n_bins"].iloc[0] if "mi.n_bins" in g.columns else "auto"
+            bins = auto_n_bins(_batch(g)) if bins == "auto" else bins
+            mx, mn = g.mi_max.to_numpy(np.float64), g.mi_mean.to_numpy(np.float64)
+            sd = lambda x: float(x.std(ddof=1)) if x.size > 1 else math.nan
+            lines.append(f"| {task} | {name} | {_batch(g)} | {bins} | {len(g)} | {mx.mean():.3g} | {sd(mx):.2g} | "
+                         f"{mn.mean():.3g} | {sd(mn):.2g} | {sd(mn) / mn.mean():.2g} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--roots", nargs="+", required=True, help="results roots that sweeps/run.py wrote (out=)")
+    p.add_argument("--names", nargs="*", help="a short name per root (default: K=<batch>)")
+    p.add_argument("--metric", default="mean_traj_reward")
+    p.add_argument("--at", default="40", help="iteration counts to compare, comma-separated (each root's last is added)")
+    p.add_argument("--out", help="write the Markdown here as well")
+    p.add_argument("--header", default="", help="text put above the tables (commands, cards, dates)")
+    a = p.parse_args(argv)
+    frames = [load_runs(r) for r in a.roots]
+    for root, df in zip(a.roots, frames):
+        if df.empty:
+            print(f"error: --roots {root}: no */*/seed*/metrics.jsonl under it", file=sys.stderr)
+            return 2
+    if a.names and len(a.names) != len(a.roots):
+        print(f"error: --names has {len(a.names)} names for {len(a.roots)} roots", file=sys.stderr)
+        return 2
+    try:
+        at = tuple(int(x) for x in a.at.split(","))
+    except ValueError:
+        print(f"error: --at={a.at!r}: must be comma-separated integers", file=sys.stderr)
+        return 2
+    names = a.names or [f"K={_batch(df)}" for df in frames]
+    text = (f"# Does K change the ranking?\n\n{a.header}\n\n" + ranking_tables(frames, names, a.metric, at)
+            + "\n## Noise of the MI profile at iteration 0 (mi_em; every seed samples the same prior)\n\n"
+            + "n_bins is the automatic choice for K, so the MI values of different K are on different scales "
+              "(at most log n_bins); the relative spread is comparable.\n\n" + mi_noise_table(frames, names))
+    print(text)
+    if a.out:
+        from mjx_mips.experiment.store import atomic_write
+
+        atomic_write(pathlib.Path(a.out), text.encode())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
