@@ -43,6 +43,19 @@ def ranks(score: dict[str, tuple[float, float, int]]) -> dict[str, int]:
     return {label: i + 1 for i, label in enumerate(order)}
 
 
+def ties_with_best(score: dict[str, tuple[float, float, int]]) -> tuple[str, list[str]]:
+    """The label of the highest mean and the other labels whose 95% CI overlaps its CI."""
+    best = max(score, key=lambda k: score[k][0])
+    low = score[best][0] - np.nan_to_num(score[best][1])
+    tied = [k for k in sorted(score) if k != best and score[k][0] + np.nan_to_num(score[k][1]) >= low]
+    return best, tied
+
+
+def _best_and_ties(score) -> str:
+    best, tied = ties_with_best(score)
+    return best + (f" ({', '.join(tied)})" if tied else "")
+
+
 def _cell(s, r) -> str:
     mean, half, _ = s
     ci = "" if math.isnan(half) else f" ± {half:.2g}"
@@ -60,7 +73,7 @@ def ranking_tables(frames: list, names: list[str], metric: str, at: tuple[int, .
     for task in tasks:
         groups = [df[df.task == task] for df in frames]
         labels = sorted(set.intersection(*(set(g.label.unique()) for g in groups)))  # ranked among these only
-        cols = []  # (header, {label: cell}, ranks)
+        cols, col_scores = [], []  # (header, {label: cell}, ranks), scores
         for g, name in zip(groups, names):
             g = g[g.label.isin(labels)]
             n_iter = int(g.iteration.max()) + 1
@@ -68,11 +81,10 @@ def ranking_tables(frames: list, names: list[str], metric: str, at: tuple[int, .
                 sc = scores(g, metric, count)
                 rk = ranks(sc)
                 cols.append((f"{name} @ it {count}", {k: _cell(sc[k], rk[k]) for k in sc}, rk))
-        orders = [tuple(sorted(labels, key=lambda k: c[2][k])) for c in cols]
-        same = "the same in every column" if len(set(orders)) == 1 else "not the same in every column"
-        lines += [f"## {task}", "", f"{metric}, mean ± 95% CI over seeds (rank among these methods); "
-                  f"the order of the methods is {same}; best per column: "
-                  + ", ".join(f"{c[0]}: {o[0]}" for c, o in zip(cols, orders)), "",
+                col_scores.append(sc)
+        lines += [f"## {task}", "", f"{metric}, mean ± 95% CI over seeds (rank among these methods). "
+                  "Best per column, with the methods whose CI overlaps the best's in brackets: "
+                  + "; ".join(f"{c[0]}: {_best_and_ties(sc)}" for c, sc in zip(cols, col_scores)) + ".", "",
                   "| method | " + " | ".join(c[0] for c in cols) + " |", "|---|" + "---|" * len(cols)]
         for label in labels:
             lines.append(f"| {label} | " + " | ".join(c[1][label] for c in cols) + " |")

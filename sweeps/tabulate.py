@@ -100,6 +100,7 @@ def plot_task(task: str, df, path: pathlib.Path, metrics=("mean_reward", "mean_t
         if switch is not None:
             ax.axvline(df[df.iteration == switch].rollouts.min(), color="k", ls=":", lw=1)
         ax.set_xlabel("rollouts")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 4))  # 4e5 rollouts would overlap
         ax.set_title(metric)
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].legend(fontsize=8)

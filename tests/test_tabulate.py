@@ -119,5 +119,7 @@ def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
     half = T_975_DF2 / math.sqrt(3)
     assert f"| a | 0 ± 0 (1) | 5 ± {half:.2g} (1) | 0 (1) | -3 (2) |" in text  # ties keep label order
     assert "| b | -1 (2) | -1 (2) | 0 (2) | -2 (1) |" in text
-    assert "| c |" not in text and "not the same in every column" in text
+    assert "| c |" not in text
+    assert "S @ it 1: a; S @ it 3: a; L @ it 1: a (b); L @ it 2: b." in text  # equal means are tied
+    assert compare_k.ties_with_best({"x": (1.0, 0.5, 3), "y": (0.6, 0.2, 3), "z": (0.2, 0.2, 3)}) == ("x", ["y"])
     assert compare_k.main(["--roots", str(tmp_path / "small"), str(tmp_path / "none")]) == 2
