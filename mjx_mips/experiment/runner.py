@@ -222,8 +222,12 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
             tc = time.perf_counter()
             timing = {"t_rollout_ms": 1e3 * (tb - ta), "t_update_ms": 1e3 * (tc - tb), "t_iter_ms": 1e3 * (tc - ta)}
             checkpoint = (i + 1) % run.checkpoint_every == 0 or i + 1 == run.iterations
-            for s, (f, m) in enumerate(zip(folders, _to_python_seeds(metrics | evaluation, S))):
-                st = state if S == 1 else jax.tree.map(lambda x: x[s], state)
+            # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
+            # slicing device arrays per seed and leaf cost ~0.2 ms a slice on the CPU and was most of
+            # the GPU sweep's ~45 ms per iteration spent outside the two phases.
+            host = jax.device_get({"metrics": metrics | evaluation, "promp": state.promp} | ({"state": state} if checkpoint else {}))
+            for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host["metrics"], S))):
+                seed_of = (lambda tree: tree) if S == 1 else (lambda tree: jax.tree.map(lambda x: x[s], tree))
                 row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
                 if row["n_diverged"] == run.batch:
                     raise RunError(
@@ -231,7 +235,7 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
                         "check the task's gains and initial weights; the last checkpoint is kept"
                     )
                 _check_finite(row, i)
-                if not all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(st.promp)):
+                if not all(np.all(np.isfinite(x)) for x in jax.tree.leaves(seed_of(host["promp"]))):
                     raise RunError(
                         f"[{name_of(f.exp)}] the search distribution of {f.exp.method} became non-finite at iteration {i}; "
                         "the last checkpoint is kept"
@@ -241,7 +245,7 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
                     log.write(json.dumps(row) + "\n")
                 rows[s].append(row)
                 if checkpoint:
-                    save_checkpoint(where[s], st, i + 1, f.exp.identity())
+                    save_checkpoint(where[s], seed_of(host["state"]), i + 1, f.exp.identity())
                     if fresh[s]:  # the first checkpoint: the run now has something to keep
                         atomic_write(where[s] / "config.yaml", yaml.safe_dump(f.exp.to_dict(), sort_keys=False).encode())
                         where[s], fresh[s] = f.promote(), False
