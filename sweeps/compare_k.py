@@ -4,8 +4,8 @@ K = 256 and the GPU sweep at K = 4096.
     python sweeps/compare_k.py --roots results/cpu_runs results/gpu_runs --at 40 --out results/k_ranking.md
 
 Per task and method: the mean trajectory's reward (mean ± 95% CI over seeds) and its rank among
-the methods, at each root's iterations in --at (and each root's last), and whether the order of
-the methods is the same. Then the noise of the MI profile at iteration 0, where every seed samples
+the methods, at each root's iterations in --at (and each root's last), and which methods tie with
+the best (95% CIs overlapping). Then the noise of the MI profile at iteration 0, where every seed samples
 the same prior, so that the spread over seeds of the profile's summaries is the estimator's and
 the sampling's alone.
 """
@@ -18,14 +18,9 @@ import sys
 
 import numpy as np
 
-from mjx_mips.experiment.results import load_runs, mean_ci
+from mjx_mips.experiment.results import load_runs, mean_ci, value_at
 from mjx_mips.mi import auto_n_bins
-
-
-def value_at(run, metric: str, count: int) -> float:
-    """The metric after `count` iterations (1-based; the last row if the run is shorter)."""
-    rows = run.sort_values("iteration")
-    return float(rows[metric].iloc[min(count, len(rows)) - 1])
+from sweeps.tabulate import known_metric, parse_at
 
 
 def scores(df, metric: str, count: int) -> dict[str, tuple[float, float, int]]:
@@ -127,10 +122,8 @@ def main(argv=None) -> int:
     if a.names and len(a.names) != len(a.roots):
         print(f"error: --names has {len(a.names)} names for {len(a.roots)} roots", file=sys.stderr)
         return 2
-    try:
-        at = tuple(int(x) for x in a.at.split(","))
-    except ValueError:
-        print(f"error: --at={a.at!r}: must be comma-separated integers", file=sys.stderr)
+    at = parse_at(a.at)
+    if at is None or not all(known_metric(df, a.metric) for df in frames):
         return 2
     names = a.names or [f"K={_batch(df)}" for df in frames]
     text = (f"# Does K change the ranking?\n\n{a.header}\n\n" + ranking_tables(frames, names, a.metric, at)

@@ -19,19 +19,13 @@ import sys
 
 import numpy as np
 
-from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
+from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci, value_at
 
 
 def _fmt(mean: float, half: float, digits: int = 3) -> str:
     if math.isnan(half):
         return f"{mean:.{digits}g}"
     return f"{mean:.{digits}g} ± {half:.2g}"
-
-
-def _value_at(run, metric: str, iteration: int) -> float:
-    """The metric at a 1-based iteration count (the last row if the run is shorter)."""
-    rows = run.sort_values("iteration")
-    return float(rows[metric].iloc[min(iteration, len(rows)) - 1])
 
 
 def _reached(runs, metric: str, threshold: float, after: int = 0) -> str:
@@ -53,8 +47,8 @@ def task_table(df, metric: str = "mean_traj_reward", at=(10, 25, 50), success: s
     for label, g in sorted(df.groupby("label")):
         runs = list(g.groupby("seed"))
         cells = [label, str(len(runs))]
-        cells += [_fmt(*mean_ci([_value_at(r, metric, c) for _, r in runs])) for c in cols]
-        cells.append(_fmt(*mean_ci([_value_at(r, success, n_iter) for _, r in runs]), digits=2))
+        cells += [_fmt(*mean_ci([value_at(r, metric, c) for _, r in runs])) for c in cols]
+        cells.append(_fmt(*mean_ci([value_at(r, success, n_iter) for _, r in runs]), digits=2))
         cells.append(_reached(runs, success, threshold))
         if with_mean:
             cells.append(_reached(runs, mean_success, 1.0))
@@ -70,8 +64,8 @@ def switch_table(df, switch: int, success: str = "success_rate", mean_success: s
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label, g in sorted(df.groupby("label")):
         runs = list(g.groupby("seed"))
-        before = [_value_at(r, success, switch) for _, r in runs]
-        at = [_value_at(r, success, switch + 1) for _, r in runs]
+        before = [value_at(r, success, switch) for _, r in runs]
+        at = [value_at(r, success, switch + 1) for _, r in runs]
         final = [float(r.sort_values("iteration")[success].iloc[-1]) for _, r in runs]
         mean_after = _reached(runs, mean_success, 1.0, switch) if mean_success in g.columns else "-"
         lines.append("| " + " | ".join([label, str(len(runs)), _fmt(*mean_ci(before), digits=2), _fmt(*mean_ci(at), digits=2),
@@ -120,6 +114,26 @@ def _switch_of(task: str):
         return None
 
 
+def parse_at(text: str) -> tuple[int, ...] | None:
+    """'10,25,50' -> (10, 25, 50); None, after the one-line error, if it is not that."""
+    try:
+        at = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        at = ()
+    if not at or min(at) < 1:
+        print(f"error: --at={text!r}: must be comma-separated iteration counts >= 1", file=sys.stderr)
+        return None
+    return at
+
+
+def known_metric(df, metric: str) -> bool:
+    """Whether the runs log `metric`; if not, the one-line error naming those they do log."""
+    if metric in df.columns:
+        return True
+    print(f"error: --metric={metric!r}: the runs have {', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}", file=sys.stderr)
+    return False
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--root", default="runs", help="results root that sweeps/run.py wrote (out=)")
@@ -134,13 +148,8 @@ def main(argv=None) -> int:
     if df.empty:
         print(f"error: no */*/seed*/metrics.jsonl under {root}", file=sys.stderr)
         return 2
-    try:
-        at = tuple(int(x) for x in a.at.split(","))
-    except ValueError:
-        print(f"error: --at={a.at!r}: must be comma-separated integers", file=sys.stderr)
-        return 2
-    if a.metric not in df.columns:
-        print(f"error: --metric={a.metric!r}: the runs have {', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}", file=sys.stderr)
+    at = parse_at(a.at)
+    if at is None or not known_metric(df, a.metric):
         return 2
     out.mkdir(parents=True, exist_ok=True)
     for task, g in sorted(df.groupby("task")):

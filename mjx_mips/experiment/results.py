@@ -7,7 +7,7 @@
 Columns: task, label, seed (from the folder), the run's settings from its config.yaml flattened
 ("method" is the method's name, "method.epsilon" its settings, "mi.n_bins" the estimator's;
 older flat config files keep their keys), then iteration, rollouts and every metric of
-metrics.jsonl. `mean_ci` and `iterations_to` are the statistics the tables use.
+metrics.jsonl. `mean_ci`, `value_at` and `iterations_to` are the statistics the tables use.
 """
 from __future__ import annotations
 
@@ -77,6 +77,12 @@ def mean_ci(values) -> tuple[float, float]:
     if n < 2:
         return float(x.mean()), math.nan
     return float(x.mean()), float(stats.t.ppf(0.975, n - 1) * x.std(ddof=1) / math.sqrt(n))
+
+
+def value_at(run: "pandas.DataFrame", metric: str, count: int) -> float:
+    """The metric after `count` iterations (1-based) of one run's rows; the last row if the run is shorter."""
+    rows = run.sort_values("iteration")
+    return float(rows[metric].iloc[min(count, len(rows)) - 1])
 
 
 def iterations_to(run: "pandas.DataFrame", metric: str, threshold: float, after: int = 0) -> int | None:

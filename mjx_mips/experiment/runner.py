@@ -223,8 +223,8 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
             timing = {"t_rollout_ms": 1e3 * (tb - ta), "t_update_ms": 1e3 * (tc - tb), "t_iter_ms": 1e3 * (tc - ta)}
             checkpoint = (i + 1) % run.checkpoint_every == 0 or i + 1 == run.iterations
             # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
-            # slicing device arrays per seed and leaf cost ~0.2 ms a slice on the CPU and was most of
-            # the GPU sweep's ~45 ms per iteration spent outside the two phases.
+            # a device slice per seed and leaf costs ~0.2 ms on the CPU, and the GPU sweep spent
+            # ~45 ms an iteration outside the two phases when it sliced that way.
             host = jax.device_get({"metrics": metrics | evaluation, "promp": state.promp} | ({"state": state} if checkpoint else {}))
             for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host["metrics"], S))):
                 seed_of = (lambda tree: tree) if S == 1 else (lambda tree: jax.tree.map(lambda x: x[s], tree))
