@@ -6,7 +6,7 @@ iterations: 100
 fit_to: desired
 chunk: null
 shard: false
-out: /tmp/pi2k
+out: /tmp/pi2k5
 label: pi2-h30
 overwrite: false
 checkpoint_every: 10
