@@ -20,7 +20,7 @@ import numpy as np
 
 from mjx_mips.experiment.results import load_runs, mean_ci, value_at
 from mjx_mips.mi import auto_n_bins
-from sweeps.tabulate import known_metric, parse_at
+from sweeps.tabulate import fmt_mean_ci, known_metric, parse_at
 
 
 def scores(df, metric: str, count: int) -> dict[str, tuple[float, float, int]]:
@@ -51,10 +51,8 @@ def _best_and_ties(score) -> str:
     return best + (f" ({', '.join(tied)})" if tied else "")
 
 
-def _cell(s, r) -> str:
-    mean, half, _ = s
-    ci = "" if math.isnan(half) else f" ± {half:.2g}"
-    return f"{mean:.3g}{ci} ({r})"
+def _shared_tasks(frames: list) -> list[str]:
+    return sorted(set.intersection(*(set(f.task.unique()) for f in frames)))
 
 
 def _batch(df) -> int:
@@ -63,26 +61,24 @@ def _batch(df) -> int:
 
 def ranking_tables(frames: list, names: list[str], metric: str, at: tuple[int, ...]) -> str:
     """Markdown: per task shared by the roots, one row per method, a column per (root, iteration)."""
-    tasks = sorted(set.intersection(*(set(f.task.unique()) for f in frames)))
     lines = []
-    for task in tasks:
+    for task in _shared_tasks(frames):
         groups = [df[df.task == task] for df in frames]
         labels = sorted(set.intersection(*(set(g.label.unique()) for g in groups)))  # ranked among these only
-        cols, col_scores = [], []  # (header, {label: cell}, ranks), scores
+        cols = []  # (header, {label: (mean, half, n)}, {label: rank})
         for g, name in zip(groups, names):
             g = g[g.label.isin(labels)]
             n_iter = int(g.iteration.max()) + 1
             for count in sorted({c for c in at if c <= n_iter} | {n_iter}):
                 sc = scores(g, metric, count)
-                rk = ranks(sc)
-                cols.append((f"{name} @ it {count}", {k: _cell(sc[k], rk[k]) for k in sc}, rk))
-                col_scores.append(sc)
+                cols.append((f"{name} @ it {count}", sc, ranks(sc)))
         lines += [f"## {task}", "", f"{metric}, mean ± 95% CI over seeds (rank among these methods). "
                   "Best per column, with the methods whose CI overlaps the best's in brackets: "
-                  + "; ".join(f"{c[0]}: {_best_and_ties(sc)}" for c, sc in zip(cols, col_scores)) + ".", "",
-                  "| method | " + " | ".join(c[0] for c in cols) + " |", "|---|" + "---|" * len(cols)]
+                  + "; ".join(f"{head}: {_best_and_ties(sc)}" for head, sc, _ in cols) + ".", "",
+                  "| method | " + " | ".join(head for head, _, _ in cols) + " |", "|---|" + "---|" * len(cols)]
         for label in labels:
-            lines.append(f"| {label} | " + " | ".join(c[1][label] for c in cols) + " |")
+            cells = [f"{fmt_mean_ci(*sc[label][:2])} ({rk[label]})" for _, sc, rk in cols]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
 
@@ -91,7 +87,7 @@ def mi_noise_table(frames: list, names: list[str], label: str = "mi_em") -> str:
     """Markdown: spread over seeds of the MI profile's max and mean at iteration 0 (the prior), per task and root."""
     head = "| task | root | K | n_bins | seeds | mi_max mean | mi_max sd | mi_mean mean | mi_mean sd | sd / mean (mi_mean) |"
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for task in sorted(set.intersection(*(set(f.task.unique()) for f in frames))):
+    for task in _shared_tasks(frames):
         for df, name in zip(frames, names):
             g = df[(df.task == task) & (df.label == label) & (df.iteration == 0)]
             if g.empty or "mi_mean" not in g.columns:

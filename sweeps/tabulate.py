@@ -22,7 +22,8 @@ import numpy as np
 from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci, value_at
 
 
-def _fmt(mean: float, half: float, digits: int = 3) -> str:
+def fmt_mean_ci(mean: float, half: float, digits: int = 3) -> str:
+    """'mean ± half' (half to 2 digits); the mean alone where there is no interval (one seed)."""
     if math.isnan(half):
         return f"{mean:.{digits}g}"
     return f"{mean:.{digits}g} ± {half:.2g}"
@@ -32,7 +33,7 @@ def _reached(runs, metric: str, threshold: float, after: int = 0) -> str:
     its = [iterations_to(r, metric, threshold, after) for _, r in runs]
     got = [i for i in its if i is not None]
     n = len(its)
-    return f"{_fmt(*mean_ci(got))} ({len(got)}/{n} seeds)" if got else f"never (0/{n})"
+    return f"{fmt_mean_ci(*mean_ci(got))} ({len(got)}/{n} seeds)" if got else f"never (0/{n})"
 
 
 def task_table(df, metric: str = "mean_traj_reward", at=(10, 25, 50), success: str = "success_rate",
@@ -47,8 +48,8 @@ def task_table(df, metric: str = "mean_traj_reward", at=(10, 25, 50), success: s
     for label, g in sorted(df.groupby("label")):
         runs = list(g.groupby("seed"))
         cells = [label, str(len(runs))]
-        cells += [_fmt(*mean_ci([value_at(r, metric, c) for _, r in runs])) for c in cols]
-        cells.append(_fmt(*mean_ci([value_at(r, success, n_iter) for _, r in runs]), digits=2))
+        cells += [fmt_mean_ci(*mean_ci([value_at(r, metric, c) for _, r in runs])) for c in cols]
+        cells.append(fmt_mean_ci(*mean_ci([value_at(r, success, n_iter) for _, r in runs]), digits=2))
         cells.append(_reached(runs, success, threshold))
         if with_mean:
             cells.append(_reached(runs, mean_success, 1.0))
@@ -68,9 +69,9 @@ def switch_table(df, switch: int, success: str = "success_rate", mean_success: s
         at = [value_at(r, success, switch + 1) for _, r in runs]
         final = [float(r.sort_values("iteration")[success].iloc[-1]) for _, r in runs]
         mean_after = _reached(runs, mean_success, 1.0, switch) if mean_success in g.columns else "-"
-        lines.append("| " + " | ".join([label, str(len(runs)), _fmt(*mean_ci(before), digits=2), _fmt(*mean_ci(at), digits=2),
+        lines.append("| " + " | ".join([label, str(len(runs)), fmt_mean_ci(*mean_ci(before), digits=2), fmt_mean_ci(*mean_ci(at), digits=2),
                                         _reached(runs, success, 0.5, switch), _reached(runs, success, 1.0, switch),
-                                        mean_after, _fmt(*mean_ci(final), digits=2)]) + " |")
+                                        mean_after, fmt_mean_ci(*mean_ci(final), digits=2)]) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -71,7 +71,7 @@ def test_switch_table_counts_from_the_change(tmp_path):
 
 
 def _mean_half(values):
-    return tabulate._fmt(*mean_ci(values))
+    return tabulate.fmt_mean_ci(*mean_ci(values))
 
 
 def test_task_table_numbers(tmp_path):

@@ -54,6 +54,11 @@ def _to_python_seeds(metrics: dict, n_seeds: int) -> list[dict]:
     return [_to_python({k: np.asarray(v)[s] for k, v in metrics.items()}) for s in range(n_seeds)]
 
 
+def _seed_of(tree, s: int, n_seeds: int):
+    """Seed s of a pytree of host arrays with a leading seed axis (the tree itself for one seed)."""
+    return tree if n_seeds == 1 else jax.tree.map(lambda x: x[s], tree)
+
+
 def _check_finite(row: dict, iteration: int) -> None:
     for k, v in row.items():
         if isinstance(v, float) and not math.isfinite(v):
@@ -225,9 +230,9 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
             # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
             # a device slice per seed and leaf costs ~0.2 ms on the CPU, and the GPU sweep spent
             # ~45 ms an iteration outside the two phases when it sliced that way.
-            host = jax.device_get({"metrics": metrics | evaluation, "promp": state.promp} | ({"state": state} if checkpoint else {}))
-            for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host["metrics"], S))):
-                seed_of = (lambda tree: tree) if S == 1 else (lambda tree: jax.tree.map(lambda x: x[s], tree))
+            host_metrics, host_state = jax.device_get((metrics | evaluation, state if checkpoint else state.promp))
+            host_promp = host_state.promp if checkpoint else host_state
+            for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host_metrics, S))):
                 row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
                 if row["n_diverged"] == run.batch:
                     raise RunError(
@@ -235,7 +240,7 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
                         "check the task's gains and initial weights; the last checkpoint is kept"
                     )
                 _check_finite(row, i)
-                if not all(np.all(np.isfinite(x)) for x in jax.tree.leaves(seed_of(host["promp"]))):
+                if not all(np.all(np.isfinite(x)) for x in jax.tree.leaves(_seed_of(host_promp, s, S))):
                     raise RunError(
                         f"[{name_of(f.exp)}] the search distribution of {f.exp.method} became non-finite at iteration {i}; "
                         "the last checkpoint is kept"
@@ -245,7 +250,7 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
                     log.write(json.dumps(row) + "\n")
                 rows[s].append(row)
                 if checkpoint:
-                    save_checkpoint(where[s], seed_of(host["state"]), i + 1, f.exp.identity())
+                    save_checkpoint(where[s], _seed_of(host_state, s, S), i + 1, f.exp.identity())
                     if fresh[s]:  # the first checkpoint: the run now has something to keep
                         atomic_write(where[s] / "config.yaml", yaml.safe_dump(f.exp.to_dict(), sort_keys=False).encode())
                         where[s], fresh[s] = f.promote(), False
