@@ -2,7 +2,8 @@
 
 The rollout engine and the search read a task only through `TaskSpec`; everything else a task
 carries (its targets, reward weights, MJCF file name, Brax settings) stays in `tasks/`.
-`tasks.base.Task` implements it; any object with these members can be searched on.
+`mjx_mips.tasks.Task` implements it; any object with these members can be searched on, and
+`mjx_mips.tasks.register` takes it.
 
 Time grid: T = horizon records at phase z_t = t / (T - 1); record 0 is the initial state. A
 quantity tied to a phase (a via-point, a target) belongs to the record `record_at(phase, T)`.
@@ -36,14 +37,19 @@ class Score(NamedTuple):
 class TaskSpec(Protocol):
     """The members of a task that mjx_mips reads.
 
-    name: for messages. horizon: T records. substeps: physics steps per control step.
+    name: registry key, for messages and run folders. description: one line for tables.
+    horizon: T records. control_dt: s between records. substeps: physics steps per control step.
+    n_weights: M, the ProMP's weights (D joints x F basis functions).
     joints: the D controlled MJCF joints, in ProMP dimension order. ee_site: the MJCF site whose
     position is the end effector. velocity_feedforward: servo control ctrl = q_des + (kv/kp) qd_des
     (else ctrl = q_des).
     """
 
     name: str
+    description: str
     horizon: int
+    control_dt: float
+    n_weights: int
     substeps: int
     joints: tuple[str, ...]
     ee_site: str
@@ -67,3 +73,9 @@ class TaskSpec(Protocol):
         """The task in effect at this search iteration (hashable): the task itself, except for a
         task whose targets change during a search (e.g. a goal that appears). The physics (model,
         substeps, joints) must be the same for every iteration."""
+
+
+def missing_members(obj: Any) -> list[str]:
+    """The TaskSpec members obj lacks (empty for a TaskSpec)."""
+    members = [m for m in TaskSpec.__annotations__] + [m for m in vars(TaskSpec) if not m.startswith("_") and callable(vars(TaskSpec)[m])]
+    return sorted(m for m in set(members) if not hasattr(obj, m))

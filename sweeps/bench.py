@@ -178,7 +178,7 @@ def _parse_ints(name: str, text: str) -> list[int]:
 
 
 def main(argv=None) -> int:
-    from tasks import get_task, task_names
+    from mjx_mips.tasks import get_task, task_names
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     physics = [n for n in task_names() if get_task(n).physics]

@@ -20,7 +20,7 @@ import numpy as np
 
 from mjx_mips.experiment.results import load_runs, mean_ci, value_at
 from mjx_mips.mi import auto_n_bins
-from sweeps.tabulate import fmt_mean_ci, known_metric, parse_at
+from mjx_mips.sweeps.tabulate import fmt_mean_ci, known_metric, parse_at
 
 
 def scores(df, metric: str, count: int) -> dict[str, tuple[float, float, int]]:

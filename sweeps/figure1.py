@@ -37,7 +37,7 @@ from mjx_mips.methods.base import Batch, floor_variance
 from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_keys, make_search, seed_keys
 from mjx_mips.task import record_at
-from tasks import get_task, synthetic
+from mjx_mips.tasks import get_task, synthetic
 
 # (label, method, its settings): the printed method, both references, the variants
 METHODS = (

@@ -141,7 +141,7 @@ def main(argv=None) -> int:
         os.environ["MUJOCO_GL"] = "osmesa"
     import yaml
 
-    from tasks import get_task
+    from mjx_mips.tasks import get_task
 
     task = get_task(yaml.safe_load((folder / "config.yaml").read_text())["task"])
     if not task.physics:

@@ -20,7 +20,7 @@ CONF_DIR = str(pathlib.Path(__file__).resolve().parent / "conf")
 
 
 def main() -> int:
-    import tasks
+    from mjx_mips import tasks
     from mjx_mips import backend
     from mjx_mips.experiment import cli
 

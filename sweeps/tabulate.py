@@ -108,7 +108,7 @@ def plot_task(task: str, df, path: pathlib.Path, metrics=("mean_reward", "mean_t
 def _switch_of(task: str):
     """The search iteration at which a registered task's targets change, or None."""
     try:
-        from tasks import get_task
+        from mjx_mips.tasks import get_task
 
         return getattr(get_task(task), "switch_iteration", None)
     except ValueError:

@@ -18,7 +18,7 @@ ACCEL_WEIGHT = 1e-5  # effort ~0.01 (reward units = m) for an initial sample
 def planar_task(name: str, description: str, targets, cls=None, **extra) -> "Task":
     """A task of the planar 5-link arm with these settings; only its targets differ.
     cls: a Task subclass to build (default Task), extra: its own fields."""
-    from tasks.base import Task
+    from .base import Task
 
     return (cls or Task)(
         name=name,

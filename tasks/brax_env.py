@@ -43,7 +43,7 @@ from brax.envs.base import PipelineEnv, State  # noqa: E402
 from brax.io import mjcf  # noqa: E402
 
 from mjx_mips.rollout import check_model, contact_penetration  # noqa: E402
-from tasks.base import Task  # noqa: E402
+from .base import Task  # noqa: E402
 
 
 class TaskEnv(PipelineEnv):

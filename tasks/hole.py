@@ -12,8 +12,8 @@ contacts), D = 5, F = 10 (M = 50). Initial ProMP: mean constant at the rest post
 depth of the arm into the walls, m) - effort 1e-5 * ||qdd||^2 * dt. Success: goal error
 <= 1 cm and max_t pen_t <= 1 mm.
 """
-from tasks import _planar as P
-from tasks.base import Target, Task
+from . import _planar as P
+from .base import Target, Task
 
 TASK = Task(
     name="hole",

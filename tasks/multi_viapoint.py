@@ -5,8 +5,8 @@ term). Via-points (0.80, 0.35), (0.55, 0.10), (0.30, 0.45) m, scored at records 
 The end position is free. Reward: minus the summed distances (m) - effort. Success: all three
 errors <= 1 cm.
 """
-from tasks import _planar as P
-from tasks.base import Target
+from . import _planar as P
+from .base import Target
 
 TASK = P.planar_task(
     "multi_viapoint",

@@ -8,7 +8,7 @@ term 1e-5 * ||qdd||^2 * dt per record. Success: both errors <= 1 cm.
 """
 import math
 
-from tasks.base import Target, Task
+from .base import Target, Task
 
 TASK = Task(
     name="reach7",

@@ -31,7 +31,7 @@ from jax import Array
 
 from mjx_mips.promp import ProMP, fit
 from mjx_mips.task import record_at
-from tasks.base import Target, Task
+from .base import Target, Task
 
 VIA = 1.2
 VIA_PHASE = 0.5

@@ -5,8 +5,8 @@ T = 100 records at control_dt = 0.02 s (1.98 s), 2 physics substeps (0.01 s), D 
 std 0.3 rad. Reward: -||ee - (0.70, 0.30, 0)|| (m) at record 50 (phase 0.5) minus the effort
 term 1e-5 * ||qdd||^2 * dt per record. The end position is free. Success: via error <= 1 cm.
 """
-from tasks import _planar as P
-from tasks.base import Target
+from . import _planar as P
+from .base import Target
 
 TASK = P.planar_task(
     "viapoint",

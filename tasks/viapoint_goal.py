@@ -4,8 +4,8 @@ As `viapoint` (T = 100, dt = 0.02 s, 2 substeps, D = 5, F = 10, same initial Pro
 term), plus a goal (0.20, 0.70, 0) scored at the last record. Reward: -||ee_50 - via||
 - ||ee_99 - goal|| (m) - effort. Success: both errors <= 1 cm.
 """
-from tasks import _planar as P
-from tasks.base import Target
+from . import _planar as P
+from .base import Target
 
 TASK = P.planar_task(
     "viapoint_goal",

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from tasks import _planar as P
-from tasks import viapoint_goal
-from tasks.base import Target, Task
+from . import _planar as P
+from . import viapoint_goal
+from .base import Target, Task
 
 SWITCH_ITERATION = 20
 VIA, GOAL = viapoint_goal.TASK.targets  # the same via-point and goal as viapoint_goal

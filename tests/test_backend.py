@@ -21,7 +21,7 @@ import jax, jax.numpy as jnp
 import mjx_mips
 from mjx_mips import backend
 from mjx_mips.rollout import make_rollout
-from tasks import get_task
+from mjx_mips.tasks import get_task
 import dataclasses
 task = dataclasses.replace(get_task("viapoint"), horizon=4)
 W = task.init_promp().mu_w[None].repeat(2, 0)

@@ -34,7 +34,7 @@ import pytest
 from mjx_mips.methods import get_method
 from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_key, make_search
-from tasks import get_task
+from mjx_mips.tasks import get_task
 
 FIXTURE = pathlib.Path(__file__).resolve().parent / "fixtures" / "behaviour.json"
 RANK_FREE = ("mean_reward", "best_reward", "n_diverged")

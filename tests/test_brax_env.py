@@ -10,7 +10,7 @@ import pytest
 from brax.envs.base import PipelineEnv
 
 from mjx_mips.backend import compiler_options
-from tasks import get_task, make_brax_env
+from mjx_mips.tasks import get_task, make_brax_env
 
 # A planar arm without contacts and the contact-rich task (reach7's environment is the same
 # code on another MJCF; compiling it too would add ~30 s on two CPU cores).
@@ -116,7 +116,7 @@ import sys, jax
 from mjx_mips import backend
 backend.install_device_put_replicated()
 from brax.training.agents.ppo import train as ppo
-from tasks import get_task, make_brax_env
+from mjx_mips.tasks import get_task, make_brax_env
 task = get_task("viapoint")
 make_policy, params, metrics = ppo.train(
     environment=make_brax_env("viapoint"), num_timesteps=1600, episode_length=task.horizon - 1,

@@ -7,7 +7,7 @@ import pytest
 from _cli import metrics, run_cli
 from mjx_mips.experiment.cli import validate_all
 from mjx_mips.validation import ConfigError
-from sweeps.run import CONF_DIR
+from mjx_mips.sweeps.run import CONF_DIR
 
 METHODS = ("mi_em", "reward_em", "pi2", "cmaes")
 TASKS = ("synthetic", "viapoint")

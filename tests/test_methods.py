@@ -13,7 +13,7 @@ from mjx_mips.methods.reward_em import reward_proportional_weights
 from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_key, make_search
 from mjx_mips.validation import ConfigError
-from tasks import get_task
+from mjx_mips.tasks import get_task
 
 METHODS = method_names()
 

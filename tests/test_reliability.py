@@ -19,7 +19,7 @@ from mjx_mips.mi import MISettings
 from mjx_mips.promp import sample_weights
 from mjx_mips.rollout import make_rollout
 from mjx_mips.search import make_search
-from tasks import get_task
+from mjx_mips.tasks import get_task
 
 SYNTH = ["task=synthetic", "batch=64", "progress=false"]
 
@@ -108,7 +108,7 @@ def test_another_configuration_never_overwrites_results(tmp_path):
 
 
 def test_an_invalid_mjcf_file_is_a_one_line_error(tmp_path, monkeypatch):
-    import tasks
+    from mjx_mips import tasks
     from mjx_mips.experiment.cli import run_experiment
     from mjx_mips.validation import ConfigError
 

@@ -2,8 +2,8 @@
 (The rendering itself needs OpenGL; results/render/ holds what it made.)"""
 import numpy as np
 
-from sweeps import render
-from tasks import get_task
+from mjx_mips.sweeps import render
+from mjx_mips.tasks import get_task
 
 
 def test_filmstrip_picks_evenly_spaced_frames_per_row():

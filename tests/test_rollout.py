@@ -17,7 +17,7 @@ import pytest
 from mjx_mips.promp import condition, least_squares_weights, sample_weights
 from mjx_mips.backend import compiler_options
 from mjx_mips.rollout import Rollout, check_model, controls, make_rollout, rollout
-from tasks import get_task, task_names
+from mjx_mips.tasks import get_task, task_names
 
 K = 8
 

@@ -34,7 +34,7 @@ from mjx_mips import backend
 from mjx_mips.methods import make_method
 from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_key, make_search
-from tasks import get_task
+from mjx_mips.tasks import get_task
 
 assert len(jax.devices()) == 4, jax.devices()
 out = {}

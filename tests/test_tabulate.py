@@ -6,7 +6,7 @@ import math
 import yaml
 
 from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
-from sweeps import tabulate
+from mjx_mips.sweeps import tabulate
 
 # Student-t 97.5% quantiles in closed form, independent of SciPy: for 1 degree of freedom the
 # Cauchy quantile tan(pi (p - 1/2)); for 2, a sqrt(2 / (1 - a^2)) with a = 2p - 1.
@@ -105,7 +105,7 @@ def test_main_writes_tables_and_plots(tmp_path):
 
 
 def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
-    from sweeps import compare_k
+    from mjx_mips.sweeps import compare_k
 
     _fixture(tmp_path / "small")  # after 3 iterations a (5 ± ...) beats b (-1)
     _write_run(tmp_path / "big", "toy", "a", 0, [0.0, -3.0], [0.0, 0.0])

@@ -11,12 +11,12 @@ import mujoco
 import numpy as np
 import pytest
 
-import tasks
+from mjx_mips import tasks
 from mjx_mips import backend
 from mjx_mips.promp import ProMP, least_squares_weights, mean_trajectory, trajectories
 from mjx_mips.rollout import check_model, make_rollout
-from tasks import Target, Task, get_task, task_names
-from tasks.synthetic import VIA, sample_dataset
+from mjx_mips.tasks import Target, Task, get_task, task_names
+from mjx_mips.tasks.synthetic import VIA, sample_dataset
 
 REQUIRED = {"synthetic", "viapoint", "viapoint_goal", "multi_viapoint", "reach7", "hole"}
 PHYSICS = sorted(n for n in task_names() if get_task(n).physics)
@@ -54,6 +54,46 @@ def test_register_adds_an_out_of_tree_task():
     tasks._REGISTRY.pop("test_only_viapoint_copy")
 
 
+def test_every_task_module_is_in_the_registry():
+    folder = pathlib.Path(tasks.__file__).parent
+    for path in sorted(folder.glob("[!_]*.py")):
+        module = importlib.import_module(f"mjx_mips.tasks.{path.stem}")
+        task = getattr(module, "TASK", None)
+        if task is not None:
+            assert get_task(task.name) is task, f"{path.name} defines TASK but is not in tasks/__init__.py's _SUITE"
+
+
+def test_register_takes_any_taskspec_and_names_what_an_object_lacks():
+    class Minimal:  # not a tasks.Task: every TaskSpec member, delegated to viapoint
+        def __init__(self, inner):
+            self._inner = inner
+            self.name = "test_only_minimal"
+
+        def __getattr__(self, member):
+            return getattr(self._inner, member)
+
+    t = Minimal(get_task("viapoint"))
+    assert tasks.register(t) is t
+    assert get_task("test_only_minimal") is t
+    tasks._REGISTRY.pop("test_only_minimal")
+    with pytest.raises(TypeError, match="without .*horizon"):
+        tasks.register(object())
+
+
+def test_the_package_installs_no_top_level_tasks_or_sweeps(tmp_path):
+    """The folders install inside mjx_mips (pyproject's package-dir), not as top-level packages
+    that would collide with another project's `tasks`."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    assert tasks.__name__ == "mjx_mips.tasks"
+    code = "import importlib.util as u; print(u.find_spec('tasks') is None and u.find_spec('sweeps') is None)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True)
+    assert out.stdout.strip() == "True"
+    assert importlib.util.find_spec("mjx_mips.sweeps.run") is not None
+
+
 def test_readme_documents_every_task():
     readme = (pathlib.Path(tasks.__file__).parent / "README.md").read_text()
     for n in task_names():
@@ -70,7 +110,7 @@ def test_task_is_static_and_consistent(name):
     assert t.n_weights == t.n_dims * t.n_basis
     assert math.isclose(t.duration, (t.horizon - 1) * t.control_dt)
     assert all(0 <= i < t.horizon for i in t.target_indices)
-    doc = importlib.import_module(f"tasks.{name}").__doc__
+    doc = importlib.import_module(f"mjx_mips.tasks.{name}").__doc__
     assert t.description and "T = " in doc and "Success" in doc and "Reward" in doc
 
 
