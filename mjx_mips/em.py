@@ -1,7 +1,8 @@
-"""Weighted EM for ProMPs (paper eqs 1-7): the MI weights delta_{k,t}, the E-step, the M-step.
+"""Weighted EM for ProMPs (paper eqs 2-7): the E-step and the M-step.
 
 Data: K trajectories Y [K, T, D] observed at every timestep of the ProMP's basis, and a
-non-negative importance delta [K, T] for each observation y_t^k.
+non-negative importance delta [K, T] for each observation y_t^k (eq 1 and the other importances
+live in `mjx_mips.weighting`).
 
 E-step (eqs 2-3), in information form. The posterior of trajectory k's weights has precision
     Lambda_k = Sigma_w^-1 + sum_t c_kt Psi_t Sigma_y^-1 Psi_t^T = Sigma_w^-1 + kron(Sigma_y^-1, G_k),
@@ -25,7 +26,7 @@ M-step (eqs 5-7, without the Omega of the dimensionality-reduced version), weigh
     Sigma_y = sum_kt delta_kt [Psi_t^T Sigma_k Psi_t + r r^T] / sum delta,  r = y_t^k - Psi_t^T mu_k.
 The sums over t in the first two only see w_k = sum_t delta_kt. With delta = eta_t * d_k,
 w_k = d_k * sum_t eta_t: the "trajectory" variant then gives the same mu_w, Sigma_w as the
-reward-weighted reference (delta = d_k); only Sigma_y sees eta_t (DESIGN.md).
+reward-weighted reference (delta = d_k); only Sigma_y sees eta_t (docs/method.md).
 
 Public entry points are jit-decorated (string/int options static) so that eager calls compile
 once; inside an outer jit they are inlined.
@@ -39,9 +40,7 @@ import jax.numpy as jnp
 from jax import Array
 from jax.scipy.linalg import solve_triangular
 
-from mjx_mips import mi as mi_lib
 from mjx_mips.linalg import make_spd, symmetrize
-from mjx_mips.masking import valid_mask
 from mjx_mips.promp import ProMP, trajectories
 
 ESTEPS = ("trajectory", "weighted")  # the E-step variants; see the module docstring
@@ -50,92 +49,6 @@ ESTEPS = ("trajectory", "weighted")  # the E-step variants; see the module docst
 def _check_estep(estep: str) -> None:
     if estep not in ESTEPS:
         raise ValueError(f"estep={estep!r}: must be one of {ESTEPS}")
-
-
-# --------------------------------------------------------------------------- MI weights (eq 1)
-
-
-@functools.partial(jax.jit, static_argnames=("n_bins", "miller_madow", "reduce"))
-def mi_profile(
-    Y: Array,
-    R: Array,
-    n_bins: int,
-    miller_madow: bool = False,
-    mask: Array | None = None,
-    reduce: str = "sum",
-) -> tuple[Array, Array]:
-    """Per-timestep MI and its variance-scaled weight. Y [K, T, D], R [K] -> (mi_t [T], eta_t [T]).
-
-    eta_t = trace(Cov_k(y_t^k)) * MI_t (eq 1): high where the values at t both vary and tell about
-    the reward. The covariance is the 1/Kv sample covariance over the valid samples; its scale is
-    irrelevant downstream (the M-step divides by sum delta, the weighted E-step by mean_t delta).
-    """
-    valid = valid_mask(mask, Y.shape[0])
-    mi_t = mi_lib.timestep_mi(Y, R, n_bins, reduce=reduce, miller_madow=miller_madow, mask=valid)
-    return mi_t, timestep_trace_cov(Y, valid) * mi_t
-
-
-def timestep_trace_cov(Y: Array, mask: Array | None = None) -> Array:
-    """trace(Cov_k(y_t^k)) at each timestep, the 1/Kv covariance of the valid samples. Y [K, T, D] -> [T].
-
-    eta_t = timestep_trace_cov(Y) * MI_t is eq 1 (see mi_profile).
-    """
-    valid = valid_mask(mask, Y.shape[0])
-    w = valid.astype(Y.dtype)[:, None, None]
-    n_valid = jnp.maximum(jnp.sum(valid), 1).astype(Y.dtype)
-    Yv = jnp.where(w > 0, Y, 0.0)  # invalid samples may hold NaN: keep them out of the sums
-    mean = jnp.sum(Yv, axis=0) / n_valid  # [T, D]
-    return jnp.sum(w * (Yv - mean) ** 2, axis=(0, 2)) / n_valid  # trace of Cov = sum of variances
-
-
-def timestep_relevance(mi_t: Array, trace_cov: Array | None, floor: float | Array = 0.0) -> Array:
-    """e_t in [0, 1]: how much timestep t's values tell about the reward, relative to the most
-    telling timestep. mi_t [T]; trace_cov [T] or None; floor: the MI read where there is no
-    information (`MISettings.independence_level`) -> [T].
-
-        e_t = s_t / max_t s_t,   s_t = max(MI_t - floor, 0) * (trace_cov_t, if given)
-
-    With trace_cov, s_t is eq 1's eta_t (on the debiased MI); without it, the information alone,
-    which does not drop where the variance has already collapsed. All zeros when no timestep
-    reads above the floor.
-    """
-    score = jnp.maximum(mi_t - floor, 0.0)
-    if trace_cov is not None:
-        score = score * trace_cov
-    top = jnp.max(score)
-    return jnp.where(top > 0, score / jnp.where(top > 0, top, 1.0), 0.0)
-
-
-@functools.partial(jax.jit, static_argnames=("n_bins", "miller_madow"))
-def mi_weights(
-    Y: Array,
-    R: Array,
-    d: Array,
-    n_bins: int,
-    miller_madow: bool = False,
-    mask: Array | None = None,
-) -> Array:
-    """delta_{k,t} = eta_t * d_k (paper Sec. 3). Y [K, T, D], R [K], d [K] (e.g. REPS) -> delta [K, T].
-
-    Invalid samples (mask False) get delta = 0 whatever d holds.
-    """
-    _, eta_t = mi_profile(Y, R, n_bins, miller_madow=miller_madow, mask=mask)
-    return delta_from_eta(d, eta_t, mask)
-
-
-def delta_from_eta(d: Array, eta_t: Array, mask: Array | None = None) -> Array:
-    """delta_{k,t} = eta_t * d_k, zero for invalid samples. d [K], eta_t [T] -> delta [K, T].
-
-    For callers that already hold eta_t (from mi_profile) and need MI_t as well.
-    """
-    if mask is not None:
-        d = jnp.where(jnp.asarray(mask, bool), d, 0.0)
-    return d[:, None] * eta_t[None, :]
-
-
-def reward_weighted_delta(d: Array, n_steps: int) -> Array:
-    """The reference method's weights [6]: every timestep of trajectory k weighs d_k. d [K] -> [K, T]."""
-    return jnp.broadcast_to(d[:, None], (d.shape[0], n_steps))
 
 
 # --------------------------------------------------------------------------- E-step (eqs 2-3)

@@ -128,7 +128,7 @@ def timestep_mi(
     """MI between each timestep's values and the episode reward. Y [K, T, D], R [K] -> [T] nats.
 
     MI is computed per dimension, MI(y_{t,d}; R), then reduced over D:
-    - "sum" (default, DESIGN.md): total reward information carried by the D coordinates, counted
+    - "sum" (default, docs/method.md): total reward information carried by the D coordinates, counted
       as if they were separate channels. It over-counts information shared between correlated
       joints, but it needs no D-dimensional joint histogram (whose cells grow as B^D and empty
       out at realistic K) and a timestep where any joint matters gets a large weight.

@@ -1,12 +1,13 @@
 """One policy-search iteration: sample K weights, roll them out, score, update.
 
 The iteration is split into two pure phases, so a run can time each of them, and fused into
-one function for benchmarks and for `lax.scan` / vmap use:
+one function for benchmarks and for `lax.scan` / vmap use. Every phase comes compiled from
+here: call them as they are (a caller's jax.jit around them is allowed, never needed).
 
-    rollout_phase(state, key, i) -> (W [K, M], Rollout, state, evaluation)   sample + physics + rewards
-    update_phase(state, W, ro)   -> (state, metrics)                          MI, then the method's tell
-    iteration(state, key, i)     -> (state, metrics | evaluation)             both
-    evaluate_phase(state, i)     -> evaluation                                the mean trajectory alone
+    rollout_phase(state, key, i) -> Sampled(W [K, M], rollout, state, evaluation)   sample + physics + rewards
+    update_phase(state, W, ro)   -> Updated(state, metrics)                          MI, then the method's tell
+    iteration(state, key, i)     -> Updated(state, metrics | evaluation)             both
+    evaluate_phase(state, i)     -> evaluation                                       the mean trajectory alone
 
 i is the iteration (a Python int, default 0): it picks the task in effect then,
 `task.at_iteration(i)`, which is the task itself except for tasks that change during a search.
@@ -16,10 +17,12 @@ sampled from (mean_traj_reward, mean_traj_success). The rollout phase simulates 
 row of the batch (one more per device when sharded), so an iteration is one simulation call;
 `evaluate_phase` simulates it alone, for the final distribution of a run.
 
-Call `rollout_phase` as it is: it runs as a few compiled programs of which the simulation is
-shared by every task and method on the same model and batch size (see rollout.make_rollout), so
-a sweep compiles the physics once per arm. The other phases, and the fused `iteration`, compile
-with `mjx_mips.backend.jit` (the CPU needs its compiler options wherever MJX is inside).
+`rollout_phase` runs as a few compiled programs of which the simulation is shared by every task
+and method on the same model and batch size (see rollout.make_rollout), so a sweep compiles the
+physics once per arm. `update_phase` is one program, jitted (not compiled ahead of time: a task
+whose targets change during the search changes its shapes). The fused `iteration` is plain
+Python over the two; under `mjx_mips.backend.jit` (the CPU needs its compiler options wherever
+MJX is inside) it becomes one program that can go under `lax.scan`.
 Iteration i draws its randomness from fold_in(key, i): a run resumed from a checkpoint at
 iteration i continues with exactly the keys an uninterrupted run would have used.
 
@@ -45,14 +48,35 @@ from mjx_mips.task import TaskSpec
 FIT_TARGETS = ("desired", "executed")
 
 
+class Sampled(NamedTuple):
+    """What the rollout phase returns. W [K, M] (or [S, K, M]): the sampled weights; rollout: their
+    Rollout; state: the search state after the method's ask; evaluation: the mean trajectory's
+    metrics (mean_traj_reward, mean_traj_success), of the distribution the batch was sampled from."""
+
+    W: Array
+    rollout: Rollout
+    state: SearchState
+    evaluation: dict
+
+
+class Updated(NamedTuple):
+    """What the update phase (and the fused iteration) returns: the new state and the metrics."""
+
+    state: SearchState
+    metrics: dict
+
+
 class Search(NamedTuple):
+    """The phases of one search (see the module docstring); `place` commits a state (e.g. a
+    restored one) to the device(s) the phases run on."""
+
     method: Method
     init: Callable[[], SearchState]
     rollout_phase: Callable
     update_phase: Callable
     evaluate_phase: Callable
     iteration: Callable
-    place: Callable[[SearchState], SearchState]  # commit a state (e.g. a restored one) to the device(s)
+    place: Callable[[SearchState], SearchState]
 
 
 def iteration_key(key: Array, iteration: int | Array) -> Array:
@@ -144,8 +168,8 @@ def make_search(
     rollouts = {}  # one rollout per task variant in effect during the search (physics shared)
     over_seeds = (lambda f: f) if S == 1 else jax.vmap
 
-    def rollout(rows: Array, iteration: int) -> Rollout:
-        variant = task.at_iteration(iteration)
+    def rollout(rows: Array, i: int) -> Rollout:
+        variant = task.at_iteration(i)
         if variant not in rollouts:
             rollouts[variant] = make_rollout(variant, chunk_size=chunk_size, sharding=sharding)
         return rollouts[variant](rows)
@@ -176,24 +200,24 @@ def make_search(
         squeeze = (lambda x: x[0]) if S == 1 else (lambda x: x)
         return {"mean_traj_reward": squeeze(ro.returns), "mean_traj_success": squeeze(ro.success.astype(jnp.float32))}
 
-    def rollout_phase(state: SearchState, key: Array, iteration: int = 0):
+    def rollout_phase(state: SearchState, key: Array, i: int = 0) -> Sampled:
         W, rows, state = sample(state, key)
-        ro, ev = split(rollout(rows, iteration))
-        return W, ro, state, ev
+        ro, ev = split(rollout(rows, i))
+        return Sampled(W, ro, state, ev)
 
-    def update_one(state: SearchState, W: Array, ro: Rollout):
+    def update_one(state: SearchState, W: Array, ro: Rollout) -> Updated:
         batch = batch_of(ro, W, fit_to, mi)
         state, info = method.tell(state, batch)
         metrics = sample_metrics(ro, batch.valid, batch.mi_t) | distribution_metrics(state) | info
-        return state, metrics
+        return Updated(state, metrics)
 
-    def evaluate_phase(state: SearchState, iteration: int = 0) -> dict:
-        return evaluation(rollout(state.promp.mu_w.reshape(S, -1), iteration))
+    def evaluate_phase(state: SearchState, i: int = 0) -> dict:
+        return evaluation(rollout(state.promp.mu_w.reshape(S, -1), i))
 
-    def iteration(state: SearchState, key: Array, iteration: int = 0):
-        W, ro, state, ev = rollout_phase(state, key, iteration)
-        state, metrics = update_phase(state, W, ro)
-        return state, metrics | ev
+    def iteration(state: SearchState, key: Array, i: int = 0) -> Updated:
+        sampled = rollout_phase(state, key, i)
+        state, metrics = update_phase(sampled.state, sampled.W, sampled.rollout)
+        return Updated(state, metrics | sampled.evaluation)
 
     def place(state: SearchState) -> SearchState:
         # Committed like the phases' outputs, so that the first iteration's inputs have the same
@@ -206,7 +230,7 @@ def make_search(
         state = state if S == 1 else jax.tree.map(lambda x: jnp.broadcast_to(x, (S,) + jnp.shape(x)), state)
         return place(state)
 
-    update_phase = over_seeds(update_one)
+    update_phase = jax.jit(over_seeds(update_one))
     return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration, place)
 
 

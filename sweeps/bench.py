@@ -124,7 +124,7 @@ def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True)
     key = iteration_key(jax.random.PRNGKey(0), 0)
     first_rollout, rollout_s = timed(search.rollout_phase, state, key, repeats=repeats)
     W, ro, _, _ = search.rollout_phase(state, key)
-    update = jax.jit(search.update_phase)
+    update = search.update_phase
     first_update, update_s = timed(update, state, W, ro, repeats=repeats)
 
     def runner_iteration(state, key):
@@ -147,7 +147,7 @@ def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True)
 
 def bench_em(task, K: int, repeats: int) -> dict:
     """em_step (both E-steps) at K against mjx_mips.oracles (the printed equations, float64)."""
-    from mjx_mips import em, oracles, reps
+    from mjx_mips import em, oracles, reps, weighting
     from mjx_mips.mi import auto_n_bins
     from mjx_mips.rollout import make_rollout
 
@@ -155,7 +155,7 @@ def bench_em(task, K: int, repeats: int) -> dict:
     ro = make_rollout(task)(W)
     promp = task.init_promp()
     d, _ = reps.reps_weights(ro.returns, 0.5, mask=ro.finite)
-    delta = em.mi_weights(ro.q_des, ro.returns, d, auto_n_bins(K), mask=ro.finite)
+    delta = weighting.mi_weights(ro.q_des, ro.returns, d, auto_n_bins(K), mask=ro.finite)
     step = jax.jit(em.em_step, static_argnames=("estep",))
     jax_t = {e: timed(step, promp, ro.q_des, delta, e, repeats=repeats)[1] for e in ("trajectory", "weighted")}
     args = [np.asarray(x, np.float64) for x in (promp.mu_w, promp.Sigma_w, promp.Sigma_y, promp.phi, ro.q_des, delta)]

@@ -107,7 +107,7 @@ def loop(name: str, kw: dict, mi_kw: dict, batch: int, iterations: int, seeds: i
     method = cls(cls.Params(epsilon=epsilon, **kw), batch, task.n_weights)
     search = make_search(task, method, MISettings(**mi_kw), n_seeds=seeds)
     state, keys = search.init(), seed_keys(list(range(seeds)))
-    update = jax.jit(search.update_phase)
+    update = search.update_phase
     for i in range(iterations):
         W, ro, state, _ = search.rollout_phase(state, iteration_keys(keys, i), i)
         state, m = update(state, W, ro)

@@ -20,23 +20,6 @@ import sys
 import numpy as np
 
 
-def load_final_promp(folder: pathlib.Path, task):
-    """The search distribution in a run folder's checkpoint (its ProMP) and the settings it ran with."""
-    import yaml
-
-    from mjx_mips.experiment.config import experiment_from_config
-    from mjx_mips.experiment.store import load_checkpoint
-    from mjx_mips.methods import get_method
-
-    config = yaml.safe_load((folder / "config.yaml").read_text())
-    method = config["method"]["name"]
-    raw = {k: v for k, v in config.items() if k not in ("label",)} | {"method": {k: v for k, v in config["method"].items() if k != "name"}}
-    exp = experiment_from_config(raw | {"label": config.get("label")}, method, [task.name])
-    m = get_method(method)(exp.params, exp.run.batch, task.n_weights)
-    state, iteration = load_checkpoint(folder, m.init(task.init_promp()), None)  # whatever configuration made it
-    return state.promp, iteration
-
-
 def trajectories(task, promp, n_samples: int, seed: int = 0) -> np.ndarray:
     """qpos of the mean trajectory and n sampled ones, simulated by the MJX rollout. -> [1 + n, T, nq]."""
     import jax
@@ -130,30 +113,24 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None, help="folder of render.gif / render.png (default: the run folder)")
     a = p.parse_args(argv)
     folder = pathlib.Path(a.run)
-    if not (folder / "checkpoint.npz").is_file() or not (folder / "config.yaml").is_file():
-        print(f"error: {folder}: not a run folder with a checkpoint (config.yaml, checkpoint.npz)", file=sys.stderr)
-        return 2
     if a.samples < 0 or a.frames < 1 or a.every < 1 or min(a.size) < 16:
         print(f"error: need --samples >= 0, --frames >= 1, --every >= 1, --size >= 16 16 "
               f"(got {a.samples}, {a.frames}, {a.every}, {a.size})", file=sys.stderr)
         return 2
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "osmesa"
-    import yaml
-
-    from mjx_mips.tasks import get_task
-
-    task = get_task(yaml.safe_load((folder / "config.yaml").read_text())["task"])
-    if not task.physics:
-        print(f"error: task {task.name!r} has no physics model to render", file=sys.stderr)
-        return 2
+    from mjx_mips.experiment.results import load_run
     from mjx_mips.experiment.store import RunError
     from mjx_mips.validation import ConfigError
 
     try:
-        final, iteration = load_final_promp(folder, task)
+        run = load_run(folder)
     except (RunError, ConfigError) as e:
-        print(f"error: {folder}: {e}", file=sys.stderr)
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    task, final, iteration = run.task, run.promp, run.iteration
+    if not task.physics:
+        print(f"error: task {task.name!r} has no physics model to render", file=sys.stderr)
         return 2
     rows = [render_frames(task, trajectories(task, promp, a.samples), a.every, tuple(a.size)) for promp in (task.init_promp(), final)]
     out = pathlib.Path(a.out) if a.out else folder

@@ -8,7 +8,6 @@ Writes <out>/<task>/<label>/seed<k>/{config.yaml, metrics.jsonl, checkpoint.npz,
 `python sweeps/run.py --cfg job` prints every setting; mjx_mips/experiment/cli.py says the rest.
 """
 import os
-import pathlib
 import sys
 
 # jaxlib's CPU LAPACK calls OpenBLAS, whose own threads fight XLA's (batched QR in the weighted
@@ -16,16 +15,14 @@ import sys
 # OpenBLAS loads, so it is set before anything imports it.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-CONF_DIR = str(pathlib.Path(__file__).resolve().parent / "conf")
 
 
 def main() -> int:
-    from mjx_mips import tasks
     from mjx_mips import backend
     from mjx_mips.experiment import cli
 
     backend.enable_compilation_cache()
-    return cli.main(sys.argv[1:], CONF_DIR, tasks.get_task, tasks.task_names())
+    return cli.main(sys.argv[1:])
 
 
 if __name__ == "__main__":

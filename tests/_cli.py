@@ -18,10 +18,10 @@ def start_cli(*args) -> subprocess.Popen:
     return subprocess.Popen(RUN + list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=ROOT)
 
 
-TIMING = {"t_rollout_ms", "t_update_ms", "t_iter_ms"}
+TIMING = {"t_rollout_ms", "t_update_ms", "t_iter_ms", "run_id"}  # what differs between two runs of one configuration
 
 
 def metrics(folder: pathlib.Path) -> list[dict]:
-    """The metrics of a run folder without the wall-clock fields."""
+    """The metrics of a run folder without the wall-clock fields and the run id."""
     rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
     return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]

@@ -57,7 +57,7 @@ def run_case(task_name: str, batch: int, method: dict, n_bins: int, horizon: int
     cls = get_method(method.pop("name"))
     params = cls.Params(**{("h" if k == "pi2_h" else k): v for k, v in method.items()})
     search = make_search(task, cls(params, batch, task.n_weights), MISettings(n_bins=n_bins))
-    update = jax.jit(search.update_phase)
+    update = search.update_phase
     state, key, rows = search.init(), jax.random.PRNGKey(0), []
     for i in range(iterations):
         W, ro, state, evaluation = search.rollout_phase(state, iteration_key(key, i))

@@ -7,7 +7,6 @@ import pytest
 from _cli import metrics, run_cli
 from mjx_mips.experiment.cli import validate_all
 from mjx_mips.validation import ConfigError
-from mjx_mips.sweeps.run import CONF_DIR
 
 METHODS = ("mi_em", "reward_em", "pi2", "cmaes")
 TASKS = ("synthetic", "viapoint")
@@ -60,10 +59,11 @@ def test_debug_flag_shows_the_traceback(tmp_path):
     assert r.returncode != 0 and "Traceback" in r.stderr and "batch=0" in r.stderr
 
 
-def test_a_multirun_is_validated_whole_before_any_job_runs():
+def test_a_multirun_is_validated_whole_before_any_job_runs(tmp_path):
+    out = f"out={tmp_path}"  # never the default runs/ of the working directory, which may hold a user's runs
     with pytest.raises(ConfigError, match="epsilon=-1"):
-        validate_all(["-m", "task=synthetic", "method.epsilon=0.5,-1"], CONF_DIR, TASKS)
-    jobs = validate_all(["-m", "task=synthetic,viapoint", "method=mi_em,pi2", "seed=0,1", "batch=64"], CONF_DIR, TASKS)
+        validate_all(["-m", "task=synthetic", "method.epsilon=0.5,-1", out])
+    jobs = validate_all(["-m", "task=synthetic,viapoint", "method=mi_em,pi2", "seed=0,1", "batch=64", out])
     assert len(jobs) == 8 and {(j.run.task, j.method, j.run.seed) for j in jobs} == {
         (t, m, s) for t in ("synthetic", "viapoint") for m in ("mi_em", "pi2") for s in (0, 1)
     }

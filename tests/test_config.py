@@ -9,14 +9,13 @@ from mjx_mips.methods import get_method, method_names
 from mjx_mips.mi import MISettings, auto_n_bins
 from mjx_mips.validation import ConfigError
 
-TASKS = ["synthetic", "viapoint"]
 
 
 def _exp(method="mi_em", mi=None, params=None, **run) -> Experiment:
     raw = default_config() | {"batch": 64} | run
     raw["mi"] = raw["mi"] | (mi or {})
     raw["method"] = params or {}
-    return experiment_from_config(raw, method, TASKS)
+    return experiment_from_config(raw, method)
 
 
 def test_defaults_validate():
@@ -29,7 +28,7 @@ def test_defaults_validate():
 @pytest.mark.parametrize(
     "kw, needle",
     [
-        ({"task": "nope"}, "task='nope': choose one of synthetic, viapoint"),
+        ({"task": "nope"}, "task='nope': choose one of hole, multi_viapoint, reach7, synthetic, viapoint"),
         ({"batch": 0}, "batch=0: must be an integer >= 2"),
         ({"batch": -5}, "batch=-5: must be an integer >= 2"),
         ({"batch": "many"}, "batch='many': must be an integer"),
@@ -40,7 +39,7 @@ def test_defaults_validate():
         ({"params": {"epsilon": float("nan")}}, "method.epsilon=nan: must be a finite number"),
         ({"params": {"estep": "both"}}, "method.estep='both': choose one of trajectory, weighted"),
         ({"method": "reward_em", "params": {"weights": "x"}}, "method.weights='x': choose one of reps, reward"),
-        ({"method": "pi2", "params": {"epsilon": 1.0}}, "method.epsilon=1.0: unknown key; method keys are min_std, h"),
+        ({"method": "pi2", "params": {"epsilon": 1.0}}, "method.epsilon=1.0: unknown key for method pi2: its keys are min_std, h"),
         ({"method": "ppo"}, "method='ppo': choose one of mi_em, reward_em, pi2, cmaes"),
         ({"mi": {"n_bins": 1}}, "mi.n_bins=1: must be an integer >= 2"),
         ({"mi": {"n_bins": 33}}, "mi.n_bins=33: must be between 2 and batch/2 = 32"),
@@ -53,7 +52,7 @@ def test_defaults_validate():
         ({"overwrite": "yes"}, "overwrite='yes': must be true or false"),
         ({"out": ""}, "out='': must be a non-empty path"),
         ({"label": "a/b"}, "label='a/b': must be a plain folder name"),
-        ({"colour": 3}, "colour=3: unknown key; top-level keys are task, seed"),
+        ({"colour": 3}, "colour=3: unknown key: allowed keys are task, seed"),
     ],
 )
 def test_bad_values_name_value_and_allowed(kw, needle):

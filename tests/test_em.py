@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mjx_mips import em, oracles, promp as pm, reps
+from mjx_mips import em, mi, oracles, promp as pm, reps, weighting
 from mjx_mips.oracles import posterior as posterior_literal
 from test_mi import mi_oracle  # the float64 histogram oracle of tests/test_mi.py
 
@@ -205,7 +205,7 @@ def test_invalid_estep_raises():
 # --------------------------------------------------------------------------- MI weights (eq 1)
 
 
-def test_mi_profile_and_weights_equal_oracle():
+def test_eta_and_mi_weights_equal_oracle():
     rng = np.random.default_rng(5)
     K, T, D, B = 200, 6, 2, 5
     R = rng.normal(size=K)
@@ -214,16 +214,17 @@ def test_mi_profile_and_weights_equal_oracle():
     mask = rng.random(K) < 0.85
     Y_bad = np.where(mask[:, None, None], Y, np.nan)
     d = rng.random(K)
-    mi_t, eta_t = em.mi_profile(jnp.asarray(Y_bad), jnp.asarray(R), B, mask=jnp.asarray(mask))
+    mi_t = mi.timestep_mi(jnp.asarray(Y_bad), jnp.asarray(R), B, mask=jnp.asarray(mask))
+    eta_t = weighting.eta(jnp.asarray(Y_bad), mi_t, jnp.asarray(mask))
     want_mi = np.array([sum(mi_oracle(Y[mask, t, j], R[mask], B) for j in range(D)) for t in range(T)])
     want_eta = np.array([np.trace(np.cov(Y[mask, t].T, bias=True)) for t in range(T)]) * want_mi
     np.testing.assert_allclose(np.asarray(mi_t), want_mi, atol=2e-5)
     np.testing.assert_allclose(np.asarray(eta_t), want_eta, rtol=1e-4, atol=1e-5)
-    delta = np.asarray(em.mi_weights(jnp.asarray(Y_bad), jnp.asarray(R), jnp.asarray(d), B, mask=jnp.asarray(mask)))
+    delta = np.asarray(weighting.mi_weights(jnp.asarray(Y_bad), jnp.asarray(R), jnp.asarray(d), B, mask=jnp.asarray(mask)))
     np.testing.assert_allclose(delta, np.where(mask, d, 0)[:, None] * want_eta[None], rtol=1e-4, atol=1e-6)
 
 
-# --------------------------------------------------------------------------- the algebra of DESIGN.md
+# --------------------------------------------------------------------------- the algebra of docs/method.md
 
 
 @functools.cache
@@ -236,8 +237,8 @@ def _viapoint_setup():
     def setup(Y, R):
         p = pm.fit(Y, pm.basis(T, 10), pm.basis_derivative(T, 10, 1.0))
         d, _ = reps.reps_weights(R, 1.0)
-        mi_t, _ = em.mi_profile(Y, R, 10)
-        return p, d, em.mi_weights(Y, R, d, 10), mi_t
+        mi_t = mi.timestep_mi(Y, R, 10)
+        return p, d, weighting.mi_weights(Y, R, d, 10), mi_t
 
     p, d, delta, mi_t = setup(jnp.asarray(Y), jnp.asarray(R))
     return p, jnp.asarray(Y), d, delta, np.asarray(mi_t)
@@ -250,7 +251,7 @@ def test_trajectory_variant_equals_reference_in_mu_and_Sigma_w():
     # (B-1)^2 / (2K) ~ 0.14 elsewhere.
     assert mi_t.max() > 5 * np.median(mi_t)
     mi_em = em.em_step(p, Y, delta, "trajectory")
-    ref = em.em_step(p, Y, em.reward_weighted_delta(d, T), "trajectory")
+    ref = em.em_step(p, Y, weighting.reward_weighted_delta(d, T), "trajectory")
     _close(mi_em.mu_w, np.asarray(ref.mu_w, np.float64), 1e-4)
     _close(mi_em.Sigma_w, np.asarray(ref.Sigma_w, np.float64))
     # Only Sigma_y (eq 7) sees eta_t: here it moves by ~5%, 50x the agreement above.
@@ -271,7 +272,7 @@ def test_weighted_variant_changes_mu_and_Sigma_w():
 def test_reference_method_is_one_line():
     p, Y, d, _, _ = _viapoint_setup()
     T = Y.shape[1]
-    fit = em.em_fit(p, Y, em.reward_weighted_delta(d, T), 3)
+    fit = em.em_fit(p, Y, weighting.reward_weighted_delta(d, T), 3)
     q = p
     for _ in range(3):
         q = em.em_step(q, Y, jnp.broadcast_to(d[:, None], (Y.shape[0], T)), "trajectory")

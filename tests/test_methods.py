@@ -126,7 +126,7 @@ def test_every_method_improves_the_synthetic_task(method):
 
 
 def test_tempered_weights_and_relevance_match_oracles():
-    from mjx_mips.em import timestep_relevance
+    from mjx_mips.weighting import timestep_relevance
     from mjx_mips.methods.mi_em_tempered import tempered_weights
 
     rng = np.random.default_rng(3)
@@ -158,9 +158,9 @@ def test_blend_keeps_uninformative_timesteps_and_moves_informative_ones():
     search = make_search(task, make_method("mi_em_blend", K, task.n_weights), MISettings(n_bins=6))
     state = search.init()
     W, ro, _, _ = search.rollout_phase(state, iteration_key(jax.random.PRNGKey(0), 0))
-    new, m = jax.jit(search.update_phase)(state, W, ro)
+    new, m = search.update_phase(state, W, ro)
     ref_search = make_search(task, make_method("reward_em", K, task.n_weights), MISettings(n_bins=6))
-    ref, _ = jax.jit(ref_search.update_phase)(state, W, ro)
+    ref, _ = ref_search.update_phase(state, W, ro)
     from mjx_mips.promp import trajectory_covariance
 
     std = lambda p: np.sqrt(np.asarray(trajectory_covariance(p, include_noise=False)[0])[:, 0, 0])  # noqa: E731

@@ -24,8 +24,8 @@ from mjx_mips.tasks import get_task
 SYNTH = ["task=synthetic", "batch=64", "progress=false"]
 
 
-def _exp(task_names=("synthetic", "viapoint"), method="mi_em", **run):
-    return experiment_from_config(default_config() | run, method, task_names)
+def _exp(method="mi_em", **run):
+    return experiment_from_config(default_config() | run, method)
 
 
 def test_diverged_samples_are_counted_and_kept_out_of_every_update():
@@ -36,14 +36,14 @@ def test_diverged_samples_are_counted_and_kept_out_of_every_update():
     bad = W.at[:3].set(1e8)  # servo forces overflow: these three states turn NaN
     ro = make_rollout(task)(bad)
     assert not np.any(np.asarray(ro.finite)[:3]) and np.all(np.asarray(ro.finite)[3:])
-    new, m = jax.jit(search.update_phase)(state, bad, ro)
+    new, m = search.update_phase(state, bad, ro)
     assert int(m["n_diverged"]) == 3
     assert all(np.all(np.isfinite(np.asarray(v))) for v in m.values()), m
     assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(new))
     # the update equals one made from the 13 good samples alone
     good = jax.tree.map(lambda x: x[3:], ro)
     search13 = make_search(task, make_method("mi_em", 13, task.n_weights), MISettings(n_bins=4))
-    ref, _ = jax.jit(search13.update_phase)(state, bad[3:], good)
+    ref, _ = search13.update_phase(state, bad[3:], good)
     np.testing.assert_allclose(np.asarray(new.promp.mu_w), np.asarray(ref.promp.mu_w), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(np.asarray(new.promp.Sigma_w), np.asarray(ref.promp.Sigma_w), rtol=1e-4, atol=1e-6)  # float32 sums in another order
 
@@ -114,13 +114,12 @@ def test_an_invalid_mjcf_file_is_a_one_line_error(tmp_path, monkeypatch):
 
     bad = tmp_path / "broken.xml"
     bad.write_text("<mujoco><worldbody><body></mujoco>")
-    tasks.task_names()  # discover the real tasks first; the two below leave with the test
     for name, xml in (("broken_xml", bad), ("missing_xml", tmp_path / "none.xml")):
         monkeypatch.setitem(tasks._REGISTRY, name, dataclasses.replace(get_task("viapoint"), name=name, xml=str(xml)))
     for name in ("broken_xml", "missing_xml"):
         with pytest.raises(ConfigError) as e:
-            exp = _exp(tasks.task_names(), task=name, batch=8, iterations=1, out=str(tmp_path / "out"))
-            run_experiment(exp, tasks.get_task)
+            exp = _exp(task=name, batch=8, iterations=1, out=str(tmp_path / "out"))
+            run_experiment(exp)
         assert "\n" not in str(e.value) and ("xml" in str(e.value).lower())
     assert not (tmp_path / "out").exists()
 

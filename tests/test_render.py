@@ -21,4 +21,4 @@ def test_camera_is_top_down_for_planar_tasks_and_oblique_in_3d():
 
 def test_bad_input_is_one_line(tmp_path, capsys):
     assert render.main([str(tmp_path)]) == 2
-    assert "not a run folder with a checkpoint" in capsys.readouterr().err
+    assert capsys.readouterr().err.strip() == f"error: {tmp_path} is not a run folder (no config.yaml)"

@@ -46,8 +46,8 @@ for name, chunk in (("synthetic", None), ("viapoint", None), ("viapoint", 8)):
     for shard in (False, True):
         search = make_search(task, make_method("mi_em", 16, task.n_weights), MISettings(n_bins=4), chunk_size=chunk, shard=shard)
         state0 = search.init()
-        W, ro, state, _ = backend.jit(search.rollout_phase)(state0, iteration_key(jax.random.PRNGKey(0), 0))
-        one, _ = jax.jit(search.update_phase)(state, W, ro)
+        W, ro, state, _ = search.rollout_phase(state0, iteration_key(jax.random.PRNGKey(0), 0))
+        one, _ = search.update_phase(state, W, ro)
         step = backend.jit(search.iteration)
         rows = []
         for i in range(3):

@@ -5,25 +5,23 @@
     python sweeps/run.py -m task=viapoint,reach7 method=mi_em,pi2 seed=0 n_seeds=5
 
 Before anything compiles, every job of the command line is composed (Hydra's compose API, the
-jobs as Hydra's basic sweeper expands them) and checked (`experiment_from_config`), and its run
-folders are checked for conflicts with results already there. A bad value prints one line
-naming it and what is allowed and exits with status 2 (debug=true shows the traceback); then
-`hydra.main` runs the jobs through whatever launcher the command line picks. Every failure ends
-in one line and the exit status of EXIT_STATUS.
-
-The entry point hands the task registry in (`main(..., get_task, task_names)`), so this package
-does not import `tasks/`.
+jobs as Hydra's basic sweeper expands them: the cartesian product of the swept values, in the
+order given) and checked (`experiment_from_config`), and its run folders are checked for
+conflicts with results already there. A bad value prints one line naming it and what is allowed
+and exits with status 2 (debug=true shows the traceback); then `hydra.main` runs the jobs through
+whatever launcher the command line picks. Every failure ends in one line and the exit status of
+EXIT_STATUS. Hydra's configuration is the primary config that `register_hydra_configs` puts in
+its ConfigStore (no config files), and only Hydra's public API is used.
 """
 from __future__ import annotations
 
+import itertools
 import os
 import pathlib
 import sys
-from typing import Callable, Iterable
 
-from mjx_mips.experiment.config import Experiment, experiment_from_config, register_hydra_configs
+from mjx_mips.experiment.config import DEFAULT_METHOD, Experiment, check_key, experiment_from_config, register_hydra_configs
 from mjx_mips.experiment.runner import RunError, check_folders, execute
-from mjx_mips.experiment.store import run_dir
 from mjx_mips.validation import ConfigError
 
 # Exit statuses of sweeps/run.py (a multirun exits with the largest of its runs').
@@ -73,28 +71,48 @@ def parse_overrides(argv: list[str]):
     for o in parsed:
         key = o.get_key_element()
         if key in seen:
-            raise ConfigError(key, o.get_value_element_as_str(), f"{key} is given twice; give each setting once")
+            raise ConfigError(key, _shown(o), f"{key} is given twice; give each setting once")
         seen.add(key)
     return parsed
 
 
+def _shown(o) -> str:
+    """An override's value as typed (a sweep's too), for messages."""
+    return o.get_value_element_as_str() if not o.is_sweep_override() else (o.input_line or "").partition("=")[2]
+
+
+def _values(o) -> list[str]:
+    """The values of an override, as strings Hydra parses back: each of a sweep's, or the one."""
+    if not o.is_sweep_override():
+        return [o.get_value_element_as_str()]
+    if not o.is_discrete_sweep():  # interval(...): only a search sweeper can sample it
+        raise ConfigError(o.get_key_element(), _shown(o), "an interval sweep is not a list of runs: give the values, e.g. 1,2,3 or range(1,4)")
+    from hydra.core.override_parser.types import Glob
+
+    if isinstance(o.value(), Glob):
+        raise ConfigError(o.get_key_element(), _shown(o), "glob sweeps are not supported: list the values, e.g. method=mi_em,pi2")
+    values = list(o.sweep_string_iterator())
+    if not values:
+        raise ConfigError(o.get_key_element(), _shown(o), "the sweep is empty: give at least one value")
+    return values
+
+
 def job_overrides(parsed) -> list[list[str]]:
-    """Every job of a (multi)run, as Hydra's basic sweeper expands it. -> one override list each."""
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    """Every job of a (multi)run, as Hydra's basic sweeper expands it: the cartesian product of
+    each key's values, keys in the order given, the first key outermost. -> one override list each."""
+    lists = [[f"{o.get_key_element()}={v}" for v in _values(o)] for o in parsed if not o.get_key_element().startswith("hydra")]
+    return [list(job) for job in itertools.product(*lists)] or [[]]
 
-    jobs = BasicSweeper.split_arguments([o for o in parsed if not o.get_key_element().startswith("hydra")], None)[0]
-    return jobs or [[]]
 
-
-def compose_job(conf_dir: str, overrides: list[str]) -> tuple[dict, str]:
+def compose_job(overrides: list[str]) -> tuple[dict, str]:
     """The composed config of one job as a plain dict, and its method. Raises ConfigError."""
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize
     from hydra.errors import HydraException
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
     try:
-        with initialize_config_dir(config_dir=conf_dir, version_base=None):
+        with initialize(config_path=None, version_base=None):
             cfg = compose(config_name="config", overrides=overrides, return_hydra_config=True)
         method = cfg.hydra.runtime.choices.method
         raw = OmegaConf.to_container(cfg, resolve=True)
@@ -104,44 +122,27 @@ def compose_job(conf_dir: str, overrides: list[str]) -> tuple[dict, str]:
     return raw, method
 
 
-def _values(o) -> list[str]:
-    return list(o.sweep_string_iterator()) if o.is_sweep_override() else [o.get_value_element_as_str()]
-
-
-def check_keys(parsed) -> None:
-    """Every override names a setting of the method(s) it applies to, and sets (not adds or
-    deletes) it. Done before Hydra composes, whose own messages span several lines."""
-    import dataclasses
-
-    from mjx_mips.experiment.config import RunSettings
+def check_keys(parsed, multirun: bool) -> None:
+    """Every override names a setting of the method(s) it applies to (`config.check_key`), sets
+    (not adds or deletes) it, and sweeps only under -m. Done before Hydra composes, whose own
+    messages span several lines."""
     from mjx_mips.methods import get_method
-    from mjx_mips.mi import MISettings
 
-    methods = ["mi_em"]
+    methods = [DEFAULT_METHOD]
     for o in parsed:
         if o.get_key_element() == "method":
             methods = _values(o)
     for m in methods:
         get_method(m)  # an unknown method: its one-line ConfigError
-    fields = lambda cls: [f.name for f in dataclasses.fields(cls)]  # noqa: E731
-    groups = {"mi": fields(MISettings)} | {f"method[{m}]": fields(get_method(m).Params) for m in methods}
-    top = fields(RunSettings) + ["mi", "method"]
     for o in parsed:
         key = o.get_key_element()
         if key.startswith(("+", "~")):
-            raise ConfigError(key, o.get_value_element_as_str(), "settings can be set, not added (+) or deleted (~)")
+            raise ConfigError(key, _shown(o), "settings can be set, not added (+) or deleted (~)")
         if key.startswith("hydra"):  # hydra.*, hydra/launcher=...: Hydra's own
             continue
-        head, _, rest = key.partition(".")
-        if head not in top or (rest and head not in ("mi", "method")) or (not rest and head == "mi"):
-            raise ConfigError(key, o.get_value_element_as_str(), f"unknown key: allowed keys are {', '.join(top)}")
-        if head == "mi" and rest not in groups["mi"]:
-            raise ConfigError(key, o.get_value_element_as_str(), f"unknown key: mi keys are {', '.join(groups['mi'])}")
-        if head == "method" and rest:
-            for m in methods:
-                if rest not in groups[f"method[{m}]"]:
-                    raise ConfigError(key, o.get_value_element_as_str(),
-                                      f"unknown key for method {m}: its keys are {', '.join(groups[f'method[{m}]'])}")
+        if o.is_sweep_override() and not multirun:
+            raise ConfigError(key, _shown(o), "several values are a sweep: add -m to run each")
+        check_key(key, _shown(o), methods)
 
 
 def check_out_writable(out: str) -> None:
@@ -156,13 +157,16 @@ def check_out_writable(out: str) -> None:
         raise ConfigError("out", out, f"{probe} is not writable")
 
 
-def validate_all(argv: list[str], conf_dir: str, task_names: Iterable[str]) -> list[Experiment]:
+def is_multirun(argv: list[str]) -> bool:
+    return any(a in ("-m", "--multirun") for a in argv)
+
+
+def validate_all(argv: list[str]) -> list[Experiment]:
     """Check every job of the command line and its run folders before any job runs."""
     register_hydra_configs()
     parsed = parse_overrides(argv)
-    check_keys(parsed)
-    names = list(task_names)
-    exps = [experiment_from_config(*compose_job(conf_dir, job), names) for job in job_overrides(parsed)]
+    check_keys(parsed, is_multirun(argv))
+    exps = [experiment_from_config(*compose_job(job)) for job in job_overrides(parsed)]
     for out in sorted({e.run.out for e in exps}):
         check_out_writable(out)
     check_folders(exps)
@@ -177,10 +181,11 @@ def _wants_debug(argv: list[str]) -> bool:
     return any(o.get_key_element() == "debug" and o.value() is True for o in parsed)
 
 
-def run_experiment(exp: Experiment, get_task: Callable) -> list[dict]:
+def run_experiment(exp: Experiment) -> list[dict]:
     """Build the task, method and search of exp and run it. -> the seeds' summaries."""
     from mjx_mips.methods import get_method
     from mjx_mips.search import make_search
+    from mjx_mips.tasks import get_task
 
     try:
         task = get_task(exp.run.task)
@@ -197,7 +202,7 @@ def run_experiment(exp: Experiment, get_task: Callable) -> list[dict]:
 
 def failure(e: BaseException, exp: Experiment | None = None) -> tuple[int, str]:
     """The exit status and one-line message of an exception a run ended with."""
-    where = f"[{exp.run.task}/{exp.label}/seed{exp.run.seed}] " if exp is not None else ""
+    where = f"[{exp.name}] " if exp is not None else ""
     first = str(e).splitlines()[0] if str(e) else ""
     if isinstance(e, ConfigError):
         return EXIT_BAD_INPUT, f"{where}{first}"
@@ -213,12 +218,11 @@ def failure(e: BaseException, exp: Experiment | None = None) -> tuple[int, str]:
     return EXIT_INTERNAL, f"{where}unexpected {type(e).__name__}: {first} (debug=true shows the traceback)"
 
 
-def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterable[str]) -> int:
+def main(argv: list[str]) -> int:
     """Validate, then run every job through Hydra. -> exit status (EXIT_STATUS documents them)."""
     debug = _wants_debug(argv)
-    names = list(task_names)
     try:
-        exps = validate_all(argv, conf_dir, names)
+        exps = validate_all(argv)
     except KeyboardInterrupt:
         print("interrupted before any run started", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -235,12 +239,12 @@ def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterabl
 
     statuses: list[int] = []
 
-    @hydra.main(config_path=conf_dir, config_name="config", version_base=None)
+    @hydra.main(config_path=None, config_name="config", version_base=None)
     def hydra_entry(cfg) -> None:
         raw = OmegaConf.to_container(cfg, resolve=True)
-        exp = experiment_from_config(raw, HydraConfig.get().runtime.choices["method"], names)
+        exp = experiment_from_config(raw, HydraConfig.get().runtime.choices["method"])
         try:
-            run_experiment(exp, get_task)
+            run_experiment(exp)
         except Exception as e:  # noqa: BLE001 - one failed run must not cost a sweep its other runs
             if debug:
                 raise
@@ -261,7 +265,7 @@ def main(argv: list[str], conf_dir: str, get_task: Callable, task_names: Iterabl
         return EXIT_OK  # Hydra printed what was asked and ran nothing
     # A launcher that runs jobs in other processes (joblib, submitit) reports no failure back
     # here: a job that did not finish every one of its seeds counts as a failed run.
-    unfinished = [e for e in exps for s in range(e.run.n_seeds) if not (run_dir(e.for_seed(e.run.seed + s)) / "summary.json").exists()]
+    unfinished = [one for e in exps for one in e.seeds() if not (one.folder / "summary.json").exists()]
     if unfinished and not statuses:
         statuses.append(EXIT_RUN_FAILED)
     return max(statuses, default=EXIT_OK)

@@ -14,7 +14,8 @@ Hydra composed. The command line therefore reads
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Iterable, Optional, Union
+import pathlib
+from typing import Any, Optional, Union
 
 from mjx_mips.methods import Params, get_method, method_names
 from mjx_mips.mi import MISettings
@@ -30,6 +31,7 @@ from mjx_mips.validation import (
     setting,
 )
 
+DEFAULT_METHOD = "mi_em"  # the one home of the default method (the Hydra primary config reads it)
 GPU_BATCH = 4096
 CPU_BATCH = 256
 SEED_LIMIT = 2**32  # jax.random.PRNGKey keeps 32 bits of a seed: larger ones would repeat others
@@ -75,8 +77,9 @@ NON_IDENTITY = frozenset({"out", "overwrite", "checkpoint_every", "progress", "d
 
 
 def identity_of(config: dict) -> dict:
-    """The result-deciding part of a configuration as `Experiment.to_dict` writes it."""
-    return {k: v for k, v in config.items() if k not in NON_IDENTITY}
+    """The result-deciding part of a configuration as `Experiment.to_dict` writes it (a run
+    folder's config.yaml adds the run's id, which is not a setting)."""
+    return {k: v for k, v in config.items() if k not in NON_IDENTITY and k != "run_id"}
 
 
 def resolve_batch(batch: Union[int, str]) -> int:
@@ -111,43 +114,90 @@ class Experiment:
         """The values that decide a run's results: two runs agree on these or are different runs."""
         return identity_of(self.to_dict())
 
+    @property
+    def name(self) -> str:
+        """The run's name, "<task>/<label>/seed<k>": its folder under `out`, and its tag in messages."""
+        return f"{self.run.task}/{self.label}/seed{self.run.seed}"
+
+    @property
+    def folder(self) -> pathlib.Path:
+        """The run's folder, <out>/<task>/<label>/seed<k>."""
+        return pathlib.Path(self.run.out) / self.name
+
+    def seeds(self) -> list["Experiment"]:
+        """The one-seed experiments of this group: seeds seed .. seed + n_seeds - 1."""
+        return [self.for_seed(s) for s in range(self.run.seed, self.run.seed + self.run.n_seeds)]
+
     def for_seed(self, seed: int) -> "Experiment":
         """The same experiment, one seed (a member of an n_seeds group)."""
         return dataclasses.replace(self, run=dataclasses.replace(self.run, seed=seed, n_seeds=1))
 
 
-def _settings(cls, values: dict, prefix: str = ""):
+def _fields(cls) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def check_key(key: str, value: Any, methods: list[str]) -> None:
+    """Raise ConfigError unless `key` ("batch", "mi.n_bins", "method", "method.epsilon") names a
+    setting, of every method in `methods` for a "method." key. The one check of setting names:
+    the command line's overrides and composed configurations (`experiment_from_config`) go through it."""
+    top = _fields(RunSettings) + ["mi", "method"]
+    head, _, rest = key.partition(".")
+    if head not in top or (rest and head not in ("mi", "method")) or (not rest and head == "mi"):
+        raise ConfigError(key, value, f"unknown key: allowed keys are {', '.join(top)}")
+    if head == "mi" and rest not in _fields(MISettings):
+        raise ConfigError(key, value, f"unknown key: mi keys are {', '.join(_fields(MISettings))}")
+    if head == "method" and rest:
+        for m in methods:
+            known = _fields(get_method(m).Params)
+            if rest not in known:
+                raise ConfigError(key, value, f"unknown key for method {m}: its keys are {', '.join(known)}")
+
+
+def _settings(cls, values: dict, prefix: str, method: str):
     """cls(**values) with ConfigErrors reported under prefix and unknown keys refused."""
-    known = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(values) - set(known))
-    if unknown:
-        where = f"{prefix.rstrip('.')} keys" if prefix else "top-level keys"
-        raise ConfigError(prefix + unknown[0], values[unknown[0]], f"unknown key; {where} are {', '.join(known)}")
+    for key in values:
+        check_key(prefix + key, values[key], [method])
     try:
         return cls(**values)
     except ConfigError as e:
         raise e.under(prefix) from None
 
 
-def experiment_from_config(config: dict, method: str, task_names: Iterable[str]) -> Experiment:
+def experiment_from_config(config: dict, method: str) -> Experiment:
     """The Experiment of a composed config (a plain dict: run settings, "mi", "method"), with
     `method` the chosen method. Raises ConfigError (one line) on any value not allowed."""
+    from mjx_mips.tasks import get_task
+
     config = dict(config)
     cls = get_method(method)
     mi_values = config.pop("mi", {}) or {}
     method_values = config.pop("method", {}) or {}
-    run = _settings(RunSettings, config)
-    choice(sorted(task_names))("task", run.task)
+    run = _settings(RunSettings, config, "", method)
+    get_task(run.task)  # an unknown task: its one-line ConfigError
     if run.seed + run.n_seeds > SEED_LIMIT:
         raise ConfigError("n_seeds", run.n_seeds, f"seed + n_seeds must stay below {SEED_LIMIT}")
     run = dataclasses.replace(run, batch=resolve_batch(run.batch))
-    mi = _settings(MISettings, mi_values, "mi.")
+    mi = _settings(MISettings, mi_values, "mi.", method)
     try:
         mi.bins(run.batch)
     except ConfigError as e:
         raise (e.under("mi.") if e.key == "n_bins" else e) from None
-    params = _settings(cls.Params, method_values, "method.")
+    params = _settings(cls.Params, method_values, "method.", method)
     return Experiment(run, mi, method, params)
+
+
+def experiment_from_saved(config: dict) -> Experiment:
+    """The Experiment a run folder's config.yaml (`Experiment.to_dict`, plus its run_id) was
+    written from. Raises ConfigError where a value is no longer allowed."""
+    config = {k: v for k, v in config.items() if k != "run_id"}
+    method = dict(config.get("method") or {})
+    name = method.pop("name", None)
+    if name is None:
+        raise ConfigError("method", None, "the saved configuration names no method")
+    label = config.pop("label", None)
+    exp = experiment_from_config(config | {"method": method}, name)
+    return dataclasses.replace(exp, run=dataclasses.replace(exp.run, label=label if label != exp.label else exp.run.label))
 
 
 def default_config() -> dict:
@@ -155,8 +205,15 @@ def default_config() -> dict:
     return {f.name: f.default for f in dataclasses.fields(RunSettings)} | {"mi": dataclasses.asdict(MISettings())}
 
 
+# Hydra's side of the run: no logging files, no working-directory change, and the sweep's record
+# (multirun.yaml) in the results root.
+HYDRA_SETTINGS = {"run": {"dir": "."}, "sweep": {"dir": "${out}", "subdir": "."}, "output_subdir": None, "job": {"chdir": False}}
+
+
 def register_hydra_configs() -> None:
-    """Give Hydra's ConfigStore the defaults: "schema" (the top level) and group "method"."""
+    """Give Hydra's ConfigStore every configuration it composes: the primary config "config"
+    (defaults list: the settings' schema, the default method, Hydra's logging off), "schema" (the
+    top level: RunSettings and `mi`) and the group "method" (one option per registered method)."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
@@ -164,3 +221,6 @@ def register_hydra_configs() -> None:
     for name in method_names():
         cls = get_method(name)
         cs.store(group="method", name=name, node=dataclasses.asdict(cls.Params()))
+    defaults = ["schema", {"method": DEFAULT_METHOD}, "_self_",
+                {"override hydra/job_logging": "disabled"}, {"override hydra/hydra_logging": "disabled"}]
+    cs.store(name="config", node={"defaults": defaults, "hydra": HYDRA_SETTINGS})

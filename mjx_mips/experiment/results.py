@@ -1,23 +1,63 @@
-"""Runs as a table: every run folder under a results root, one row per (run, iteration).
+"""Runs as data: one run folder as a `Run`, every run under a root as a table.
 
-    from mjx_mips.experiment.results import load_runs
-    df = load_runs("runs")                                  # a pandas DataFrame
+    from mjx_mips.experiment.results import load_run, load_runs
+    run = load_run("runs/viapoint/mi_em/seed0")     # settings, metrics, the learned ProMP
+    run.promp.mu_w, run.iteration, run.metrics.mean_traj_reward.iloc[-1]
+    df = load_runs("runs")                           # a pandas DataFrame, one row per (run, iteration)
     df[df.iteration == df.iteration.max()].groupby(["task", "label"]).mean_traj_reward.describe()
 
-Columns: task, label, seed (from the folder), the run's settings from its config.yaml flattened
-("method" is the method's name, "method.epsilon" its settings, "mi.n_bins" the estimator's;
-older flat config files keep their keys), then iteration, rollouts and every metric of
-metrics.jsonl. `mean_ci`, `value_at` and `iterations_to` are the statistics the tables use.
+`load_runs` columns: task, label, seed (from the folder), the run's settings from its config.yaml
+flattened ("method" is the method's name, "method.epsilon" its settings, "mi.n_bins" the
+estimator's), then iteration, rollouts and every metric of metrics.jsonl. Folders that are not
+runs (the runner's own `.partial` / `.old` staging folders, folders whose seed part is not a
+number) and damaged runs are skipped, each with one warning naming it and why (`strict=True`
+raises instead). `mean_ci`, `value_at` and `iterations_to` are the statistics the tables use.
 """
 from __future__ import annotations
 
-import json
 import math
 import pathlib
+import re
+import warnings
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from mjx_mips.experiment.store import Damaged, RunError, parse_metrics, read_checkpoint, restore_state
+
 _FOLDER = ("task", "label", "seed")
+_SEED_FOLDER = re.compile(r"^seed(\d+)$")
+
+
+class NotARun(RunError):
+    """A folder that is not a run folder, or lacks what was asked of it; the message names it."""
+
+    exit_status = 2
+
+
+class Run(NamedTuple):
+    """One run folder, loaded.
+
+    folder: its path. experiment: the settings it ran with (`Experiment`: .run, .mi, .method,
+    .params). config: config.yaml as written. metrics: DataFrame, one row per iteration done.
+    summary: summary.json (None while unfinished). promp: the search distribution (`ProMP`) at the
+    last checkpoint, after `iteration` iterations: the learned one when finished (iteration =
+    iterations). initial_promp: the task's initial distribution. task: the TaskSpec.
+    """
+
+    folder: pathlib.Path
+    experiment: Any
+    config: dict
+    metrics: "pandas.DataFrame"
+    summary: dict | None
+    promp: Any
+    iteration: int
+    initial_promp: Any
+    task: Any
+
+    @property
+    def finished(self) -> bool:
+        return self.summary is not None
 
 
 def _flatten(config: dict) -> dict:
@@ -32,35 +72,106 @@ def _flatten(config: dict) -> dict:
     return out
 
 
-def _read_rows(path: pathlib.Path) -> list[dict]:
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except ValueError:
-            break  # a torn last line of a run that is still going
-    return rows
-
-
-def load_runs(root) -> "pandas.DataFrame":
-    """Every run folder <root>/<task>/<label>/seed<k>/ with a metrics.jsonl. -> DataFrame (empty if none)."""
-    import pandas as pd
+def _read_config(folder: pathlib.Path) -> dict:
+    """config.yaml of a run folder as a mapping. Raises NotARun (none) or Damaged."""
     import yaml
 
-    frames = []
-    for metrics in sorted(pathlib.Path(root).glob("*/*/seed*/metrics.jsonl")):
-        folder = metrics.parent
-        rows = _read_rows(metrics)
+    path = folder / "config.yaml"
+    if not path.is_file():
+        raise NotARun(f"{folder} is not a run folder (no config.yaml)")
+    try:
+        config = yaml.safe_load(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise Damaged(f"{path} is damaged ({type(e).__name__})") from None
+    if not isinstance(config, dict):
+        raise Damaged(f"{path} is damaged (not a mapping)")
+    return config
+
+
+def _read_summary(folder: pathlib.Path) -> dict | None:
+    import json
+
+    path = folder / "summary.json"
+    if not path.exists():
+        return None
+    try:
+        summary = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, ValueError) as e:
+        raise Damaged(f"{path} is damaged ({type(e).__name__})") from None
+    if not isinstance(summary, dict):
+        raise Damaged(f"{path} is damaged (not an object)")
+    return summary
+
+
+def load_run(folder) -> Run:
+    """Load one run folder <out>/<task>/<label>/seed<k> (see `Run`). Raises NotARun for a folder
+    that is not a run or has no checkpoint yet, Damaged for damaged files; each message is one
+    line naming the folder."""
+    import dataclasses
+
+    import pandas as pd
+
+    from mjx_mips.experiment.config import experiment_from_saved
+    from mjx_mips.methods import get_method
+    from mjx_mips.tasks import get_task
+
+    folder = pathlib.Path(folder)
+    if not folder.is_dir():
+        raise NotARun(f"{folder} is not a run folder (not a directory)")
+    config = _read_config(folder)
+    exp = experiment_from_saved(config)
+    exp = dataclasses.replace(exp, run=dataclasses.replace(exp.run, out=str(folder.parent.parent.parent)))
+    rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"))
+    ckpt_path = folder / "checkpoint.npz"
+    if not ckpt_path.exists():
+        raise NotARun(f"{folder} has no checkpoint.npz yet (a run writes its first after checkpoint_every iterations)")
+    ckpt = read_checkpoint(ckpt_path)
+    task = get_task(exp.run.task)
+    initial = task.init_promp()
+    method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
+    state = restore_state(ckpt, method.init(initial), ckpt_path)
+    metrics = pd.DataFrame(rows[: ckpt.iteration] if rows else [], columns=None if rows else ["iteration"])
+    return Run(folder, exp, config, metrics, _read_summary(folder), state.promp, ckpt.iteration, initial, task)
+
+
+def _run_frames(root: pathlib.Path, strict: bool):
+    """(DataFrame of one run's rows) for every run folder <root>/<task>/<label>/seed<k>."""
+    import pandas as pd
+
+    def skip(folder, why):
+        message = f"load_runs: skipped {folder}: {why}"
+        if strict:
+            raise Damaged(message)
+        warnings.warn(message, stacklevel=3)
+
+    for folder in sorted(p for p in root.glob("*/*/*") if p.is_dir()):
+        m = _SEED_FOLDER.match(folder.name)
+        if m is None:
+            why = {"partial": "a fresh run before its first checkpoint", "old": "a run being replaced (overwrite=true)"}
+            skip(folder, why.get(folder.suffix.lstrip("."), "not a run folder (its name is not seed<number>)"))
+            continue
+        try:
+            config = _read_config(folder)
+            rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"))
+        except RunError as e:
+            skip(folder, str(e))
+            continue
         if not rows:
             continue
-        config = {}
-        if (folder / "config.yaml").exists():
-            config = _flatten(yaml.safe_load((folder / "config.yaml").read_text()) or {})
-        ident = {"task": folder.parent.parent.name, "label": folder.parent.name, "seed": int(folder.name[4:])}
+        ident = {"task": folder.parent.parent.name, "label": folder.parent.name, "seed": int(m.group(1))}
         df = pd.DataFrame(rows)
-        for k, v in ({k: v for k, v in config.items() if k not in _FOLDER} | ident).items():
+        for k, v in ({k: v for k, v in _flatten(config).items() if k not in _FOLDER} | ident).items():
             df[k] = v
-        frames.append(df)
+        yield df
+
+
+def load_runs(root, strict: bool = False) -> "pandas.DataFrame":
+    """Every run folder <root>/<task>/<label>/seed<k>/ with metrics. -> DataFrame (empty if none).
+    Folders that are not runs or are damaged are skipped with a warning each; strict=True raises
+    Damaged at the first instead."""
+    import pandas as pd
+
+    frames = list(_run_frames(pathlib.Path(root), strict))
     if not frames:
         return pd.DataFrame(columns=[*_FOLDER, "iteration"])
     df = pd.concat(frames, ignore_index=True)

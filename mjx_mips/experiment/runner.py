@@ -1,4 +1,5 @@
-"""Run policy search to completion: compile, iterate, log, checkpoint, resume (files: store.py).
+"""Run policy search to completion: compile, iterate, log, checkpoint, resume. The runner loops;
+the store (`RunFolder`) writes every file.
 
 Rerunning the same command resumes from the checkpoint; because iteration i always uses the key
 fold_in(PRNGKey(seed), i), the resumed run's metrics equal an uninterrupted run's (bitwise on the
@@ -10,7 +11,6 @@ written as if its seed had run alone (the phase timings are the group's).
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -18,23 +18,14 @@ from typing import Callable
 
 import jax
 import numpy as np
-import yaml
 
 from mjx_mips import backend
-from mjx_mips.experiment.store import (
-    Damaged,
-    RunError,
-    RunFolder,
-    atomic_write,
-    load_checkpoint,
-    read_metrics,
-    save_checkpoint,
-)
 from mjx_mips.experiment.config import Experiment
+from mjx_mips.experiment.store import Damaged, RunError, RunFolder, differences
 from mjx_mips.search import Search, iteration_keys, seed_keys
 from mjx_mips.validation import ConfigError
 
-__all__ = ["RunError", "execute", "seeds_to_run", "check_folders"]
+__all__ = ["RunError", "execute", "check_folders"]
 
 TIMING_KEYS = ("t_rollout_ms", "t_update_ms", "t_iter_ms")
 
@@ -65,10 +56,6 @@ def _check_finite(row: dict, iteration: int) -> None:
             raise RunError(f"metric {k} is {v} at iteration {iteration}: refusing to log a non-finite number")
 
 
-def name_of(exp: Experiment) -> str:
-    return f"{exp.run.task}/{exp.label}/seed{exp.run.seed}"
-
-
 class Progress:
     """A live progress bar on a terminal (rich): iteration, reward, success, time per iteration
     and time left. Silent when stderr is not a terminal or progress=false."""
@@ -95,37 +82,36 @@ class Progress:
             self.bar.stop()
 
 
-def _summary(exp: Experiment, last: dict, compile_s: float, wall_s: float) -> dict:
+def _summary(folder: RunFolder, last: dict, compile_s: float, wall_s: float) -> dict:
+    c = folder.config
     return {
-        "task": exp.run.task,
-        "method": exp.method,
-        "label": exp.label,
-        "seed": exp.run.seed,
-        "batch": exp.run.batch,
-        "iterations": exp.run.iterations,
+        "task": c["task"],
+        "method": c["method"]["name"],
+        "label": c["label"],
+        "seed": c["seed"],
+        "batch": c["batch"],
+        "iterations": c["iterations"],
         "device": jax.devices()[0].device_kind,
         "backend": jax.default_backend(),
         "versions": backend.versions(),
         "compile_s": compile_s,  # includes one rollout phase's run
         "wall_s_this_session": wall_s,
-        "final": {k: v for k, v in last.items() if k not in TIMING_KEYS},
+        "final": {k: v for k, v in last.items() if k not in TIMING_KEYS and k != "run_id"},
         "date": time.strftime("%Y-%m-%d"),
     }
 
 
-def seeds_to_run(exp: Experiment, quiet: bool = False) -> tuple[list[Experiment], list[dict]]:
-    """The seeds of exp's group that are not finished yet, and the summaries of those that are.
+def _split_finished(folders: list[RunFolder], quiet: bool = False) -> tuple[list[RunFolder], list[dict]]:
+    """The folders whose runs are not finished yet, and the summaries of those that are.
     Raises ConfigError (a folder of another configuration) or Damaged."""
     todo, done = [], []
-    for s in range(exp.run.seed, exp.run.seed + exp.run.n_seeds):
-        one = exp.for_seed(s)
-        folder = RunFolder(one)
+    for folder in folders:
         if folder.mode() == "skip":
             if not quiet:
-                print(f"[{name_of(one)}] finished already: {folder.path} (overwrite=true redoes it)", file=sys.stderr)
+                print(f"[{folder.name}] finished already: {folder.path} (overwrite=true redoes it)", file=sys.stderr)
             done.append(folder.summary())
         else:
-            todo.append(one)
+            todo.append(folder)
     return todo, done
 
 
@@ -135,15 +121,12 @@ def check_folders(exps: list[Experiment]) -> None:
     (ConfigError) or is damaged (Damaged)."""
     seen: dict = {}
     for exp in exps:
-        for s in range(exp.run.seed, exp.run.seed + exp.run.n_seeds):
-            one = exp.for_seed(s)
+        for one in exp.seeds():
             folder = RunFolder(one)
-            other = seen.setdefault(folder.path, one)
-            if other.identity() != one.identity():
-                from mjx_mips.experiment.store import differences
-
+            other = seen.setdefault(folder.path, folder)
+            if other.identity != folder.identity:
                 raise ConfigError("label", one.label, f"two jobs of this command write {folder.path} with different "
-                                  f"settings ({', '.join(differences(other.identity(), one.identity()))}); give them labels, "
+                                  f"settings ({', '.join(differences(other.identity, folder.identity))}); give them labels, "
                                   "e.g. 'label=name-${method.epsilon}'")
             folder.check_free()
             folder.mode()
@@ -152,125 +135,118 @@ def check_folders(exps: list[Experiment]) -> None:
 def execute(exp: Experiment, make: Callable[[int], Search]) -> list[dict]:
     """Run (or resume, or skip) every seed of exp. make(n_seeds) -> the Search for that many
     seeds (built only if some seed is left to run). -> the seeds' summaries."""
-    todo, done = seeds_to_run(exp)
-    if not todo:
-        return done
+    todo, done = _split_finished([RunFolder(one) for one in exp.seeds()])
     locked = []
     try:
-        for e in todo:
-            folder = RunFolder(e)
+        for folder in todo:
             folder.acquire()
             locked.append(folder)
-        todo, more = seeds_to_run(exp, quiet=True)  # again, under the locks: another run may have finished meanwhile
+        todo, more = _split_finished(locked, quiet=True)  # again, under the locks: another run may have finished meanwhile
         done += more
-        folders = [f for f in locked if f.exp in todo]
-        if folders:
-            done += _execute_group(folders, make(len(folders)))
+        if todo:
+            done += _execute_group(todo, make(len(todo)))
     finally:
-        for f in locked:
-            f.release()
+        for folder in locked:
+            folder.release()
     return done
 
 
-def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
-    exps = [f.exp for f in folders]
-    S = len(exps)
+def _start(folders: list[RunFolder], search: Search):
+    """Each seed's starting point: its checkpoint (resumed) or the initial state (fresh), stacked
+    into the group's state. -> (state, start iteration, each seed's metrics rows so far). Raises
+    Damaged when the seeds' checkpoints are at different iterations."""
+    S = len(folders)
     state = search.init()
-    keys = seed_keys(exps[0].run.seed if S == 1 else [e.run.seed for e in exps])
     one_like = state if S == 1 else jax.tree.map(lambda x: x[0], state)
-
-    # Per seed: where it is written (the run folder, or the staging folder of a fresh run until
-    # its first checkpoint), its state, the iteration it starts at and its metrics so far.
-    where, starts, rows, fresh = [], [], [], []
+    starts, rows = [], []
     for i, f in enumerate(folders):
-        if f.mode() == "resume":
-            st, start = load_checkpoint(f.path, one_like, f.exp.identity())
-            r = read_metrics(f.path, start)
-            atomic_write(f.path / "metrics.jsonl", "".join(json.dumps(x) + "\n" for x in r).encode())
-            print(f"[{name_of(f.exp)}] resuming at iteration {start}", file=sys.stderr)
-            where.append(f.path)
-            fresh.append(False)
-        else:
-            st, start, r = one_like, 0, []
-            where.append(f.start_fresh())
-            fresh.append(True)
-        if S > 1:
-            state = jax.tree.map(lambda a, b: a.at[i].set(b), state, st)
-        else:
-            state = st
+        st, start, r = f.begin(one_like)
+        if st is not None:
+            print(f"[{f.name}] resuming at iteration {start}", file=sys.stderr)
+            state = st if S == 1 else jax.tree.map(lambda a, b: a.at[i].set(b), state, st)
         starts.append(start)
         rows.append(r)
     if len(set(starts)) > 1:
-        at = ", ".join(f"seed{e.run.seed} at {s}" for e, s in zip(exps, starts))
+        at = ", ".join(f"seed{f.exp.run.seed} at {s}" for f, s in zip(folders, starts))
         raise Damaged(f"the seeds' checkpoints are at different iterations ({at}): resume them with n_seeds=1")
-    start = starts[0]
-    run = exps[0].run
-    state = search.place(state)
+    return search.place(state), starts[0], rows
 
-    # Compile by a first call of each phase (results discarded: it costs one batch and keeps every
-    # iteration's timing free of compilation). The update is jitted, not compiled ahead of time: a
-    # task whose targets change during the search (TaskSpec.at_iteration) changes its shapes.
-    progress = Progress(name_of(exps[0]) + (f" +{S - 1} seeds" if S > 1 else ""), start, run.iterations, run.progress)
+
+def _check_row(folder: RunFolder, row: dict, promp, i: int) -> None:
+    """A metrics row and the distribution after iteration i are fit to keep. Raises RunError."""
+    exp = folder.exp
+    if row["n_diverged"] == exp.run.batch:
+        raise RunError(f"[{folder.name}] all {exp.run.batch} rollouts diverged (non-finite state) at iteration {i}: "
+                       "check the task's gains and initial weights; the last checkpoint is kept")
+    _check_finite(row, i)
+    if not all(np.all(np.isfinite(x)) for x in jax.tree.leaves(promp)):
+        raise RunError(f"[{folder.name}] the search distribution of {exp.method} became non-finite at iteration {i}; "
+                       "the last checkpoint is kept")
+
+
+def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, rows: list[list[dict]], progress):
+    """Iterations start .. end of the group: compile, then per iteration the two phases, one
+    transfer to the host, each seed's row checked and appended, its checkpoint saved.
+    -> (the last state, compile seconds, the loop's start time)."""
+    S, run = len(folders), folders[0].exp.run
+    # Compile by a first call of each phase (results discarded: it costs one batch and keeps
+    # every iteration's timing free of compilation).
+    t0 = time.perf_counter()
+    first = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start), start))
+    jax.block_until_ready(search.update_phase(state, first.W, first.rollout))
+    compile_s = time.perf_counter() - t0
+
+    run_t0 = time.perf_counter()
+    for i in range(start, run.iterations):
+        ta = time.perf_counter()
+        sampled = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, i), i))
+        tb = time.perf_counter()
+        state, metrics = jax.block_until_ready(search.update_phase(sampled.state, sampled.W, sampled.rollout))
+        tc = time.perf_counter()
+        timing = {"t_rollout_ms": 1e3 * (tb - ta), "t_update_ms": 1e3 * (tc - tb), "t_iter_ms": 1e3 * (tc - ta)}
+        checkpoint = (i + 1) % run.checkpoint_every == 0 or i + 1 == run.iterations
+        # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
+        # a device slice per seed and leaf costs ~0.2 ms on the CPU, and the GPU sweep spent
+        # ~45 ms an iteration outside the two phases when it sliced that way.
+        host_metrics, host_state = jax.device_get((metrics | sampled.evaluation, state if checkpoint else state.promp))
+        host_promp = host_state.promp if checkpoint else host_state
+        for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host_metrics, S))):
+            row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
+            _check_row(f, row, _seed_of(host_promp, s, S), i)
+            rows[s].append(f.append(row | timing))
+            if checkpoint:
+                f.checkpoint(_seed_of(host_state, s, S), i + 1)
+        progress.update(rows[0][-1])
+    return state, compile_s, run_t0
+
+
+def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
+    """Run the seeds of `folders` (locked) as one program, from where they stand to the end."""
+    exps = [f.exp for f in folders]
+    S, run = len(exps), exps[0].run
+    keys = seed_keys(exps[0].run.seed if S == 1 else [e.run.seed for e in exps])
     try:
-        t0 = time.perf_counter()
-        W, ro, _, _ = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start), start))
-        update_c = jax.jit(search.update_phase)
-        jax.block_until_ready(update_c(state, W, ro))
-        compile_s = time.perf_counter() - t0
-
-        run_t0 = time.perf_counter()
-        for i in range(start, run.iterations):
-            ta = time.perf_counter()
-            W, ro, state, evaluation = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, i), i))
-            tb = time.perf_counter()
-            state, metrics = jax.block_until_ready(update_c(state, W, ro))
-            tc = time.perf_counter()
-            timing = {"t_rollout_ms": 1e3 * (tb - ta), "t_update_ms": 1e3 * (tc - tb), "t_iter_ms": 1e3 * (tc - ta)}
-            checkpoint = (i + 1) % run.checkpoint_every == 0 or i + 1 == run.iterations
-            # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
-            # a device slice per seed and leaf costs ~0.2 ms on the CPU, and the GPU sweep spent
-            # ~45 ms an iteration outside the two phases when it sliced that way.
-            host_metrics, host_state = jax.device_get((metrics | evaluation, state if checkpoint else state.promp))
-            host_promp = host_state.promp if checkpoint else host_state
-            for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host_metrics, S))):
-                row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
-                if row["n_diverged"] == run.batch:
-                    raise RunError(
-                        f"[{name_of(f.exp)}] all {run.batch} rollouts diverged (non-finite state) at iteration {i}: "
-                        "check the task's gains and initial weights; the last checkpoint is kept"
-                    )
-                _check_finite(row, i)
-                if not all(np.all(np.isfinite(x)) for x in jax.tree.leaves(_seed_of(host_promp, s, S))):
-                    raise RunError(
-                        f"[{name_of(f.exp)}] the search distribution of {f.exp.method} became non-finite at iteration {i}; "
-                        "the last checkpoint is kept"
-                    )
-                row |= timing
-                with open(where[s] / "metrics.jsonl", "a") as log:
-                    log.write(json.dumps(row) + "\n")
-                rows[s].append(row)
-                if checkpoint:
-                    save_checkpoint(where[s], _seed_of(host_state, s, S), i + 1, f.exp.identity())
-                    if fresh[s]:  # the first checkpoint: the run now has something to keep
-                        atomic_write(where[s] / "config.yaml", yaml.safe_dump(f.exp.to_dict(), sort_keys=False).encode())
-                        where[s], fresh[s] = f.promote(), False
-            progress.update(rows[0][-1])
+        state, start, rows = _start(folders, search)
+        progress = Progress(folders[0].name + (f" +{S - 1} seeds" if S > 1 else ""), start, run.iterations, run.progress)
+        try:
+            state, compile_s, run_t0 = _iterate(folders, search, keys, state, start, rows, progress)
+        finally:
+            progress.close()
     finally:
-        progress.close()
-        for f, is_fresh in zip(folders, fresh):
-            if is_fresh:
-                f.discard_partial()
+        for f in folders:
+            f.close()  # a fresh run without a checkpoint leaves nothing
 
     wall = time.perf_counter() - run_t0
     # The last update's mean: one more rollout phase (its samples unused) reuses the compiled
     # programs, where evaluate_phase alone (other shapes) would compile the simulation again.
-    final = _to_python_seeds(search.rollout_phase(state, iteration_keys(keys, run.iterations), run.iterations)[3], S)
+    last = search.rollout_phase(state, iteration_keys(keys, run.iterations), run.iterations)
+    final = _to_python_seeds(last.evaluation, S)
     summaries = []
     for s, (f, r) in enumerate(zip(folders, rows)):
-        summary = _summary(f.exp, r[-1], compile_s, wall) | {"n_seeds_together": S, "final_distribution": final[s]}
-        atomic_write(f.path / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
+        summary = _summary(f, r[-1], compile_s, wall) | {"n_seeds_together": S, "final_distribution": final[s]}
+        f.finish(summary)
         summaries.append(summary)
-        print(f"[{name_of(f.exp)}] done: {run.iterations} iterations, mean trajectory reward "
+        print(f"[{f.name}] done: {run.iterations} iterations, mean trajectory reward "
               f"{final[s]['mean_traj_reward']:.4g}, success {final[s]['mean_traj_success']:.0f}; results in {f.path}",
               file=sys.stderr)
     return summaries

@@ -1,42 +1,60 @@
-"""A run's folder on disk: its files, their checks, and the lock that keeps two runs out of it.
+"""A run's folder on disk: every file of it, their checks, and the lock that keeps two runs out of it.
 
     <out>/<task>/<label>/seed<k>/        the run
-        config.yaml      the resolved configuration (written with the first checkpoint)
-        metrics.jsonl    one JSON line per iteration, rows 0, 1, 2, ... in order
-        checkpoint.npz   search state, iteration, and the configuration it belongs to
+        config.yaml      the resolved configuration and the run's id (written with the first checkpoint)
+        metrics.jsonl    one JSON line per iteration, rows 0, 1, 2, ... in order, each with the run's id
+        checkpoint.npz   the search state by name, its iteration, configuration, run id and digest
         summary.json     written last: its presence marks a finished run
     <out>/<task>/<label>/seed<k>.lock    held (flock, via filelock) by the process writing the run
     <out>/<task>/<label>/seed<k>.owner   who holds it: pid, host, start time
     <out>/<task>/<label>/seed<k>.partial a fresh run until its first checkpoint
+    <out>/<task>/<label>/seed<k>.old     the run an overwrite=true replaces, while it is swapped out
 
-Every file is replaced atomically (temp file + fsync + rename; the temp file is removed if the
-write fails), so a run killed at any instant leaves the old or the new version, never a torn one,
-except for the last line of metrics.jsonl, which is appended and may be torn: it is dropped.
+`RunFolder` is the only writer of these files. Every file is replaced atomically (temp file +
+fsync + rename; the temp file is removed if the write fails, and by the next holder of the lock if
+the process was killed), so a run killed at any instant leaves the old or the new version, never a
+torn one, except for the last line of metrics.jsonl, which is appended and may be torn: it is
+dropped.
 
 A fresh run (a new one, or overwrite=true of an old one) is written into seed<k>.partial and
-moved into place at its first checkpoint, so a run that fails before it has anything to keep
-(bad values found late, out of memory, a kill) leaves an existing run as it was.
+moved into place at its first checkpoint (seed<k> -> seed<k>.old, seed<k>.partial -> seed<k>, then
+seed<k>.old deleted), so a run that fails before it has anything to keep leaves an existing run as
+it was. A kill at any step of that swap is repaired by the next process that takes the lock: the
+folder then holds the old run or the new one, never neither.
 
-Anything else found damaged or inconsistent (a file that does not parse, metrics rows that do not
-cover the iterations before the checkpoint, a checkpoint of another configuration) raises
-`Damaged` and deletes nothing; overwrite=true starts the run again.
+What identifies a run is its id (made when it starts fresh) and its configuration: every metrics
+row, the checkpoint and the summary carry the id, the checkpoint its configuration and a digest
+of its arrays, and both resumed and finished runs are checked against them. Anything found
+damaged or inconsistent (a file that does not parse, metrics rows that do not cover the iterations
+before the checkpoint or belong to another run, a checkpoint of another configuration, a folder
+with files but no configuration) raises `Damaged` and deletes nothing; overwrite=true starts the
+run again.
+
+Checkpoints of format 1 (arrays leaf0, leaf1, ... in the state's tree order, no run id or digest),
+as older runs wrote them, still load.
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
 import pathlib
+import re
 import shutil
 import socket
 import time
+import uuid
 import zipfile
+from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
 
 from mjx_mips.experiment.config import Experiment, identity_of
-from mjx_mips.validation import ConfigError
+
+CHECKPOINT_FORMAT = 2  # 2: arrays by name ("state.promp.mu_w"), run id, digest; 1: leaf0, leaf1, ...
+_TEMP = re.compile(r"^\..+\.tmp\d+$")  # what atomic_write leaves behind when killed
 
 
 class RunError(RuntimeError):
@@ -57,8 +75,13 @@ class Damaged(RunError):
     exit_status = 5
 
 
-def run_dir(exp: Experiment) -> pathlib.Path:
-    return pathlib.Path(exp.run.out) / exp.run.task / exp.label / f"seed{exp.run.seed}"
+def _damaged(path: pathlib.Path, why: str) -> Damaged:
+    return Damaged(f"{path} {why}; overwrite=true starts this run again")
+
+
+def _why(e: BaseException) -> str:
+    first = str(e).splitlines()[0] if str(e) else ""
+    return f"is damaged ({type(e).__name__}: {first})" if first else f"is damaged ({type(e).__name__})"
 
 
 def atomic_write(path: pathlib.Path, data: bytes) -> None:
@@ -92,72 +115,241 @@ def differences(saved: dict, mine: dict) -> list[str]:
     return [f"{k}={before.get(k)!r}->{after.get(k)!r}" for k in sorted(set(before) | set(after)) if before.get(k) != after.get(k)]
 
 
+# --------------------------------------------------------------------------- files, as data
+
+
+class Checkpoint(NamedTuple):
+    """A checkpoint file's contents. arrays: name -> array (format 2) or "leaf<i>" -> array (format 1);
+    run_id None for format 1, identity None for a format-1 file stripped of its configuration (as
+    the checkpoints kept in results/ are)."""
+
+    format: int
+    iteration: int
+    identity: dict | None
+    run_id: str | None
+    arrays: dict
+
+
+def state_arrays(state) -> dict[str, np.ndarray]:
+    """The arrays of a state pytree by name: "state" + the leaf's path ("state.promp.mu_w")."""
+    import jax
+
+    return {"state" + jax.tree_util.keystr(p): np.asarray(x) for p, x in jax.tree_util.tree_flatten_with_path(state)[0]}
+
+
+def _digest(iteration: int, identity_json: str, run_id: str, arrays: dict[str, np.ndarray]) -> str:
+    """sha256 of everything a checkpoint holds: an edit of any part of it is caught on loading."""
+    h = hashlib.sha256(f"{CHECKPOINT_FORMAT}|{iteration}|{identity_json}|{run_id}".encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"|{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str) -> bytes:
+    """The checkpoint file of a state (a pytree of host or device arrays) at `iteration`."""
+    arrays = state_arrays(state)
+    identity_json = json.dumps(identity, sort_keys=True)
+    buf = io.BytesIO()
+    np.savez(buf, format=np.asarray(CHECKPOINT_FORMAT), iteration=np.asarray(iteration), config=np.asarray(identity_json),
+             run_id=np.asarray(run_id), digest=np.asarray(_digest(iteration, identity_json, run_id, arrays)), **arrays)
+    return buf.getvalue()
+
+
+def read_checkpoint(path: pathlib.Path) -> Checkpoint:
+    """Parse and verify a checkpoint file (either format). Raises Damaged."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            files = dict(z.items())
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise _damaged(path, _why(e)) from None
+    try:
+        fmt = int(files.pop("format")) if "format" in files else 1
+        it = files.pop("iteration")
+        identity_json = str(files.pop("config")) if fmt > 1 or "config" in files else "null"
+        identity = json.loads(identity_json)
+        if it.shape != () or not np.issubdtype(it.dtype, np.integer) or int(it) < 0:
+            raise ValueError("its iteration is not a non-negative integer")
+        if not (isinstance(identity, dict) or (fmt == 1 and identity is None)):
+            raise ValueError("its configuration is not a mapping")
+        iteration = int(it)
+        if fmt == 1:
+            return Checkpoint(1, iteration, identity, None, files)
+        if fmt != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {fmt}, this version reads 1 and {CHECKPOINT_FORMAT}")
+        run_id, digest = str(files.pop("run_id")), str(files.pop("digest"))
+    except (KeyError, ValueError, TypeError) as e:
+        raise _damaged(path, _why(e)) from None
+    if _digest(iteration, identity_json, run_id, files) != digest:
+        raise _damaged(path, "is damaged (its digest does not match its contents)")
+    return Checkpoint(fmt, iteration, identity, run_id, files)
+
+
+def restore_state(ckpt: Checkpoint, like_state, path: pathlib.Path):
+    """The checkpoint's state in the structure, shapes and dtypes of like_state. Raises Damaged."""
+    import jax
+
+    leaves, treedef = jax.tree.flatten(like_state)
+    if ckpt.format == 1:
+        names = [f"leaf{i}" for i in range(len(leaves))]
+    else:
+        names = list(state_arrays(like_state))
+    if set(names) - set(ckpt.arrays) or (ckpt.format > 1 and set(ckpt.arrays) - set(names)):
+        raise _damaged(path, "holds other arrays than this configuration's state")
+    saved = [ckpt.arrays[n] for n in names]
+    if any(np.shape(new) != np.shape(old) for new, old in zip(saved, leaves)):
+        raise _damaged(path, "holds arrays of other shapes than this configuration's")
+    restored = [jax.numpy.asarray(x, dtype=np.asarray(old).dtype) for x, old in zip(saved, leaves)]
+    return jax.tree.unflatten(treedef, restored)
+
+
+def parse_metrics(path: pathlib.Path, run_id: str | None, torn_tail_ok: bool = True) -> list[dict]:
+    """Every row of metrics.jsonl, checked: each complete line is a JSON object, the rows are the
+    iterations 0, 1, 2, ... in order, and each carries `run_id` (format-1 runs: none). A last line
+    without its newline (torn by a kill) is dropped if torn_tail_ok, else refused. Raises Damaged."""
+    try:
+        text = path.read_bytes().decode("utf-8") if path.exists() else ""
+    except (OSError, UnicodeDecodeError) as e:
+        raise _damaged(path, _why(e)) from None
+    lines = text.split("\n")
+    if lines[-1] and not torn_tail_ok:
+        raise _damaged(path, f"line {len(lines)} is torn (no newline)")
+    rows = []
+    for n, line in enumerate(lines[:-1], 1):  # the part after the last newline is empty or torn
+        try:
+            row = json.loads(line)
+        except ValueError:
+            row = None
+        if not (isinstance(row, dict) and row.get("iteration") == len(rows)):
+            raise _damaged(path, f"line {n} is not the row of iteration {len(rows)}")
+        if row.get("run_id") != run_id:
+            raise _damaged(path, f"line {n} belongs to another run (run_id {row.get('run_id')!r}, the folder's is {run_id!r})")
+        rows.append(row)
+    return rows
+
+
+def _parse_yaml_mapping(data: bytes) -> dict:
+    config = yaml.safe_load(data.decode("utf-8"))
+    if not isinstance(config, dict):
+        raise ValueError("not a mapping")
+    return config
+
+
+def _parse_summary(data: bytes) -> dict:
+    summary = json.loads(data.decode("utf-8"))
+    if not isinstance(summary, dict) or not isinstance(summary.get("final"), dict):
+        raise ValueError("no final metrics")
+    return summary
+
+
+# --------------------------------------------------------------------------- the folder
+
+
 class RunFolder:
-    """One seed's run folder. Reading methods raise Damaged; nothing here deletes results except
-    `promote` (the staged fresh run replacing the old one) and `discard_partial`."""
+    """One seed's run folder and every file of it. Reading methods raise Damaged; nothing here
+    deletes results except the swap of a staged fresh run into place (`checkpoint`) and the repair
+    of an interrupted swap (`acquire`)."""
 
     def __init__(self, exp: Experiment):
+        # Everything the folder needs of the experiment, read once: from here on the store
+        # works from these values and never calls back into the configuration.
         self.exp = exp
-        self.path = run_dir(exp)
+        self.config, self.identity = exp.to_dict(), exp.identity()
+        self.out, self.iterations, self.overwrite = exp.run.out, exp.run.iterations, exp.run.overwrite
+        self.name, self.path = exp.name, exp.folder
         self.partial = self.path.with_name(self.path.name + ".partial")
         self.old = self.path.with_name(self.path.name + ".old")
         self.lock_path = self.path.with_name(self.path.name + ".lock")
         self.owner_path = self.path.with_name(self.path.name + ".owner")
         self._lock = None
+        self._writing: pathlib.Path | None = None  # where this process writes: the run, or its staging folder
+        self.run_id: str | None = None
 
-    # ---- what is there ----------------------------------------------------------------------
-    def recover(self) -> None:
-        """Finish a promotion a kill interrupted between its two renames."""
-        if not self.path.exists() and self.old.exists():
-            os.replace(self.old, self.path)
+    # ---- what is there (no lock needed) --------------------------------------------------------
+    def _current(self) -> pathlib.Path:
+        """The folder that holds the run: seed<k>, or, while a swap is interrupted between its two
+        renames, seed<k>.old (which the next holder of the lock moves back)."""
+        return self.old if not self.path.exists() and self.old.is_dir() else self.path
 
     def _read(self, name: str, parse):
-        path = self.path / name
+        path = self._current() / name
         try:
             return parse(path.read_bytes())
-        except (ValueError, KeyError, EOFError, zipfile.BadZipFile, yaml.YAMLError, UnicodeDecodeError) as e:
-            raise Damaged(f"{path} is damaged ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
-                          "overwrite=true starts this run again") from None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, yaml.YAMLError, UnicodeDecodeError) as e:
+            raise _damaged(path, _why(e)) from None
 
-    def saved_identity(self) -> dict | None:
-        if not (self.path / "config.yaml").exists():
+    def saved_config(self) -> dict | None:
+        """config.yaml as written (settings + run_id), or None when there is none. Raises Damaged."""
+        if not (self._current() / "config.yaml").exists():
             return None
-        saved = self._read("config.yaml", yaml.safe_load)
-        if not isinstance(saved, dict):
-            raise Damaged(f"{self.path / 'config.yaml'} is damaged (not a mapping); overwrite=true starts this run again")
-        return identity_of(saved)
+        return self._read("config.yaml", _parse_yaml_mapping)
 
     def summary(self) -> dict:
-        s = self._read("summary.json", json.loads)
-        if not isinstance(s, dict) or "final" not in s:
-            raise Damaged(f"{self.path / 'summary.json'} is damaged (no final metrics); overwrite=true starts this run again")
-        return s
+        return self._read("summary.json", _parse_summary)
 
     def mode(self) -> str:
-        """"skip" (finished), "resume" (a checkpoint of this configuration) or "fresh". Raises
-        ConfigError when the folder holds a run of another configuration (and overwrite is off)."""
-        self.recover()
-        if self.exp.run.overwrite:
+        """"skip" (finished, and checked), "resume" (a checkpoint of this configuration) or "fresh".
+        Raises ConfigError when the folder holds a run of another configuration (and overwrite is
+        off), Damaged when its files contradict each other."""
+        from mjx_mips.validation import ConfigError
+
+        if self.overwrite:
             return "fresh"
-        saved = self.saved_identity()
-        if saved is None:
+        here = self._current()
+        config = self.saved_config()
+        if config is None:
+            if here.is_dir() and any(here.iterdir()):
+                raise _damaged(here, "holds files but no config.yaml (nothing was deleted)")
+            if here.exists() and not here.is_dir():
+                raise _damaged(here, "is a file, not a run folder")
             return "fresh"  # no checkpoint was ever written: nothing to keep
-        if saved != self.exp.identity():
+        saved, mine = identity_of(config), self.identity
+        if saved != mine:
             raise ConfigError(
-                "out", self.exp.run.out,
-                f"{self.path} holds a run with another configuration ({', '.join(differences(saved, self.exp.identity()))}); "
+                "out", self.out,
+                f"{here} holds a run with another configuration ({', '.join(differences(saved, mine))}); "
                 "pass overwrite=true to replace it or choose another out= or label=",
             )
-        if (self.path / "summary.json").exists():
-            self.summary()  # parses, or Damaged
+        if (here / "summary.json").exists():
+            self._check_finished(config)
             return "skip"
-        if (self.path / "checkpoint.npz").exists():
+        if (here / "checkpoint.npz").exists():
             return "resume"
-        raise Damaged(f"{self.path} has a config.yaml but no checkpoint.npz; overwrite=true starts this run again")
+        raise _damaged(here, "has a config.yaml but no checkpoint.npz")
 
-    # ---- the lock ---------------------------------------------------------------------------
+    def _checked_checkpoint(self, config: dict) -> Checkpoint:
+        """The checkpoint, verified against the folder's configuration and run id. Raises Damaged."""
+        path = self._current() / "checkpoint.npz"
+        ckpt = read_checkpoint(path)
+        saved = identity_of(config)
+        if ckpt.identity is None:
+            raise _damaged(path, "holds no configuration to check it against")
+        if ckpt.identity != saved:
+            raise _damaged(path, f"was written by another configuration ({', '.join(differences(ckpt.identity, saved))})")
+        if ckpt.run_id != config.get("run_id"):
+            raise _damaged(path, f"belongs to another run (run_id {ckpt.run_id!r}, config.yaml's {config.get('run_id')!r})")
+        if not 0 < ckpt.iteration <= self.iterations:
+            raise _damaged(path, f"is at iteration {ckpt.iteration}, outside 1..{self.iterations}")
+        return ckpt
+
+    def _check_finished(self, config: dict) -> None:
+        """A finished run is whole: its summary, its checkpoint at the last iteration and exactly
+        one row per iteration, all of this run. Raises Damaged."""
+        here, n = self._current(), self.iterations
+        summary = self.summary()
+        if summary.get("run_id") != config.get("run_id"):
+            raise _damaged(here / "summary.json", "belongs to another run")
+        if self._checked_checkpoint(config).iteration != n:
+            raise _damaged(here / "checkpoint.npz", f"is not at the last iteration ({n})")
+        rows = parse_metrics(here / "metrics.jsonl", config.get("run_id"), torn_tail_ok=False)
+        if len(rows) != n:
+            raise _damaged(here / "metrics.jsonl", f"holds {len(rows)} rows for the {n} iterations of a finished run")
+
+    # ---- the lock ------------------------------------------------------------------------------
     def acquire(self) -> None:
-        """Hold the run's lock (non-blocking). Raises Busy naming the holder."""
+        """Hold the run's lock (non-blocking), then repair what a killed holder left: an
+        interrupted swap, temp files. Raises Busy naming the holder."""
         from filelock import FileLock, Timeout
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -168,12 +360,28 @@ class RunFolder:
             try:
                 owner = json.loads(self.owner_path.read_text())
                 who = f"pid {owner['pid']} on {owner['host']} since {owner['since']}"
-            except (OSError, ValueError, KeyError):
+            except (OSError, ValueError, KeyError, TypeError):
                 who = "another process"
             raise Busy(f"{self.path} is being written by {who}: wait for it to finish, or choose another out= or label=") from None
         self._lock = lock
+        self._repair()
         atomic_write(self.owner_path, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
                                                   "since": time.strftime("%Y-%m-%d %H:%M:%S")}).encode())
+
+    def _repair(self) -> None:
+        """Under the lock: finish or undo a swap a kill interrupted, and remove dead temp files."""
+        if self.old.is_dir():
+            if self.path.exists():
+                shutil.rmtree(self.old)  # the new run is in place: the old one was being deleted
+            else:
+                os.replace(self.old, self.path)  # killed between the two renames: the old run back
+        for folder in (self.path, self.partial):
+            if folder.is_dir():
+                for f in folder.iterdir():
+                    if _TEMP.match(f.name):
+                        f.unlink(missing_ok=True)
+        for f in self.path.parent.glob(f".{self.owner_path.name}.tmp*"):
+            f.unlink(missing_ok=True)
 
     def release(self) -> None:
         if self._lock is not None:
@@ -187,81 +395,60 @@ class RunFolder:
             self.acquire()
             self.release()
 
-    # ---- writing a run ----------------------------------------------------------------------
-    def start_fresh(self) -> pathlib.Path:
-        """An empty staging folder for a fresh run (leftovers of an earlier attempt removed)."""
-        shutil.rmtree(self.partial, ignore_errors=True)
+    # ---- writing the run (under the lock) ---------------------------------------------------------
+    def begin(self, like_state) -> tuple[Any, int, list[dict]]:
+        """Start writing: resume from the checkpoint, or stage a fresh run. like_state: a state of
+        this configuration (the structure to restore into). -> (state or None for a fresh run, the
+        iteration to start at, the metrics rows so far). Raises Damaged."""
+        if self.mode() == "resume":
+            config = self.saved_config()
+            ckpt = self._checked_checkpoint(config)
+            state = restore_state(ckpt, like_state, self.path / "checkpoint.npz")
+            self.run_id = config.get("run_id")
+            rows = parse_metrics(self.path / "metrics.jsonl", self.run_id)
+            if len(rows) < ckpt.iteration:
+                raise _damaged(self.path / "metrics.jsonl", f"covers iterations 0..{len(rows) - 1} but the checkpoint is "
+                               f"at iteration {ckpt.iteration}")
+            rows = rows[: ckpt.iteration]  # rows after the last checkpoint are redone
+            atomic_write(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows).encode())
+            self._writing = self.path
+            return state, ckpt.iteration, rows
+        shutil.rmtree(self.partial, ignore_errors=True)  # leftovers of an earlier attempt
         self.partial.mkdir(parents=True)
-        return self.partial
+        self._writing, self.run_id = self.partial, uuid.uuid4().hex
+        return None, 0, []
 
-    def promote(self) -> pathlib.Path:
-        """Move the staged fresh run into place, replacing what was there. -> the run's folder."""
-        if self.path.exists():
-            os.replace(self.path, self.old)
-        os.replace(self.partial, self.path)
-        shutil.rmtree(self.old, ignore_errors=True)
-        return self.path
+    @property
+    def staging(self) -> bool:
+        """True while a fresh run is written into its staging folder (before its first checkpoint)."""
+        return self._writing == self.partial
 
-    def discard_partial(self) -> None:
-        shutil.rmtree(self.partial, ignore_errors=True)
+    def append(self, row: dict) -> dict:
+        """Append one metrics row (the run's id added). -> the row as written."""
+        row = row | {"run_id": self.run_id}
+        with open(self._writing / "metrics.jsonl", "a") as log:
+            log.write(json.dumps(row) + "\n")
+        return row
 
+    def checkpoint(self, state, iteration: int) -> None:
+        """Save the state after `iteration` iterations. A fresh run's first checkpoint also writes
+        its config.yaml and swaps the run into place (replacing what was there)."""
+        atomic_write(self._writing / "checkpoint.npz", checkpoint_bytes(state, iteration, self.identity, self.run_id))
+        if self.staging:
+            config = self.config | {"run_id": self.run_id}
+            atomic_write(self.partial / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+            if self.path.exists():
+                os.replace(self.path, self.old)
+            os.replace(self.partial, self.path)
+            shutil.rmtree(self.old, ignore_errors=True)
+            self._writing = self.path
 
-def save_checkpoint(folder: pathlib.Path, state, iteration: int, identity: dict) -> None:
-    import jax
+    def finish(self, summary: dict) -> None:
+        """Write summary.json (the run's id added): the run is finished."""
+        atomic_write(self.path / "summary.json", (json.dumps(summary | {"run_id": self.run_id}, indent=1) + "\n").encode())
 
-    leaves = [np.asarray(x) for x in jax.tree.leaves(state)]
-    buf = io.BytesIO()
-    np.savez(buf, iteration=np.asarray(iteration), config=np.asarray(json.dumps(identity, sort_keys=True)),
-             **{f"leaf{i}": x for i, x in enumerate(leaves)})
-    atomic_write(folder / "checkpoint.npz", buf.getvalue())
-
-
-def load_checkpoint(folder: pathlib.Path, like_state, identity: dict | None):
-    """The state saved by save_checkpoint, in the structure of like_state. -> (state, iteration).
-    Raises Damaged if the file does not load, holds other shapes, or belongs to another
-    configuration than `identity` (None: any configuration, e.g. to look at a run)."""
-    import jax
-
-    path = folder / "checkpoint.npz"
-    leaves, treedef = jax.tree.flatten(like_state)
-    try:
-        with np.load(path) as z:
-            iteration = int(z["iteration"])
-            saved_identity = json.loads(str(z["config"])) if identity is not None else None
-            saved = [z[f"leaf{i}"] for i in range(len(leaves))]
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
-        raise Damaged(f"{path} is damaged ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
-                      "overwrite=true starts this run again") from None
-    if identity is not None and saved_identity != identity:
-        raise Damaged(f"{path} was written by another configuration ({', '.join(differences(saved_identity, identity))}); "
-                      "overwrite=true starts this run again")
-    for new, old in zip(saved, leaves):
-        if np.shape(new) != np.shape(old):
-            raise Damaged(f"{path} holds arrays of other shapes than this configuration's; overwrite=true starts this run again")
-    restored = [jax.numpy.asarray(x, dtype=np.asarray(old).dtype) for x, old in zip(saved, leaves)]
-    return jax.tree.unflatten(treedef, restored), iteration
-
-
-def read_metrics(folder: pathlib.Path, upto: int) -> list[dict]:
-    """Rows 0 .. upto-1 of metrics.jsonl, checked: every complete line parses and the rows are the
-    iterations 0, 1, 2, ... in order, covering at least 0 .. upto-1 (rows after upto, written
-    after the last checkpoint, are redone and dropped; so is a last line torn by a kill).
-    Raises Damaged otherwise."""
-    path = folder / "metrics.jsonl"
-    text = path.read_text() if path.exists() else ""
-    lines = text.split("\n")
-    complete = lines[:-1]  # the part after the last newline is empty or a torn, unfinished row
-    rows = []
-    for n, line in enumerate(complete, 1):
-        try:
-            row = json.loads(line)
-            ok = isinstance(row, dict) and row.get("iteration") == len(rows)
-        except ValueError:
-            ok = False
-        if not ok:
-            raise Damaged(f"{path} line {n} is not the row of iteration {len(rows)}; overwrite=true starts this run again")
-        rows.append(row)
-    if len(rows) < upto:
-        raise Damaged(f"{path} covers iterations 0..{len(rows) - 1} but the checkpoint is at iteration {upto}; "
-                      "overwrite=true starts this run again")
-    return rows[:upto]
+    def close(self) -> None:
+        """Stop writing; a fresh run that never reached its first checkpoint leaves nothing behind."""
+        if self.staging:
+            shutil.rmtree(self.partial, ignore_errors=True)
+        self._writing = None

@@ -5,7 +5,7 @@ import dataclasses
 
 from jax import Array
 
-from mjx_mips import em
+from mjx_mips import weighting
 from mjx_mips.methods._em import EMParams
 from mjx_mips.methods.base import Batch
 from mjx_mips.validation import boolean, choice, setting
@@ -15,7 +15,7 @@ RELEVANCES = ("mi", "eta")
 
 @dataclasses.dataclass(frozen=True)
 class RelevanceParams(EMParams):
-    """EM settings plus how e_t is read off the batch's MI profile (`em.timestep_relevance`)."""
+    """EM settings plus how e_t is read off the batch's MI profile (`weighting.timestep_relevance`)."""
 
     relevance: str = setting("mi", "e_t from: mi (MI_t alone) | eta (eq 1: trace Cov(y_t) * MI_t)",
                              choice(RELEVANCES), variant=True)
@@ -24,8 +24,8 @@ class RelevanceParams(EMParams):
 
 def relevance(params: RelevanceParams, batch: Batch) -> Array:
     """e_t [T] of this batch."""
-    trace_cov = em.timestep_trace_cov(batch.Y, batch.valid) if params.relevance == "eta" else None
-    return em.timestep_relevance(batch.mi_t, trace_cov, batch.mi_floor if params.debias else 0.0)
+    trace_cov = weighting.timestep_trace_cov(batch.Y, batch.valid) if params.relevance == "eta" else None
+    return weighting.timestep_relevance(batch.mi_t, trace_cov, batch.mi_floor if params.debias else 0.0)
 
 
 def relevance_metrics(e: Array) -> dict:

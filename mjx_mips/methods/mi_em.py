@@ -12,19 +12,18 @@ from __future__ import annotations
 import dataclasses
 from typing import ClassVar
 
-from mjx_mips import em, reps
-from mjx_mips.methods._em import EMParams, em_update, reps_weights
-from mjx_mips.methods.base import Batch, Method, SearchState
+from jax import Array
+
+from mjx_mips import weighting
+from mjx_mips.methods._em import EMMethod, EMParams
+from mjx_mips.methods.base import Batch
 
 
 @dataclasses.dataclass(frozen=True)
-class MIEM(Method):
+class MIEM(EMMethod):
     name: ClassVar[str] = "mi_em"
     Params: ClassVar[type] = EMParams
 
-    def tell(self, state: SearchState, batch: Batch) -> tuple[SearchState, dict]:
-        d, info = reps_weights(self.params, batch.returns, batch.valid)
-        eta_t = em.timestep_trace_cov(batch.Y, batch.valid) * batch.mi_t
-        delta = em.delta_from_eta(d, eta_t, batch.valid)
-        new = em_update(self.params, state, batch.Y, delta)
-        return new, info | {"kl": reps.kl_to_uniform(d, batch.valid)}
+    def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
+        eta_t = weighting.eta(batch.Y, batch.mi_t, batch.valid)
+        return weighting.delta_from_eta(d, eta_t, batch.valid), {}

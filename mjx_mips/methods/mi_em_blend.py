@@ -16,22 +16,27 @@ from __future__ import annotations
 import dataclasses
 from typing import ClassVar
 
-from mjx_mips import em, reps
-from mjx_mips.methods._em import em_update, reps_weights
+from jax import Array
+
+from mjx_mips import weighting
+from mjx_mips.methods._em import EMMethod
 from mjx_mips.methods._relevance import RelevanceParams, relevance, relevance_metrics
-from mjx_mips.methods.base import Batch, Method, SearchState, apply_floor
+from mjx_mips.methods.base import Batch, SearchState, apply_floor
 from mjx_mips.promp import blend_per_timestep
 
 
 @dataclasses.dataclass(frozen=True)
-class MIEMBlend(Method):
+class MIEMBlend(EMMethod):
     name: ClassVar[str] = "mi_em_blend"
     Params: ClassVar[type] = RelevanceParams
 
-    def tell(self, state: SearchState, batch: Batch) -> tuple[SearchState, dict]:
-        d, info = reps_weights(self.params, batch.returns, batch.valid)
-        reference = em_update(self.params, state, batch.Y, em.reward_weighted_delta(d, batch.Y.shape[1]))
+    def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
+        """The reference's (the fit the marginals move towards)."""
+        return weighting.reward_weighted_delta(d, batch.Y.shape[1]), {}
+
+    def update(self, state: SearchState, batch: Batch, d: Array) -> tuple[SearchState, dict]:
+        reference, _ = super().update(state, batch, d)
         e = relevance(self.params, batch)
         promp = blend_per_timestep(state.promp, reference.promp, e)
         promp = promp._replace(Sigma_w=apply_floor(promp.Sigma_w, state.floor_var))
-        return state._replace(promp=promp), info | relevance_metrics(e) | {"kl": reps.kl_to_uniform(d, batch.valid)}
+        return state._replace(promp=promp), relevance_metrics(e)

@@ -18,10 +18,10 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from mjx_mips import em, reps
-from mjx_mips.methods._em import em_update, reps_weights
+from mjx_mips import em
+from mjx_mips.methods._em import EMMethod
 from mjx_mips.methods._relevance import RelevanceParams, relevance, relevance_metrics
-from mjx_mips.methods.base import Batch, Method, SearchState
+from mjx_mips.methods.base import Batch
 from mjx_mips.validation import choice, setting
 
 
@@ -39,13 +39,10 @@ def tempered_weights(d: Array, e: Array, valid: Array) -> Array:
 
 
 @dataclasses.dataclass(frozen=True)
-class MIEMTempered(Method):
+class MIEMTempered(EMMethod):
     name: ClassVar[str] = "mi_em_tempered"
     Params: ClassVar[type] = TemperedParams
 
-    def tell(self, state: SearchState, batch: Batch) -> tuple[SearchState, dict]:
-        d, info = reps_weights(self.params, batch.returns, batch.valid)
+    def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
         e = relevance(self.params, batch)
-        delta = tempered_weights(d, e, batch.valid)
-        new = em_update(self.params, state, batch.Y, delta)
-        return new, info | relevance_metrics(e) | {"kl": reps.kl_to_uniform(d, batch.valid)}
+        return tempered_weights(d, e, batch.valid), relevance_metrics(e)

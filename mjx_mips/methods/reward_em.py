@@ -11,9 +11,9 @@ from typing import ClassVar
 import jax.numpy as jnp
 from jax import Array
 
-from mjx_mips import em, reps
-from mjx_mips.methods._em import EMParams, em_update, reps_weights
-from mjx_mips.methods.base import Batch, Method, SearchState
+from mjx_mips import weighting
+from mjx_mips.methods._em import EMMethod, EMParams
+from mjx_mips.methods.base import Batch
 from mjx_mips.validation import choice, setting
 
 WEIGHTINGS = ("reps", "reward")
@@ -39,15 +39,14 @@ def reward_proportional_weights(R: Array, valid: Array) -> Array:
 
 
 @dataclasses.dataclass(frozen=True)
-class RewardEM(Method):
+class RewardEM(EMMethod):
     name: ClassVar[str] = "reward_em"
     Params: ClassVar[type] = RewardEMParams
 
-    def tell(self, state: SearchState, batch: Batch) -> tuple[SearchState, dict]:
+    def trajectory_weights(self, batch: Batch) -> tuple[Array, dict]:
         if self.params.weights == "reward":
-            d, info = reward_proportional_weights(batch.returns, batch.valid), {}
-        else:
-            d, info = reps_weights(self.params, batch.returns, batch.valid)
-        delta = em.reward_weighted_delta(d, batch.Y.shape[1])
-        new = em_update(self.params, state, batch.Y, delta)
-        return new, info | {"kl": reps.kl_to_uniform(d, batch.valid)}
+            return reward_proportional_weights(batch.returns, batch.valid), {}
+        return super().trajectory_weights(batch)
+
+    def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
+        return weighting.reward_weighted_delta(d, batch.Y.shape[1]), {}

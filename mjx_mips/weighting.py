@@ -1,0 +1,85 @@
+"""Eq. 1 and the importances delta_kt the EM methods give each observation y_t^k.
+
+The paper weighs observation (k, t) by
+
+    delta_kt = eta_t * d_k,    eta_t = trace(Cov_k y_t^k) * MI(y_t; R)          (eq 1)
+
+with d_k the per-trajectory weights (REPS, `mjx_mips.reps`) and MI_t the equal-frequency MI of
+each timestep's values with the returns (`mjx_mips.mi`; a search measures it once per batch with
+its `MISettings`, `Batch.mi_t`). This module is the one home of eq. 1 and of what is derived
+from it: the reference method's delta (eta_t = 1), and the relevance e_t in [0, 1] the
+per-timestep variants read off the MI profile. The EM itself (E- and M-step) is `mjx_mips.em`.
+
+Every function takes a valid-sample mask where samples enter a statistic; invalid samples
+(NaN included) carry no weight.
+"""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from mjx_mips import mi as mi_lib
+from mjx_mips.masking import valid_mask
+
+
+def timestep_trace_cov(Y: Array, mask: Array | None = None) -> Array:
+    """trace(Cov_k(y_t^k)) at each timestep, the 1/Kv covariance of the valid samples. Y [K, T, D] -> [T].
+
+    Its scale is irrelevant downstream: the M-step divides by sum delta, the weighted E-step by
+    mean_t delta.
+    """
+    valid = valid_mask(mask, Y.shape[0])
+    w = valid.astype(Y.dtype)[:, None, None]
+    n_valid = jnp.maximum(jnp.sum(valid), 1).astype(Y.dtype)
+    Yv = jnp.where(w > 0, Y, 0.0)  # invalid samples may hold NaN: keep them out of the sums
+    mean = jnp.sum(Yv, axis=0) / n_valid  # [T, D]
+    return jnp.sum(w * (Yv - mean) ** 2, axis=(0, 2)) / n_valid  # trace of Cov = sum of variances
+
+
+def eta(Y: Array, mi_t: Array, mask: Array | None = None) -> Array:
+    """eq 1: eta_t = trace(Cov_k y_t^k) * MI_t. Y [K, T, D], mi_t [T] -> [T]: high where the values
+    at t both vary and tell about the reward."""
+    return timestep_trace_cov(Y, mask) * mi_t
+
+
+def delta_from_eta(d: Array, eta_t: Array, mask: Array | None = None) -> Array:
+    """delta_kt = eta_t * d_k, zero for invalid samples. d [K], eta_t [T] -> delta [K, T]."""
+    if mask is not None:
+        d = jnp.where(jnp.asarray(mask, bool), d, 0.0)
+    return d[:, None] * eta_t[None, :]
+
+
+def reward_weighted_delta(d: Array, n_steps: int) -> Array:
+    """The reference method's weights [6]: every timestep of trajectory k weighs d_k. d [K] -> [K, T]."""
+    return jnp.broadcast_to(d[:, None], (d.shape[0], n_steps))
+
+
+@functools.partial(jax.jit, static_argnames=("n_bins", "miller_madow"))
+def mi_weights(Y: Array, R: Array, d: Array, n_bins: int, miller_madow: bool = False,
+               mask: Array | None = None) -> Array:
+    """The paper's delta from scratch: MI_t of Y [K, T, D] with R [K] (`mi.timestep_mi`), eq 1's
+    eta_t, delta_kt = eta_t d_k for d [K]. -> delta [K, T]."""
+    valid = valid_mask(mask, Y.shape[0])
+    mi_t = mi_lib.timestep_mi(Y, R, n_bins, miller_madow=miller_madow, mask=valid)
+    return delta_from_eta(d, eta(Y, mi_t, valid), valid)
+
+
+def timestep_relevance(mi_t: Array, trace_cov: Array | None, floor: float | Array = 0.0) -> Array:
+    """e_t in [0, 1]: how much timestep t's values tell about the reward, relative to the most
+    telling timestep. mi_t [T]; trace_cov [T] or None; floor: the MI read where there is no
+    information (`MISettings.independence_level`) -> [T].
+
+        e_t = s_t / max_t s_t,   s_t = max(MI_t - floor, 0) * (trace_cov_t, if given)
+
+    With trace_cov, s_t is eq 1's eta_t (on the debiased MI); without it, the information alone,
+    which does not drop where the variance has already collapsed. All zeros when no timestep
+    reads above the floor.
+    """
+    score = jnp.maximum(mi_t - floor, 0.0)
+    if trace_cov is not None:
+        score = score * trace_cov
+    top = jnp.max(score)
+    return jnp.where(top > 0, score / jnp.where(top > 0, top, 1.0), 0.0)
