@@ -21,6 +21,8 @@ _SUITE = (  # the registry: one entry per task module
     viapoint.TASK,
     viapoint_goal.TASK,
     viapoint_switch.TASK,
+    viapoint_switch.TASK50,
+    viapoint_switch.TASK100,
     multi_viapoint.TASK,
     reach7.TASK,
     hole.TASK,

@@ -1,7 +1,10 @@
 """viapoint_switch: the planar 5-link arm through a via-point; after a given iteration of the search
 a goal at the end of the movement starts to count as well.
 
-Until iteration SWITCH_ITERATION the task is `viapoint` (via-point (0.70, 0.30, 0) at record 50,
+Three registered tasks differ only in that iteration: `viapoint_switch` (20, SWITCH_ITERATION),
+`viapoint_switch50` (50) and `viapoint_switch100` (100), all made by `switch_task`, so that the
+gain of a search that kept the end's exploration can be measured against how long the end was
+ignored. Until the switch iteration the task is `viapoint` (via-point (0.70, 0.30, 0) at record 50,
 the end free); from then on it is `viapoint_goal`'s reward, via-point and goal (0.20, 0.70, 0) at
 the last record. A search that kept exploring the end point while the end did not matter has
 samples near the new goal when it appears; one that let the end's variance collapse must widen
@@ -34,11 +37,19 @@ class SwitchTask(Task):
         return Task(**(fields | {"name": f"{self.name}@after", "targets": self.targets_after}))
 
 
-TASK = P.planar_task(
-    "viapoint_switch",
-    f"viapoint, then from iteration {SWITCH_ITERATION} on a goal at the end too (viapoint_goal's reward)",
-    targets=(VIA,),
-    cls=SwitchTask,
-    switch_iteration=SWITCH_ITERATION,
-    targets_after=(VIA, GOAL),
-)
+def switch_task(switch_iteration: int, name: str | None = None) -> SwitchTask:
+    """The via-point task whose goal appears at search iteration `switch_iteration`; named
+    viapoint_switch<iteration> unless `name` is given."""
+    return P.planar_task(
+        name or f"viapoint_switch{switch_iteration}",
+        f"viapoint, then from iteration {switch_iteration} on a goal at the end too (viapoint_goal's reward)",
+        targets=(VIA,),
+        cls=SwitchTask,
+        switch_iteration=switch_iteration,
+        targets_after=(VIA, GOAL),
+    )
+
+
+TASK = switch_task(SWITCH_ITERATION, name="viapoint_switch")  # the first one; its results predate the others
+TASK50 = switch_task(50)
+TASK100 = switch_task(100)
