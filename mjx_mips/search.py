@@ -42,7 +42,8 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from mjx_mips.masking import masked_mean
 from mjx_mips.methods import Batch, Method, SearchState
 from mjx_mips.mi import MISettings
-from mjx_mips.rollout import Rollout, make_rollout
+from mjx_mips.episodic import make_evaluate
+from mjx_mips.rollout import Rollout
 from mjx_mips.task import TaskSpec
 
 FIT_TARGETS = ("desired", "executed")
@@ -165,16 +166,18 @@ def make_search(
     K, S = method.batch, n_seeds
     sharding = batch_sharding(S * K) if shard else None
     n_dev = 1 if sharding is None else sharding.mesh.size
-    rollouts = {}  # one rollout per task variant in effect during the search (physics shared)
+    evaluators = {}  # one per task variant in effect during the search (physics shared)
     over_seeds = (lambda f: f) if S == 1 else jax.vmap
 
     def rollout(rows: Array, i: int) -> Rollout:
+        """The rows' episodes on the task in effect at iteration i, through the episodic interface
+        (mjx_mips.episodic) that any user-written optimizer uses too."""
         variant = task.at_iteration(i)
-        if variant not in rollouts:
-            rollouts[variant] = make_rollout(variant, chunk_size=chunk_size, sharding=sharding)
-        return rollouts[variant](rows)
+        if variant not in evaluators:
+            evaluators[variant] = make_evaluate(variant, chunk_size=chunk_size, sharding=sharding)
+        return evaluators[variant](rows)[1]
 
-    rollouts[task.at_iteration(0)] = make_rollout(task.at_iteration(0), chunk_size=chunk_size, sharding=sharding)  # checks the MJCF now
+    evaluators[task.at_iteration(0)] = make_evaluate(task.at_iteration(0), chunk_size=chunk_size, sharding=sharding)  # checks the MJCF now
 
     @jax.jit
     def sample(state: SearchState, key: Array):

@@ -17,10 +17,15 @@ torn one, except for the last line of metrics.jsonl, which is appended and may b
 dropped.
 
 A fresh run (a new one, or overwrite=true of an old one) is written into seed<k>.partial and
-moved into place at its first checkpoint (seed<k> -> seed<k>.old, seed<k>.partial -> seed<k>, then
-seed<k>.old deleted), so a run that fails before it has anything to keep leaves an existing run as
-it was. A kill at any step of that swap is repaired by the next process that takes the lock: the
-folder then holds the old run or the new one, never neither.
+moved into place at its first checkpoint (seed<k>.partial gets its config.yaml, then seed<k> ->
+seed<k>.old, seed<k>.partial -> seed<k>, then seed<k>.old deleted), so a run that fails before it
+has anything to keep leaves an existing run as it was. A kill (or Ctrl-C) at any step of that swap
+is repaired by the next process that looks at the folder, under the lock (`_repair`): a staging
+folder that holds its config.yaml is swapped in (the new run had written its first checkpoint, the
+point from which overwrite=true replaces the old one), any other staging folder is deleted (a
+fresh run before its first checkpoint keeps nothing), a swapped-out seed<k>.old is deleted once
+the new run is in place and moved back otherwise. The folder then holds the old run or the new
+one, never neither, and nothing is left beside it.
 
 What identifies a run is its id (made when it starts fresh) and its configuration: every metrics
 row, the checkpoint and the summary carry the id, the checkpoint its configuration and a digest
@@ -35,6 +40,8 @@ as older runs wrote them, still load.
 """
 from __future__ import annotations
 
+import errno
+import fcntl
 import hashlib
 import io
 import json
@@ -53,6 +60,7 @@ import yaml
 
 from mjx_mips.experiment.config import Experiment, identity_of
 
+RUN_FILES = ("config.yaml", "metrics.jsonl", "checkpoint.npz", "summary.json")  # what a run folder holds
 CHECKPOINT_FORMAT = 2  # 2: arrays by name ("state.promp.mu_w"), run id, digest; 1: leaf0, leaf1, ...
 _TEMP = re.compile(r"^\..+\.tmp\d+$")  # what atomic_write leaves behind when killed
 
@@ -73,6 +81,12 @@ class Damaged(RunError):
     """A file of the run folder does not parse or contradicts another; nothing was deleted."""
 
     exit_status = 5
+
+
+class Unwritable(RunError):
+    """A run folder with work to do cannot be written (a read-only file system, no permission)."""
+
+    exit_status = 6
 
 
 def _damaged(path: pathlib.Path, why: str) -> Damaged:
@@ -147,8 +161,10 @@ def _digest(iteration: int, identity_json: str, run_id: str, arrays: dict[str, n
     return h.hexdigest()
 
 
-def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str) -> bytes:
-    """The checkpoint file of a state (a pytree of host or device arrays) at `iteration`."""
+def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str | None) -> bytes:
+    """The checkpoint file of a state (a pytree of host or device arrays) at `iteration`. run_id
+    None (a run begun before run ids, resumed) is stored as ""."""
+    run_id = run_id or ""
     arrays = state_arrays(state)
     identity_json = json.dumps(identity, sort_keys=True)
     buf = io.BytesIO()
@@ -183,7 +199,7 @@ def read_checkpoint(path: pathlib.Path) -> Checkpoint:
         raise _damaged(path, _why(e)) from None
     if _digest(iteration, identity_json, run_id, files) != digest:
         raise _damaged(path, "is damaged (its digest does not match its contents)")
-    return Checkpoint(fmt, iteration, identity, run_id, files)
+    return Checkpoint(fmt, iteration, identity, run_id or None, files)
 
 
 def restore_state(ckpt: Checkpoint, like_state, path: pathlib.Path):
@@ -246,6 +262,11 @@ def _parse_summary(data: bytes) -> dict:
 # --------------------------------------------------------------------------- the folder
 
 
+def _staged(partial: pathlib.Path) -> bool:
+    """A staging folder whose run wrote its first checkpoint (config.yaml comes after checkpoint.npz)."""
+    return (partial / "config.yaml").is_file() and (partial / "checkpoint.npz").is_file()
+
+
 class RunFolder:
     """One seed's run folder and every file of it. Reading methods raise Damaged; nothing here
     deletes results except the swap of a staged fresh run into place (`checkpoint`) and the repair
@@ -268,9 +289,35 @@ class RunFolder:
 
     # ---- what is there (no lock needed) --------------------------------------------------------
     def _current(self) -> pathlib.Path:
-        """The folder that holds the run: seed<k>, or, while a swap is interrupted between its two
-        renames, seed<k>.old (which the next holder of the lock moves back)."""
+        """The folder that holds the run as `_repair` leaves it: a staging folder that holds its
+        config.yaml (a swap a kill interrupted, which `_repair` finishes), else seed<k>, else a
+        swapped-out seed<k>.old (which `_repair` moves back). Only read without the lock where the
+        folder cannot be repaired (a read-only file system)."""
+        if _staged(self.partial) and not (self.path.exists() and self.old.exists()):
+            return self.partial
         return self.old if not self.path.exists() and self.old.is_dir() else self.path
+
+    def _leftovers(self) -> bool:
+        """Whether a killed writer left something for `_repair`: a staging or swapped-out folder, temp files."""
+        if os.path.lexists(self.partial) or os.path.lexists(self.old):
+            return True
+        if any(self.path.parent.glob(f".{self.owner_path.name}.tmp*")):
+            return True
+        return self.path.is_dir() and any(_TEMP.match(f.name) for f in self.path.iterdir())
+
+    def repair(self) -> None:
+        """Repair what a killed writer left (`_repair`), under the lock, if anything. Raises Busy
+        while a live process writes the run; on a file system this process cannot write, leaves
+        the folder as it is (it is then read as `_repair` would leave it)."""
+        if self._lock is not None or not self._leftovers():
+            return
+        try:
+            self.acquire()
+        except OSError as e:
+            if e.errno in (errno.EROFS, errno.EACCES, errno.EPERM):
+                return
+            raise
+        self.release()
 
     def _read(self, name: str, parse):
         path = self._current() / name
@@ -294,6 +341,12 @@ class RunFolder:
         off), Damaged when its files contradict each other."""
         from mjx_mips.validation import ConfigError
 
+        from mjx_mips.validation import ConfigError
+
+        for p in (self.path, self.old, self.partial):
+            if os.path.lexists(p) and not p.is_dir():
+                raise ConfigError("out", self.out, f"{p} is a file (or a broken link) where a run folder goes: move it away")
+        self.repair()
         if self.overwrite:
             return "fresh"
         here = self._current()
@@ -301,11 +354,12 @@ class RunFolder:
         if config is None:
             if here.is_dir() and any(here.iterdir()):
                 raise _damaged(here, "holds files but no config.yaml (nothing was deleted)")
-            if here.exists() and not here.is_dir():
-                raise _damaged(here, "is a file, not a run folder")
             return "fresh"  # no checkpoint was ever written: nothing to keep
         saved, mine = identity_of(config), self.identity
         if saved != mine:
+            # config.yaml edited by hand, or a run of another configuration?  The checkpoint,
+            # written with config.yaml and digested, says which.
+            self._checked_checkpoint(config)
             raise ConfigError(
                 "out", self.out,
                 f"{here} holds a run with another configuration ({', '.join(differences(saved, mine))}); "
@@ -315,23 +369,38 @@ class RunFolder:
             self._check_finished(config)
             return "skip"
         if (here / "checkpoint.npz").exists():
+            ckpt = self._checked_checkpoint(config)
+            self._checked_rows(here, config, ckpt.iteration)
             return "resume"
         raise _damaged(here, "has a config.yaml but no checkpoint.npz")
 
     def _checked_checkpoint(self, config: dict) -> Checkpoint:
-        """The checkpoint, verified against the folder's configuration and run id. Raises Damaged."""
+        """The checkpoint, verified against the folder's configuration (config.yaml) and run id.
+        Raises Damaged."""
         path = self._current() / "checkpoint.npz"
+        if not path.exists():
+            raise _damaged(path.parent, "has a config.yaml but no checkpoint.npz")
         ckpt = read_checkpoint(path)
         saved = identity_of(config)
         if ckpt.identity is None:
             raise _damaged(path, "holds no configuration to check it against")
         if ckpt.identity != saved:
-            raise _damaged(path, f"was written by another configuration ({', '.join(differences(ckpt.identity, saved))})")
+            raise _damaged(path, f"contradicts config.yaml, written with it (config.yaml was edited? "
+                           f"{', '.join(differences(ckpt.identity, saved))})")
         if ckpt.run_id != config.get("run_id"):
             raise _damaged(path, f"belongs to another run (run_id {ckpt.run_id!r}, config.yaml's {config.get('run_id')!r})")
-        if not 0 < ckpt.iteration <= self.iterations:
-            raise _damaged(path, f"is at iteration {ckpt.iteration}, outside 1..{self.iterations}")
+        total = config.get("iterations")
+        if not (isinstance(total, int) and 0 < ckpt.iteration <= total):
+            raise _damaged(path, f"is at iteration {ckpt.iteration}, outside 1..{total}")
         return ckpt
+
+    def _checked_rows(self, here: pathlib.Path, config: dict, iteration: int) -> list[dict]:
+        """The metrics rows of a resumable run: they cover every iteration before the checkpoint's."""
+        rows = parse_metrics(here / "metrics.jsonl", config.get("run_id"))
+        if len(rows) < iteration:
+            raise _damaged(here / "metrics.jsonl", f"covers iterations 0..{len(rows) - 1} but the checkpoint is "
+                           f"at iteration {iteration}")
+        return rows
 
     def _check_finished(self, config: dict) -> None:
         """A finished run is whole: its summary, its checkpoint at the last iteration and exactly
@@ -357,43 +426,70 @@ class RunFolder:
         try:
             lock.acquire(timeout=0)
         except Timeout:
-            try:
-                owner = json.loads(self.owner_path.read_text())
-                who = f"pid {owner['pid']} on {owner['host']} since {owner['since']}"
-            except (OSError, ValueError, KeyError, TypeError):
-                who = "another process"
-            raise Busy(f"{self.path} is being written by {who}: wait for it to finish, or choose another out= or label=") from None
+            raise self._busy() from None
         self._lock = lock
-        self._repair()
-        atomic_write(self.owner_path, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                                                  "since": time.strftime("%Y-%m-%d %H:%M:%S")}).encode())
+        try:
+            self._repair()
+            atomic_write(self.owner_path, json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                                      "since": time.strftime("%Y-%m-%d %H:%M:%S")}).encode())
+        except BaseException:
+            self.release()
+            raise
+
+    def _busy(self) -> Busy:
+        try:
+            owner = json.loads(self.owner_path.read_text())
+            who = f"pid {owner['pid']} on {owner['host']} since {owner['since']}"
+        except (OSError, ValueError, KeyError, TypeError):
+            who = "another process"
+        return Busy(f"{self.path} is being written by {who}: wait for it to finish, or choose another out= or label=")
 
     def _repair(self) -> None:
-        """Under the lock: finish or undo a swap a kill interrupted, and remove dead temp files."""
+        """Under the lock: finish or undo a swap a kill interrupted, delete a dead staging folder
+        and dead temp files. Each step is one rename or one deletion, in the swap's own order, so a
+        kill during the repair leaves a state this repairs in turn."""
+        if _staged(self.partial):  # the new run had written its first checkpoint: finish its swap
+            if self.path.exists() and not self.old.exists():
+                os.replace(self.path, self.old)
+            if not self.path.exists():
+                os.replace(self.partial, self.path)
+        if self.partial.is_dir():
+            shutil.rmtree(self.partial)  # a fresh run killed before its first checkpoint: nothing to keep
         if self.old.is_dir():
             if self.path.exists():
                 shutil.rmtree(self.old)  # the new run is in place: the old one was being deleted
             else:
-                os.replace(self.old, self.path)  # killed between the two renames: the old run back
-        for folder in (self.path, self.partial):
-            if folder.is_dir():
-                for f in folder.iterdir():
-                    if _TEMP.match(f.name):
-                        f.unlink(missing_ok=True)
+                os.replace(self.old, self.path)  # no new run to put in place: the old run back
+        if self.path.is_dir():
+            for f in self.path.iterdir():
+                if _TEMP.match(f.name):
+                    f.unlink(missing_ok=True)
         for f in self.path.parent.glob(f".{self.owner_path.name}.tmp*"):
             f.unlink(missing_ok=True)
 
     def release(self) -> None:
         if self._lock is not None:
-            self.owner_path.unlink(missing_ok=True)
-            self._lock.release()
-            self._lock = None
+            try:
+                self.owner_path.unlink(missing_ok=True)
+            finally:
+                self._lock.release()
+                self._lock = None
 
     def check_free(self) -> None:
-        """Raise Busy (naming the holder) if a live process holds the run's lock right now."""
-        if self.lock_path.exists():
-            self.acquire()
-            self.release()
+        """Raise Busy (naming the holder) if a live process holds the run's lock right now. Only
+        probes the lock (flock on a read-only descriptor, as filelock's): writes nothing."""
+        try:
+            fd = os.open(self.lock_path, os.O_RDONLY)
+        except OSError:
+            return  # no lock file: nobody holds it
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise self._busy() from None
+        except OSError:
+            pass  # a file system where a read-only descriptor cannot be locked: acquire() tells
+        finally:
+            os.close(fd)
 
     # ---- writing the run (under the lock) ---------------------------------------------------------
     def begin(self, like_state) -> tuple[Any, int, list[dict]]:
@@ -405,11 +501,7 @@ class RunFolder:
             ckpt = self._checked_checkpoint(config)
             state = restore_state(ckpt, like_state, self.path / "checkpoint.npz")
             self.run_id = config.get("run_id")
-            rows = parse_metrics(self.path / "metrics.jsonl", self.run_id)
-            if len(rows) < ckpt.iteration:
-                raise _damaged(self.path / "metrics.jsonl", f"covers iterations 0..{len(rows) - 1} but the checkpoint is "
-                               f"at iteration {ckpt.iteration}")
-            rows = rows[: ckpt.iteration]  # rows after the last checkpoint are redone
+            rows = self._checked_rows(self.path, config, ckpt.iteration)[: ckpt.iteration]  # rows after the last checkpoint are redone
             atomic_write(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows).encode())
             self._writing = self.path
             return state, ckpt.iteration, rows
@@ -448,7 +540,10 @@ class RunFolder:
         atomic_write(self.path / "summary.json", (json.dumps(summary | {"run_id": self.run_id}, indent=1) + "\n").encode())
 
     def close(self) -> None:
-        """Stop writing; a fresh run that never reached its first checkpoint leaves nothing behind."""
-        if self.staging:
-            shutil.rmtree(self.partial, ignore_errors=True)
-        self._writing = None
+        """Stop writing; a fresh run that never reached its first checkpoint leaves nothing behind,
+        and a swap an interrupt stopped half-way is finished (`_repair`)."""
+        try:
+            if self.staging:
+                self._repair()
+        finally:
+            self._writing = None
