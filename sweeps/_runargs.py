@@ -1,0 +1,78 @@
+"""What export.py, replay.py and render.py share: a command line whose errors are one line, and a
+run folder loaded or refused in one line.
+
+Exit statuses as sweeps/run.py's: 2 bad input (an option, a folder that is not a run, a run without
+a checkpoint, a task these scripts cannot use), 5 a damaged run folder, 6 a file that could not be
+written.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+BAD_INPUT, DAMAGED, CANNOT_WRITE = 2, 5, 6
+
+
+class Refused(Exception):
+    """Bad input or a damaged run: the message is one line, exit_status what the script exits with."""
+
+    def __init__(self, message: str, exit_status: int = BAD_INPUT):
+        super().__init__(message)
+        self.exit_status = exit_status
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse whose errors raise Refused (one line, exit status 2) instead of printing the usage
+    and exiting: the scripts' `main` returns every failure as a status."""
+
+    def error(self, message):
+        raise Refused(message)
+
+    def parse(self, argv):
+        """parse_args(argv). Raises Refused."""
+        return self.parse_args(argv)
+
+
+def non_negative(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{n} must be >= 0")
+    return n
+
+
+def positive(text: str) -> int:
+    n = non_negative(text)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n} must be >= 1")
+    return n
+
+
+def open_run(folder, physics: bool = False):
+    """load_run(folder), its failures as Refused (NotARun / a setting no longer allowed: 2,
+    Damaged: 5). physics: refuse a task without a physics model."""
+    from mjx_mips.experiment.results import load_run
+    from mjx_mips.experiment.store import Damaged, RunError
+    from mjx_mips.validation import ConfigError
+
+    try:
+        run = load_run(folder)
+    except Damaged as e:
+        raise Refused(str(e).splitlines()[0], DAMAGED) from None
+    except (RunError, ConfigError) as e:
+        raise Refused(str(e).splitlines()[0]) from None
+    if physics and run.task.load_model() is None:
+        raise Refused(f"{folder}: task {run.task.name!r} has no physics model")
+    return run
+
+
+def run_name(run) -> str:
+    """<task>/<label>/seed<k> of a loaded run."""
+    return run.experiment.name
+
+
+def fail(e: Refused) -> int:
+    print(f"error: {e}", file=sys.stderr)
+    return e.exit_status
