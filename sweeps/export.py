@@ -1,0 +1,144 @@
+"""Export a run's learned motion: desired joint trajectories at the control rate, and their MJX paths.
+
+    python sweeps/export.py runs/viapoint/mi_em/seed0                      # -> <run>/export.npz
+    python sweeps/export.py runs/viapoint/mi_em/seed0 --samples 8 --format csv --out motion.csv
+
+Row 0 is the mean trajectory of the search distribution at the run's last checkpoint (the learned
+one once the run finished), rows 1..N are N weight vectors drawn from it with
+`jax.random.PRNGKey(--seed)` (default 0): w ~ N(mu_w, Sigma_w) as `mjx_mips.promp.sample_weights`
+draws them, so the same command exports the same samples. For each row, at the T control records
+t = 0 .. T-1 (time t * control_dt):
+
+    q_des, qd_des [S, T, D]   desired joint positions (rad) and velocities (rad/s), Psi^T w
+    q_sim, qd_sim [S, T, D]   the controlled joints as the task's MJX rollout tracked them
+    ee_sim [S, T, 3]          the end-effector site (m)
+    W [S, M]                  the weight vectors; returns [S], success [S]: the task's score in MJX
+
+npz: those arrays by name, plus joints [D] (str), time [T] (s), dt (control_dt, s), task, run
+(<task>/<label>/seed<k>), iteration (of the checkpoint), sample_seed, n_samples.
+csv: one tidy table, a row per (sample, t): sample (0 = the mean), t, time, then per joint j
+q_des_<j>, qd_des_<j>, q_sim_<j>, qd_sim_<j>, then ee_x, ee_y, ee_z; the scalars of the npz (and
+joints, returns, success) go into a JSON file beside it (same name, .json).
+
+A task without physics exports q_sim = q_des, qd_sim = qd_des and ee_sim = its first three
+dimensions, as its rollout defines them. Bad input (a folder that is not a run, a run without a
+checkpoint, a negative --samples, an unknown --format) is one line on stderr and exit status 2;
+a damaged run folder 5; a file that could not be written 6.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+from mjx_mips.sweeps._runargs import Parser, Refused, fail, non_negative, open_run, run_name
+
+FORMATS = ("npz", "csv")
+
+
+def weights(promp, n_samples: int, seed: int = 0) -> np.ndarray:
+    """The mean weights and n samples of promp drawn with PRNGKey(seed). -> W [1 + n, M] float32."""
+    import jax
+
+    from mjx_mips.promp import sample_weights
+
+    W = np.asarray(promp.mu_w, np.float32)[None]
+    if n_samples:
+        W = np.concatenate([W, np.asarray(sample_weights(promp, jax.random.PRNGKey(seed), n_samples), np.float32)])
+    return W
+
+
+def mjx_paths(task, W: np.ndarray) -> dict:
+    """The task's own MJX rollout of W [S, M] (`mjx_mips.rollout.make_rollout`), as NumPy arrays:
+    the Rollout's fields, plus qd_joints [S, T, D] (the controlled joints' velocities)."""
+    from mjx_mips.rollout import check_model, make_rollout
+
+    ro = make_rollout(task)(W)
+    out = {k: np.asarray(v) for k, v in ro._asdict().items()}
+    m = task.load_model()
+    out["qd_joints"] = out["qvel"][..., list(check_model(task, m).dof_adr)] if m is not None else out["qvel"]
+    return out
+
+
+def export_arrays(run, n_samples: int, seed: int = 0) -> dict:
+    """Everything the export holds (see the module docstring), as named arrays and scalars."""
+    task = run.task.at_iteration(run.iteration)  # the targets in effect at the checkpoint
+    W = weights(run.promp, n_samples, seed)
+    sim = mjx_paths(task, W)
+    T = sim["q_des"].shape[1]
+    return {
+        "q_des": sim["q_des"], "qd_des": sim["qd_des"], "q_sim": sim["q_joints"], "qd_sim": sim["qd_joints"],
+        "ee_sim": sim["ee"], "W": W, "returns": sim["returns"], "success": sim["success"],
+        "joints": np.array(task.joints), "time": np.arange(T) * task.control_dt, "dt": float(task.control_dt),
+        "task": run.task.name, "run": run_name(run), "iteration": int(run.iteration),
+        "sample_seed": int(seed), "n_samples": int(n_samples),
+    }
+
+
+def write_npz(arrays: dict, path: pathlib.Path) -> None:
+    np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+
+
+def csv_table(arrays: dict):
+    """The tidy table: a row per (sample, t). -> pandas DataFrame."""
+    import pandas as pd
+
+    S, T, _ = arrays["q_des"].shape
+    cols = {"sample": np.repeat(np.arange(S), T), "t": np.tile(np.arange(T), S), "time": np.tile(arrays["time"], S)}
+    for field in ("q_des", "qd_des", "q_sim", "qd_sim"):
+        for d, joint in enumerate(arrays["joints"]):
+            cols[f"{field}_{joint}"] = arrays[field][:, :, d].reshape(-1)
+    for a, axis in enumerate("xyz"):
+        cols[f"ee_{axis}"] = arrays["ee_sim"][:, :, a].reshape(-1)
+    return pd.DataFrame(cols)
+
+
+def csv_sidecar(arrays: dict) -> dict:
+    keys = ("task", "run", "iteration", "dt", "sample_seed", "n_samples")
+    return {k: arrays[k] for k in keys} | {
+        "joints": [str(j) for j in arrays["joints"]],
+        "returns": [float(r) for r in arrays["returns"]], "success": [bool(s) for s in arrays["success"]],
+        "units": "rad, rad/s, m, s; sample 0 is the mean trajectory, 1..n_samples draws with PRNGKey(sample_seed)",
+    }
+
+
+def write_csv(arrays: dict, path: pathlib.Path) -> pathlib.Path:
+    """path (.csv) and its sidecar (.json). -> the sidecar's path."""
+    csv_table(arrays).to_csv(path, index=False, float_format="%.9g")
+    side = path.with_suffix(".json")
+    side.write_text(json.dumps(csv_sidecar(arrays), indent=1) + "\n")
+    return side
+
+
+def main(argv=None) -> int:
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
+    p.add_argument("--samples", type=non_negative, default=0, help="weight vectors drawn besides the mean (default 0)")
+    p.add_argument("--seed", type=non_negative, default=0, help="the samples' key: PRNGKey(seed) (default 0)")
+    p.add_argument("--format", choices=FORMATS, default="npz", help="npz (named arrays) or csv (a tidy table + .json)")
+    p.add_argument("--out", default=None, help="the file to write (default: <run>/export.<format>)")
+    try:
+        a = p.parse(argv)
+        run = open_run(a.run)
+    except Refused as e:
+        return fail(e)
+    path = pathlib.Path(a.out) if a.out else pathlib.Path(a.run) / f"export.{a.format}"
+    if path.suffix != f".{a.format}":
+        path = path.with_name(path.name + f".{a.format}")
+    arrays = export_arrays(run, a.samples, a.seed)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        extra = write_csv(arrays, path) if a.format == "csv" else (write_npz(arrays, path) or None)
+    except OSError as e:
+        print(f"error: cannot write {path}: {e.strerror or e}", file=sys.stderr)
+        return 6
+    also = f" (and {extra})" if extra else ""
+    print(f"{path}{also}: {run_name(run)} after {run.iteration} iterations, the mean and {a.samples} samples "
+          f"(PRNGKey({a.seed})), {arrays['q_des'].shape[1]} records at dt = {arrays['dt']} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

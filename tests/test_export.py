@@ -1,0 +1,81 @@
+"""sweeps/export.py: the learned motion out of a run folder as npz or a tidy csv (+ .json), the
+samples reproducible from the stated seed, the MJX paths those of the task's own rollout; bad
+input one line."""
+import json
+
+import jax
+import numpy as np
+import pandas as pd
+import pytest
+
+from mjx_mips.promp import sample_weights
+from mjx_mips.rollout import make_rollout
+from mjx_mips.sweeps import export
+from mjx_mips.tasks import get_task
+from test_replay import fabricate_run
+
+N = 7  # 1 + 7 rows: the shapes test_rollout compiles for the planar arm
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    return fabricate_run(tmp_path_factory.mktemp("runs"), "viapoint")
+
+
+@pytest.fixture(scope="module")
+def npz(run_folder, tmp_path_factory):
+    path = tmp_path_factory.mktemp("out") / "motion.npz"
+    assert export.main([str(run_folder), "--samples", str(N), "--seed", "3", "--out", str(path)]) == 0
+    return dict(np.load(path))
+
+
+def test_npz_holds_the_mean_the_seeded_samples_and_their_mjx_paths(run_folder, npz):
+    from mjx_mips.experiment.results import load_run
+
+    run, task = load_run(run_folder), get_task("viapoint")
+    T, D = task.horizon, len(task.joints)
+    W = np.concatenate([np.asarray(run.promp.mu_w)[None], np.asarray(sample_weights(run.promp, jax.random.PRNGKey(3), N))])
+    np.testing.assert_array_equal(npz["W"], W)
+    ro = make_rollout(task)(W)
+    for key, want in (("q_des", ro.q_des), ("qd_des", ro.qd_des), ("q_sim", ro.q_joints), ("ee_sim", ro.ee), ("returns", ro.returns)):
+        np.testing.assert_array_equal(npz[key], np.asarray(want), err_msg=key)
+    np.testing.assert_array_equal(npz["qd_sim"], np.asarray(ro.qvel))  # planar arm: every dof is a task joint
+    assert npz["q_des"].shape == (1 + N, T, D) and list(npz["joints"]) == list(task.joints)
+    np.testing.assert_allclose(npz["time"], np.arange(T) * task.control_dt)
+    assert float(npz["dt"]) == task.control_dt and str(npz["task"]) == "viapoint"
+    assert str(npz["run"]) == "viapoint/mi_em/seed0" and int(npz["iteration"]) == 1
+    assert int(npz["sample_seed"]) == 3 and int(npz["n_samples"]) == N
+
+
+def test_csv_is_one_tidy_table_with_its_json(run_folder, npz, tmp_path):
+    path = tmp_path / "motion"  # the suffix is added
+    assert export.main([str(run_folder), "--samples", str(N), "--seed", "3", "--format", "csv", "--out", str(path)]) == 0
+    df = pd.read_csv(tmp_path / "motion.csv")
+    side = json.loads((tmp_path / "motion.json").read_text())
+    T, D = npz["q_des"].shape[1:]
+    assert len(df) == (1 + N) * T
+    joints = list(npz["joints"])
+    assert list(df.columns) == (["sample", "t", "time"] + [f"{f}_{j}" for f in ("q_des", "qd_des", "q_sim", "qd_sim") for j in joints]
+                                + ["ee_x", "ee_y", "ee_z"])
+    one = df[(df["sample"] == 2) & (df["t"] == 17)].iloc[0]
+    assert one["time"] == pytest.approx(17 * float(npz["dt"]))
+    assert one[f"q_des_{joints[1]}"] == pytest.approx(float(npz["q_des"][2, 17, 1]), rel=1e-8)
+    assert one["ee_y"] == pytest.approx(float(npz["ee_sim"][2, 17, 1]), rel=1e-8)
+    assert side["task"] == "viapoint" and side["run"] == "viapoint/mi_em/seed0" and side["joints"] == joints
+    assert side["dt"] == float(npz["dt"]) and side["sample_seed"] == 3 and side["iteration"] == 1
+    assert side["returns"] == pytest.approx(npz["returns"].tolist())
+
+
+def test_bad_input_is_one_line(run_folder, tmp_path, capsys):
+    empty = tmp_path / "runs" / "viapoint" / "mi_em" / "seed0"
+    empty.mkdir(parents=True)
+    (empty / "config.yaml").write_text((run_folder / "config.yaml").read_text())
+    for argv, message in [
+        ([str(tmp_path)], f"error: {tmp_path} is not a run folder (no config.yaml)"),
+        ([str(empty)], f"error: {empty} has no checkpoint.npz yet"),
+        ([str(run_folder), "--samples", "-3"], "error: argument --samples: -3 must be >= 0"),
+        ([str(run_folder), "--format", "mat"], "error: argument --format: invalid choice: 'mat' (choose from"),
+    ]:
+        assert export.main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith(message), err
