@@ -1,23 +1,86 @@
-"""See the motion: a GIF and a filmstrip PNG of a run's search distribution, at the start of the
-search and at its end (the run's checkpoint), with the targets drawn.
+"""See the motion: a GIF (and an mp4) and a filmstrip PNG of a run's search distribution, at the
+start of the search and at its end (the run's checkpoint), or every N iterations, with the targets drawn.
 
     python sweeps/render.py runs/viapoint/mi_em/seed0              # -> <run>/render.gif, render.png
     python sweeps/render.py runs/reach7/mi_em/seed0 --samples 6 --out results/render
+    python sweeps/render.py runs/viapoint/mi_em/seed0 --mp4 --iterations 10   # iterations 0, 10, 20, ...
 
 Each frame draws the mean trajectory's arm (opaque) and `--samples` sampled ones (translucent),
 simulated with the search's own MJX rollout, the targets as red spheres and the mean's end-effector
 path so far. The GIF shows the start distribution, then the final one; the filmstrip has both
 as rows of `--frames` stills. Rendering is MuJoCo's offscreen `mujoco.Renderer`: set MUJOCO_GL to
 egl on a GPU machine; without a display this script defaults it to osmesa (Debian: libosmesa6).
+
+--mp4 also writes <stem>.mp4 (H.264, yuv420p, at the control rate / --every) through
+imageio-ffmpeg (`pip install -e ".[video]"`), whose wheel carries its own ffmpeg binary, so no
+system ffmpeg is needed (mediapy would need one on PATH, and IPython).
+
+--iterations N draws the distribution after 0, N, 2N, ... iterations and after the checkpoint's,
+one filmstrip row each. A run folder keeps only its last checkpoint, so the distributions before it
+are made again: the search is re-run from the run's own settings (iteration i uses the key
+fold_in(PRNGKey(seed), i), so the same program on the same machine retraces the run), and the
+re-run's distribution at the checkpoint's iteration is compared with the checkpoint; the line
+printed says whether they agree bitwise, or by how much they differ (a run made with n_seeds > 1
+ran vmapped with other seeds, which can change float32 rounding; another machine can too). This
+keeps run folders as they are (no checkpoint per iteration), at the cost of re-running the
+iterations (about as long as the run took).
 """
 from __future__ import annotations
 
-import argparse
 import os
 import pathlib
 import sys
 
 import numpy as np
+
+from mjx_mips.sweeps._runargs import CANNOT_WRITE, Parser, Refused, fail, non_negative, open_run, positive, run_name
+
+
+def rerun(run, iterations: list[int]):
+    """The search distributions after each of `iterations` (each <= run.iteration) iterations,
+    made by re-running the run's search from its settings (one seed, as the runner does).
+    -> ({i: ProMP (host arrays)}, max |mu_w - checkpoint's mu_w| at run.iteration or None if it
+    was not re-run that far, whether the re-run's mean-trajectory rewards equal metrics.jsonl's)."""
+    import jax
+
+    from mjx_mips.methods import get_method
+    from mjx_mips.search import iteration_keys, make_search, seed_keys
+
+    exp, task = run.experiment, run.task
+    method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
+    search = make_search(task, method, exp.mi, exp.run.fit_to, exp.run.chunk, False, 1)
+    keys, state = seed_keys(exp.run.seed), search.init()
+    wanted, out, rewards = set(iterations), {}, []
+    if 0 in wanted:
+        out[0] = jax.device_get(state.promp)
+    for i in range(max(wanted)):
+        sampled = search.rollout_phase(state, iteration_keys(keys, i), i)
+        state, _ = search.update_phase(sampled.state, sampled.W, sampled.rollout)
+        rewards.append(float(sampled.evaluation["mean_traj_reward"]))
+        if i + 1 in wanted:
+            out[i + 1] = jax.device_get(state.promp)
+    diff = None
+    if run.iteration in out:
+        diff = float(np.max(np.abs(np.asarray(out[run.iteration].mu_w) - np.asarray(run.promp.mu_w))))
+    logged = list(run.metrics.get("mean_traj_reward", []))[: len(rewards)]
+    return out, diff, len(logged) == len(rewards) and logged == rewards
+
+
+def save_mp4(frames: list[np.ndarray], path: pathlib.Path, fps: float) -> None:
+    """H.264 mp4 (yuv420p, which players expect) of frames [H, W, 3] uint8 through imageio-ffmpeg;
+    odd sizes are padded by one row / column of the edge pixels (yuv420p needs even ones)."""
+    import imageio_ffmpeg
+
+    h, w = frames[0].shape[:2]
+    H, W = h + h % 2, w + w % 2
+    writer = imageio_ffmpeg.write_frames(str(path), (W, H), fps=fps, codec="libx264", pix_fmt_in="rgb24",
+                                         pix_fmt_out="yuv420p", macro_block_size=2, quality=8)
+    writer.send(None)
+    try:
+        for f in frames:
+            writer.send(np.ascontiguousarray(np.pad(f, ((0, H - h), (0, W - w), (0, 0)), mode="edge")))
+    finally:
+        writer.close()
 
 
 def trajectories(task, promp, n_samples: int, seed: int = 0) -> np.ndarray:
@@ -103,44 +166,63 @@ def save_gif(frames: list[np.ndarray], path: pathlib.Path, ms: int) -> None:
     images[0].save(path, save_all=True, append_images=images[1:], duration=ms, loop=0)
 
 
+def checkpoints(last: int, step: int | None) -> list[int]:
+    """The iterations to draw: 0 and the last one, or 0, step, 2 step, ... and the last one."""
+    return [0, last] if step is None else sorted(set(range(0, last, step)) | {last})
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
-    p.add_argument("--samples", type=int, default=4, help="sampled trajectories drawn besides the mean")
-    p.add_argument("--frames", type=int, default=6, help="stills per row of the filmstrip")
-    p.add_argument("--every", type=int, default=2, help="render every n-th record")
+    p.add_argument("--samples", type=non_negative, default=4, help="sampled trajectories drawn besides the mean")
+    p.add_argument("--frames", type=positive, default=6, help="stills per row of the filmstrip")
+    p.add_argument("--every", type=positive, default=2, help="render every n-th record")
     p.add_argument("--size", type=int, nargs=2, default=(360, 480), metavar=("H", "W"), help="frame size in pixels")
+    p.add_argument("--iterations", type=positive, default=None, metavar="N",
+                   help="draw the distribution every N iterations (re-running the search), not only start and end")
+    p.add_argument("--mp4", action="store_true", help="also write <stem>.mp4 (needs imageio-ffmpeg: pip install -e '.[video]')")
     p.add_argument("--out", default=None, help="folder of render.gif / render.png (default: the run folder)")
-    a = p.parse_args(argv)
-    folder = pathlib.Path(a.run)
-    if a.samples < 0 or a.frames < 1 or a.every < 1 or min(a.size) < 16:
-        print(f"error: need --samples >= 0, --frames >= 1, --every >= 1, --size >= 16 16 "
-              f"(got {a.samples}, {a.frames}, {a.every}, {a.size})", file=sys.stderr)
-        return 2
+    try:
+        a = p.parse(argv)
+        if min(a.size) < 16:
+            raise Refused(f"argument --size: need H and W >= 16 (got {a.size[0]} {a.size[1]})")
+        if a.mp4:
+            try:
+                import imageio_ffmpeg  # noqa: F401
+            except ImportError:
+                raise Refused("--mp4 needs imageio-ffmpeg: pip install -e '.[video]' (or pip install imageio-ffmpeg)") from None
+        run = open_run(a.run, physics=True)
+    except Refused as e:
+        return fail(e)
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "osmesa"
-    from mjx_mips.experiment.results import load_run
-    from mjx_mips.experiment.store import RunError
-    from mjx_mips.validation import ConfigError
-
-    try:
-        run = load_run(folder)
-    except (RunError, ConfigError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    task, final, iteration = run.task, run.promp, run.iteration
-    if not task.physics:
-        print(f"error: task {task.name!r} has no physics model to render", file=sys.stderr)
-        return 2
-    rows = [render_frames(task, trajectories(task, promp, a.samples), a.every, tuple(a.size)) for promp in (task.init_promp(), final)]
+    folder, task = pathlib.Path(a.run), run.task
+    wanted = checkpoints(run.iteration, a.iterations)
+    if a.iterations is None:
+        promps = {0: run.initial_promp, run.iteration: run.promp}
+    else:
+        promps, diff, same_rewards = rerun(run, wanted)
+        promps[run.iteration] = run.promp  # the checkpoint itself, whatever the re-run gave
+        agree = "bitwise" if diff == 0.0 else f"to max |d mu_w| = {diff:.2g}"
+        print(f"re-ran {run.iteration} iterations of {run_name(run)}: the distribution at the checkpoint agrees {agree}; "
+              f"mean-trajectory rewards {'equal' if same_rewards else 'differ from'} metrics.jsonl's", file=sys.stderr)
+    rows = [render_frames(task.at_iteration(i), trajectories(task, promps[i], a.samples), a.every, tuple(a.size)) for i in wanted]
     out = pathlib.Path(a.out) if a.out else folder
-    out.mkdir(parents=True, exist_ok=True)
     stem = f"{task.name}-{folder.parent.name}" if a.out else "render"
-    save_gif(rows[0] + rows[1], out / f"{stem}.gif", ms=int(1000 * task.control_dt * a.every))
-    from PIL import Image
+    frames = [f for row in rows for f in row]
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        save_gif(frames, out / f"{stem}.gif", ms=int(1000 * task.control_dt * a.every))
+        if a.mp4:
+            save_mp4(frames, out / f"{stem}.mp4", fps=1.0 / (task.control_dt * a.every))
+        from PIL import Image
 
-    Image.fromarray(filmstrip(rows, a.frames)).save(out / f"{stem}.png")
-    print(f"{out / stem}.gif and .png: {task.name}, start (top) and after {iteration} iterations (bottom)")
+        Image.fromarray(filmstrip(rows, a.frames)).save(out / f"{stem}.png")
+    except OSError as e:
+        print(f"error: cannot write into {out}: {e.strerror or e}", file=sys.stderr)
+        return CANNOT_WRITE
+    kinds = ".gif, .mp4 and .png" if a.mp4 else ".gif and .png"
+    print(f"{out / stem}{kinds}: {task.name}, rows after {', '.join(map(str, wanted))} iterations (top to bottom)")
     return 0
 
 

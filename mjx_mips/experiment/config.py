@@ -19,6 +19,7 @@ from typing import Any, Optional, Union
 
 from mjx_mips.methods import Params, get_method, method_names
 from mjx_mips.mi import MISettings
+from mjx_mips.experiment.sinks import check_sink
 from mjx_mips.search import FIT_TARGETS
 from mjx_mips.validation import (
     ConfigError,
@@ -68,12 +69,13 @@ class RunSettings(Settings):
     overwrite: bool = setting(False, "redo a finished run / replace a run made with another configuration", boolean)
     checkpoint_every: int = setting(10, "iterations between atomic checkpoints", integer(1))
     progress: bool = setting(True, "progress line on stderr", boolean)
+    log: str = setting("none", "metrics besides metrics.jsonl: none | tensorboard (<run>/tb/, experiment/sinks.py)", check_sink)  # sink (issue 20)
     debug: bool = setting(False, "show tracebacks instead of one-line errors", boolean)
 
 
 # Settings that change how a run is executed or reported, not its results (chunking, sharding and
 # vmapping seeds change float32 rounding at most), so a run may be resumed with other values.
-NON_IDENTITY = frozenset({"out", "overwrite", "checkpoint_every", "progress", "debug", "label", "chunk", "shard", "n_seeds"})
+NON_IDENTITY = frozenset({"out", "overwrite", "checkpoint_every", "progress", "debug", "label", "chunk", "shard", "n_seeds", "log"})
 
 
 def identity_of(config: dict) -> dict:

@@ -21,6 +21,7 @@ import numpy as np
 
 from mjx_mips import backend
 from mjx_mips.experiment.config import Experiment
+from mjx_mips.experiment.sinks import open_sink
 from mjx_mips.experiment.store import Damaged, RunError, RunFolder, differences
 from mjx_mips.search import Search, iteration_keys, seed_keys
 from mjx_mips.validation import ConfigError
@@ -196,6 +197,7 @@ def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, 
     jax.block_until_ready(search.update_phase(state, first.W, first.rollout))
     compile_s = time.perf_counter() - t0
 
+    sinks = [open_sink(run.log, f.path, r) for f, r in zip(folders, rows)]  # log=: rows besides metrics.jsonl
     run_t0 = time.perf_counter()
     for i in range(start, run.iterations):
         ta = time.perf_counter()
@@ -216,7 +218,10 @@ def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, 
             rows[s].append(f.append(row | timing))
             if checkpoint:
                 f.checkpoint(_seed_of(host_state, s, S), i + 1)
+            sinks[s](rows[s][-1], checkpoint)
         progress.update(rows[0][-1])
+    for sink in sinks:
+        sink.close()
     return state, compile_s, run_t0
 
 
