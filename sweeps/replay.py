@@ -227,15 +227,16 @@ def _ok(x) -> str:
 
 def table(results: list[tuple[object, dict]], n_samples: int) -> str:
     """Markdown: one row per run (its mean trajectory), then, with samples, one row per run of them."""
-    head = ("| task | run | iteration | reward MJX | reward MuJoCo | success MJX / MuJoCo | max ee deviation (um) "
+    head = ("| task | run | iteration | reward MJX | reward MuJoCo | difference | success MJX / MuJoCo | max ee deviation (um) "
             "| its float32 bound (um) | max joint deviation (rad) | its bound (rad) | records in contact MJX / MuJoCo | MuJoCo contacts |")
-    lines = [head, "|---" * 12 + "|"]
+    lines = [head, "|---" * 13 + "|"]
     for run, r in results:
-        bound = (f"{1e6 * r['bound_ee']:.3g} | {r['bound_q']:.2g}" if r.get("first_contact", None) is None and "bound_ee" in r
-                 else f"none after contact (record {r.get('first_contact')}) | -")
+        free = r["first_contact"] is None
+        ee_bound = f"{1e6 * r['bound_ee']:.3g}" if free else f"none: contact from record {r['first_contact']}"
+        q_bound = f"{r['bound_q']:.2g}" if free else "none"
         lines.append(f"| {run.task.name} | {run_name(run)} | {run.iteration} | {r['reward_mjx'][0]:.6f} | {r['reward_mujoco'][0]:.6f} "
-                     f"| {_ok(r['success_mjx'][0])} / {_ok(r['success_mujoco'][0])} | {1e6 * r['ee_dev'][0]:.2g} | {bound} "
-                     f"| {r['q_dev'][0]:.2g} | {r['contact_records_mjx'][0]} / {r['contact_records_mujoco'][0]} "
+                     f"| {abs(r['reward_mjx'][0] - r['reward_mujoco'][0]):.1e} | {_ok(r['success_mjx'][0])} / {_ok(r['success_mujoco'][0])} | {1e6 * r['ee_dev'][0]:.2g} | {ee_bound} "
+                     f"| {r['q_dev'][0]:.2g} | {q_bound} | {r['contact_records_mjx'][0]} / {r['contact_records_mujoco'][0]} "
                      f"| {r['contacts_mujoco'][0]} |")
     if n_samples:
         head = (f"| task | samples | max \\|reward MJX - MuJoCo\\| | success MJX / MuJoCo / both | ee deviation (um): median, max "

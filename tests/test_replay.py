@@ -21,9 +21,12 @@ after it MJX's float32 solver and MuJoCo's stop after the same few iterations (h
 iterations=4) with residuals neither drives to opt.tolerance, so the step after a contact differs
 by more than rounding and no bound is derived there. What is bounded: every record before the
 first contact (contact pairs present, none active) by the same rounding bound; and the contact
-events: the records in contact agree between the two except where one of them starts or ends
-(the two states are within the bound of each other before the onset, so an onset can move by at
-most the one record in which the signed distance crosses zero within the bound). After contact
+events: the records in contact agree between the two except next to a record where one of them
+starts or stops touching. Before an onset both states are within the bound of each other, so the
+signed distance to the wall differs by at most |d dist / d q| times it (~1e-4 m); an onset can
+only move where the distance is that close to zero at a record, which for an arm approaching a
+wall at cm/s over a 20 ms record is the onset record itself (a grazing contact could linger near
+zero longer: that case is asserted, not derived). After contact
 the deviation is only reported (sweeps/replay.py, results/replay.md) and test_rollout.py keeps
 its measured 1e-2 rad ceiling.
 """
@@ -150,7 +153,8 @@ def test_command_line_writes_the_table(tmp_path, capsys):
     row = next(line for line in text.splitlines() if line.startswith("| viapoint | viapoint/"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert abs(float(cells[3]) - float(cells[4])) < 1e-4  # reward MJX, MuJoCo
-    assert float(cells[6]) <= float(cells[7])  # the mean's ee deviation within its float32 bound (um)
+    assert float(cells[5]) == pytest.approx(abs(float(cells[3]) - float(cells[4])), abs=2e-6)
+    assert float(cells[7]) <= float(cells[8])  # the mean's ee deviation within its float32 bound (um)
 
 
 def test_bad_input_is_one_line(tmp_path, capsys):
