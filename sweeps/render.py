@@ -18,12 +18,13 @@ system ffmpeg is needed (mediapy would need one on PATH, and IPython).
 --iterations N draws the distribution after 0, N, 2N, ... iterations and after the checkpoint's,
 one filmstrip row each. A run folder keeps only its last checkpoint, so the distributions before it
 are made again: the search is re-run from the run's own settings (iteration i uses the key
-fold_in(PRNGKey(seed), i), so the same program on the same machine retraces the run), and the
-re-run's distribution at the checkpoint's iteration is compared with the checkpoint; the line
-printed says whether they agree bitwise, or by how much they differ (a run made with n_seeds > 1
-ran vmapped with other seeds, which can change float32 rounding; another machine can too). This
-keeps run folders as they are (no checkpoint per iteration), at the cost of re-running the
-iterations (about as long as the run took).
+fold_in(PRNGKey(seed), i), so the same program on the same machine retraces the run; a run made
+as one of n_seeds vmapped seeds is re-run as that many, since a one-seed program rounds
+differently), and the re-run's distribution at the checkpoint's iteration is compared with the
+checkpoint; the line printed says whether they agree bitwise, or by how much they differ
+(another machine or JAX version can round differently, and the search amplifies it). This keeps
+run folders as they are (no checkpoint per iteration, no change to the store), at the cost of
+re-running the iterations (about as long as the run took).
 """
 from __future__ import annotations
 
@@ -38,27 +39,33 @@ from mjx_mips.sweeps._runargs import CANNOT_WRITE, Parser, Refused, fail, non_ne
 
 def rerun(run, iterations: list[int]):
     """The search distributions after each of `iterations` (each <= run.iteration) iterations,
-    made by re-running the run's search from its settings (one seed, as the runner does).
-    -> ({i: ProMP (host arrays)}, max |mu_w - checkpoint's mu_w| at run.iteration or None if it
-    was not re-run that far, whether the re-run's mean-trajectory rewards equal metrics.jsonl's)."""
+    made by re-running the run's search from its settings. A run made as one of n_seeds = S seeds
+    vmapped together (its summary's n_seeds_together) is re-run the same way, with seeds
+    seed .. seed + S - 1 as one program, its own in the first slot (a one-seed program rounds
+    differently, and the search amplifies that: the committed viapoint run re-run alone ended
+    0.47 away in mu_w). -> ({i: ProMP (host arrays)}, max |mu_w - checkpoint's mu_w| at
+    run.iteration or None if not re-run that far, whether the re-run's mean-trajectory rewards
+    equal metrics.jsonl's)."""
     import jax
 
     from mjx_mips.methods import get_method
     from mjx_mips.search import iteration_keys, make_search, seed_keys
 
     exp, task = run.experiment, run.task
+    S = int((run.summary or {}).get("n_seeds_together", 1))
     method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
-    search = make_search(task, method, exp.mi, exp.run.fit_to, exp.run.chunk, False, 1)
-    keys, state = seed_keys(exp.run.seed), search.init()
-    wanted, out, rewards = set(iterations), {}, []
+    search = make_search(task, method, exp.mi, exp.run.fit_to, exp.run.chunk, False, S)
+    keys = seed_keys(exp.run.seed if S == 1 else list(range(exp.run.seed, exp.run.seed + S)))
+    mine = (lambda tree: tree) if S == 1 else (lambda tree: jax.tree.map(lambda x: x[0], tree))
+    state, wanted, out, rewards = search.init(), set(iterations), {}, []
     if 0 in wanted:
-        out[0] = jax.device_get(state.promp)
+        out[0] = mine(jax.device_get(state.promp))
     for i in range(max(wanted)):
         sampled = search.rollout_phase(state, iteration_keys(keys, i), i)
         state, _ = search.update_phase(sampled.state, sampled.W, sampled.rollout)
-        rewards.append(float(sampled.evaluation["mean_traj_reward"]))
+        rewards.append(float(mine(jax.device_get(sampled.evaluation["mean_traj_reward"]))))
         if i + 1 in wanted:
-            out[i + 1] = jax.device_get(state.promp)
+            out[i + 1] = mine(jax.device_get(state.promp))
     diff = None
     if run.iteration in out:
         diff = float(np.max(np.abs(np.asarray(out[run.iteration].mu_w) - np.asarray(run.promp.mu_w))))

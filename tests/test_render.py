@@ -71,3 +71,16 @@ def test_bad_options_are_one_line(tmp_path, capsys):
         assert render.main(argv) == 2
         err = capsys.readouterr().err
         assert err.strip() == message, err
+
+
+def test_rerun_of_a_seed_run_with_others_vmapped(tmp_path):
+    """A run made with n_seeds = 2 is re-run as 2 seeds in one program: bitwise again."""
+    from mjx_mips.experiment import cli
+    from mjx_mips.experiment.results import load_run
+
+    out = tmp_path / "runs"
+    assert cli.main(["task=synthetic", "batch=16", "iterations=3", "n_seeds=2", "progress=false", f"out={out}"]) == 0
+    run = load_run(out / "synthetic" / "mi_em" / "seed0")
+    assert run.summary["n_seeds_together"] == 2
+    _, diff, same = render.rerun(run, [3])
+    assert diff == 0.0 and same
