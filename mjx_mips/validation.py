@@ -90,14 +90,25 @@ def optional(check: Callable) -> Callable:
     return lambda name, value: None if value is None else check(name, value)
 
 
+# The device computes in float32: a setting outside its range would be inf there, and a positive
+# one below its smallest normal number 0 (XLA's CPU flushes subnormals to zero).
+FLOAT32_MAX = 3.4028234663852886e38
+FLOAT32_TINY = 1.1754943508222875e-38
+
+
 def number(positive: bool = False, non_negative: bool = False) -> Callable:
-    """A finite number (> 0 or >= 0 if asked)."""
+    """A finite number of float32's range (> 0 or >= 0 if asked; a positive one at least float32's
+    smallest normal number)."""
 
     def check(name: str, value: Any) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ConfigError(name, value, "must be a finite number")
+        if abs(value) > FLOAT32_MAX:
+            raise ConfigError(name, value, f"must be a number of float32's range (|value| <= {FLOAT32_MAX:.7g})")
         if positive and not value > 0:
             raise ConfigError(name, value, "must be > 0")
+        if positive and value < FLOAT32_TINY:
+            raise ConfigError(name, value, f"must be >= {FLOAT32_TINY:.7g} (float32's smallest normal number; less is 0 on the device)")
         if non_negative and value < 0:
             raise ConfigError(name, value, "must be >= 0")
         return float(value)

@@ -7,23 +7,37 @@
 Writes <out>/<task>/<label>/seed<k>/{config.yaml, metrics.jsonl, checkpoint.npz, summary.json}.
 `python sweeps/run.py --cfg job` prints every setting; mjx_mips/experiment/cli.py says the rest.
 """
-import os
-import sys
+try:  # from the first statement on, Ctrl-C (or SIGTERM) is one line and exit status 130, imports included
+    import os
+    import sys
 
-# jaxlib's CPU LAPACK calls OpenBLAS, whose own threads fight XLA's (batched QR in the weighted
-# E-step ran ~30x slower on 2 cores); XLA already parallelises across the batch. Read when
-# OpenBLAS loads, so it is set before anything imports it.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    if __name__ == "__main__":
+        from mjx_mips.experiment import interrupts  # the standard library only: imported in milliseconds
 
+        interrupts.install()
 
+    # jaxlib's CPU LAPACK calls OpenBLAS, whose own threads fight XLA's (batched QR in the weighted
+    # E-step ran ~30x slower on 2 cores); XLA already parallelises across the batch. Read when
+    # OpenBLAS loads, so it is set before anything imports it.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-def main() -> int:
-    from mjx_mips import backend
-    from mjx_mips.experiment import cli
+    def main() -> int:
+        from mjx_mips import backend
+        from mjx_mips.experiment import cli, interrupts
 
-    backend.enable_compilation_cache()
-    return cli.main(sys.argv[1:])
+        interrupts.check()  # a Ctrl-C during the imports (recorded, not raised, there)
+        backend.enable_compilation_cache()
+        return cli.main(sys.argv[1:])
 
+    if __name__ == "__main__":
+        sys.exit(main())
+except SystemExit:
+    raise
+except BaseException as e:
+    import sys
 
-if __name__ == "__main__":
-    sys.exit(main())
+    interrupts = sys.modules.get("mjx_mips.experiment.interrupts")
+    if __name__ != "__main__" or not (isinstance(e, KeyboardInterrupt) or (interrupts and interrupts.interrupted())):
+        raise
+    print("interrupted; rerun the same command to resume", file=sys.stderr)  # any error after a Ctrl-C is the Ctrl-C
+    sys.exit(130)

@@ -10,12 +10,19 @@ RUN = [sys.executable, str(ROOT / "sweeps" / "run.py")]
 ENV = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONUNBUFFERED="1")
 
 
+def _explicit_out(args) -> list:
+    """A test's command line names its out= (a tmp folder): the default runs/ may hold a user's runs."""
+    if not any(str(a).startswith("out=") for a in args):
+        raise ValueError(f"give the command line an out= in the test's tmp folder: {args}")
+    return RUN + [str(a) for a in args]
+
+
 def run_cli(*args, timeout=600, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run(RUN + list(args), capture_output=True, text=True, timeout=timeout, env=ENV, cwd=ROOT, **kw)
+    return subprocess.run(_explicit_out(args), capture_output=True, text=True, timeout=timeout, env=ENV, cwd=ROOT, **kw)
 
 
-def start_cli(*args) -> subprocess.Popen:
-    return subprocess.Popen(RUN + list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=ROOT)
+def start_cli(*args, **kw) -> subprocess.Popen:
+    return subprocess.Popen(_explicit_out(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=ROOT, **kw)
 
 
 TIMING = {"t_rollout_ms", "t_update_ms", "t_iter_ms", "run_id"}  # what differs between two runs of one configuration

@@ -236,7 +236,9 @@ def test_a_folder_conflict_is_found_before_a_multirun_starts(tmp_path):
     (["batch=16777216"], 2, "batch=16777216: must be an integer >= 2 and < 16777216"),
 ])
 def test_more_bad_input_is_one_line(tmp_path, args, status, needle):
-    _one_line(run_cli("task=synthetic", *args, timeout=120), status, needle)
+    out = [] if any(a.startswith("out=") for a in args) else [f"out={tmp_path / 'out'}"]
+    _one_line(run_cli("task=synthetic", *args, *out, timeout=120), status, needle)
+    assert not (tmp_path / "out").exists()
 
 
 def test_an_out_that_is_a_file_is_one_line(tmp_path):

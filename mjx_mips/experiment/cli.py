@@ -12,16 +12,30 @@ and exits with status 2 (debug=true shows the traceback); then `hydra.main` runs
 whatever launcher the command line picks. Every failure ends in one line and the exit status of
 EXIT_STATUS. Hydra's configuration is the primary config that `register_hydra_configs` puts in
 its ConfigStore (no config files), and only Hydra's public API is used.
+
+Of Hydra's own settings the command line may pick a launcher and set its options
+(`hydra/launcher=joblib hydra.launcher.n_jobs=4`) and the sweep's folder (`hydra.sweep.dir=`);
+anything else of Hydra's (its sweeper, config files, working directory) would run other jobs
+than the ones checked, and is refused. Each job reports its exit status back to this process
+(a file per job, which also works from a launcher's worker processes), a worker process stops
+when this process dies, and a SIGTERM is handled as Ctrl-C is.
 """
 from __future__ import annotations
 
+import errno
 import itertools
 import os
 import pathlib
+import re
+import shutil
 import sys
+import tempfile
 
-from mjx_mips.experiment.config import DEFAULT_METHOD, Experiment, check_key, experiment_from_config, register_hydra_configs
+from mjx_mips.experiment import interrupts
+from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
+                                        register_hydra_configs)
 from mjx_mips.experiment.runner import RunError, check_folders, execute
+from mjx_mips.experiment.store import RUN_FILES, RunFolder, Unwritable
 from mjx_mips.validation import ConfigError
 
 # Exit statuses of sweeps/run.py (a multirun exits with the largest of its runs').
@@ -38,22 +52,49 @@ EXIT_STATUS = {
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_RESOURCES, EXIT_INTERRUPTED = 0, 1, 2, 3, 6, 130
 
 
-# Hydra's command-line flags that take a value (the next word, or after "=").
+# Hydra's command-line flags that take a value (the next word, or after "="), those that take
+# none, and those this command refuses: it has one configuration, built in, and no config files.
 _FLAGS_WITH_VALUE = {"--cfg", "-c", "--package", "-p", "--config-name", "-cn", "--config-path", "-cp",
-                     "--config-dir", "-cd", "--experimental-rerun", "--shell-completion", "-sc", "--info", "-i"}
+                     "--config-dir", "-cd", "--experimental-rerun", "--shell-completion", "-sc"}
+_FLAGS = {"-m", "--multirun", "-r", "--run", "--help", "-h", "--hydra-help", "--version", "--resolve", "--info", "-i"}
+_INFO_VALUES = {"all", "config", "defaults", "defaults-tree", "plugins", "searchpath"}  # --info's optional value
+_REFUSED_FLAGS = {"--config-name", "-cn", "--config-path", "-cp", "--config-dir", "-cd", "--experimental-rerun"}
 
 
 def override_words(argv: list[str]) -> list[str]:
     """The overrides of a command line: every word but Hydra's flags and their values."""
     words, skip = [], False
-    for a in argv:
+    for i, a in enumerate(argv):
         if skip:
             skip = False
         elif a.startswith("-"):
-            skip = a in _FLAGS_WITH_VALUE and a not in ("--info", "-i")
+            skip = a in _FLAGS_WITH_VALUE or (a in ("--info", "-i") and i + 1 < len(argv) and argv[i + 1] in _INFO_VALUES)
         else:
             words.append(a)
     return words
+
+
+def hydra_argv(argv: list[str]) -> list[str]:
+    """argv with Hydra's flags (and their values) first: its parser takes no flag between overrides."""
+    words = override_words(argv)
+    rest = list(argv)
+    for w in words:
+        rest.remove(w)
+    return rest + words
+
+
+def check_flags(argv: list[str]) -> None:
+    """Only Hydra's flags that run or print this command's one configuration. Raises ConfigError."""
+    for a in argv:
+        if not a.startswith("-"):
+            continue
+        flag = a.partition("=")[0]
+        if flag in _REFUSED_FLAGS:
+            raise ConfigError("flag", a, "this command has one built-in configuration and no config files: "
+                              "give settings as key=value (python sweeps/run.py --cfg job lists them)")
+        if flag not in _FLAGS_WITH_VALUE | _FLAGS:
+            raise ConfigError("flag", a, "unknown flag: allowed are -m (--multirun), --cfg job|hydra|all, --resolve, "
+                              "--package, --info, --help, --hydra-help, --version, --shell-completion")
 
 
 def parse_overrides(argv: list[str]):
@@ -97,11 +138,20 @@ def _values(o) -> list[str]:
     return values
 
 
+def _is_hydra(o) -> bool:
+    return o.get_key_element().lstrip("+~").startswith("hydra")
+
+
 def job_overrides(parsed) -> list[list[str]]:
     """Every job of a (multi)run, as Hydra's basic sweeper expands it: the cartesian product of
     each key's values, keys in the order given, the first key outermost. -> one override list each."""
-    lists = [[f"{o.get_key_element()}={v}" for v in _values(o)] for o in parsed if not o.get_key_element().startswith("hydra")]
+    lists = [[f"{o.get_key_element()}={v}" for v in _values(o)] for o in parsed if not _is_hydra(o)]
     return [list(job) for job in itertools.product(*lists)] or [[]]
+
+
+def hydra_overrides(parsed) -> list[str]:
+    """The command line's overrides of Hydra's own settings (launcher, sweep folder), as typed."""
+    return [o.input_line for o in parsed if _is_hydra(o)]
 
 
 def compose_job(overrides: list[str]) -> tuple[dict, str]:
@@ -139,22 +189,92 @@ def check_keys(parsed, multirun: bool) -> None:
         if key.startswith(("+", "~")):
             raise ConfigError(key, _shown(o), "settings can be set, not added (+) or deleted (~)")
         if key.startswith("hydra"):  # hydra.*, hydra/launcher=...: Hydra's own
+            if not (key in ("hydra/launcher", "hydra.sweep.dir") or key.startswith("hydra.launcher.")):
+                raise ConfigError(key, _shown(o), "of Hydra's settings only hydra/launcher=<name>, hydra.launcher.<option>= "
+                                  "and hydra.sweep.dir= may be given; a sweep is key=a,b,c with -m")
+            if o.is_sweep_override():
+                raise ConfigError(key, _shown(o), "Hydra's settings take one value, not a sweep")
             continue
         if o.is_sweep_override() and not multirun:
             raise ConfigError(key, _shown(o), "several values are a sweep: add -m to run each")
         check_key(key, _shown(o), methods)
 
 
-def check_out_writable(out: str) -> None:
-    """out= is a folder this process can write into, or can be made in one. Raises ConfigError."""
-    path = pathlib.Path(out).absolute()
+_SEED_FOLDER = re.compile(r"^seed\d+(\.partial|\.old)?$")
+
+
+def _existing(path: pathlib.Path, out: str) -> pathlib.Path:
+    """The nearest folder of path (itself or an ancestor) that exists. Raises ConfigError where
+    the path runs into a dangling or looping symbolic link, or a file."""
     probe = path
-    while not probe.exists():
+    while not os.path.exists(probe):  # False for a name too long too: check_lengths names it
+        if os.path.islink(probe):
+            try:
+                os.stat(probe)
+            except OSError as e:
+                if e.errno == errno.ELOOP:
+                    raise ConfigError("out", out, f"{probe} is a symbolic link that loops") from None
+            raise ConfigError("out", out, f"{probe} is a symbolic link to {os.readlink(probe)}, which does not exist")
         probe = probe.parent
-    if not probe.is_dir():
+    if not os.path.isdir(probe):
         raise ConfigError("out", out, f"{probe} is a file, not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError("out", out, f"{probe} is not writable")
+    return probe
+
+
+def is_run_folder(path: pathlib.Path) -> bool:
+    """A run's folder (or its staging or swapped-out folder): seed<k> holding a run's file."""
+    return bool(_SEED_FOLDER.match(path.name)) and path.is_dir() and any((path / f).exists() for f in RUN_FILES)
+
+
+def check_out(out: str) -> None:
+    """out= is, or can be made as, a folder: no dangling or looping link on its way, not a file,
+    and neither a run's folder nor inside one (through links too: a run would be written into
+    another). Raises ConfigError."""
+    path = pathlib.Path(os.path.abspath(out))
+    _existing(path, out)
+    real = pathlib.Path(os.path.realpath(path))
+    for folder in (real, *real.parents):
+        if is_run_folder(folder):
+            where = str(folder) if real == path else f"{folder} (where {path} leads)"
+            raise ConfigError("out", out, f"{where} is a run's folder: out= must be a results root, not a run or inside one")
+
+
+def _longest_paths(exp: Experiment) -> list[str]:
+    """The longest paths a run folder's writer makes: a temp file in the staging folder, the owner's temp file."""
+    folder = pathlib.Path(os.path.abspath(exp.folder))
+    tmp = ".checkpoint.npz.tmp" + "9" * 10  # a pid has at most 10 digits (the kernel's limit is 2^22)
+    return [str(folder.with_name(folder.name + ".partial") / tmp), str(folder.parent / f".{folder.name}.owner.tmp{'9' * 10}")]
+
+
+def check_lengths(exp: Experiment) -> None:
+    """Every name and path exp's run folder needs fits the file system's limits. Raises ConfigError."""
+    probe = _existing(pathlib.Path(os.path.abspath(exp.folder)), exp.run.out)
+    try:
+        name_max, path_max = os.pathconf(probe, "PC_NAME_MAX"), os.pathconf(probe, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        name_max, path_max = NAME_MAX, 4096
+    for path in _longest_paths(exp):
+        size = len(os.fsencode(path))
+        if size >= path_max:
+            raise ConfigError("out", exp.run.out, f"the run folder {exp.folder}'s files would have paths of {size} bytes; "
+                              f"this file system allows {path_max - 1}: choose a shorter out= or label=")
+        for part in pathlib.Path(path).parts:
+            if len(os.fsencode(part)) > name_max:
+                key = "label" if part == exp.label else "out"
+                raise ConfigError(key, exp.run.label if key == "label" else exp.run.out,
+                                  f"the name {part[:40]}... has {len(os.fsencode(part))} bytes; this file system allows {name_max}")
+
+
+def check_writable(exps: list[Experiment]) -> None:
+    """Each run folder that has work to do can be written. A finished run on a read-only file system
+    is still skipped. Raises Unwritable (exit status 6)."""
+    for exp in exps:
+        for one in exp.seeds():
+            probe = _existing(pathlib.Path(os.path.abspath(one.folder)), one.run.out)
+            if os.access(probe, os.W_OK | os.X_OK) or RunFolder(one).mode() == "skip":
+                continue
+            raise Unwritable(f"[{one.name}] cannot write {probe} (read-only or not permitted); "
+                             "finished runs there are skipped, this one is not finished")
 
 
 def is_multirun(argv: list[str]) -> bool:
@@ -164,13 +284,75 @@ def is_multirun(argv: list[str]) -> bool:
 def validate_all(argv: list[str]) -> list[Experiment]:
     """Check every job of the command line and its run folders before any job runs."""
     register_hydra_configs()
+    check_flags(argv)
     parsed = parse_overrides(argv)
     check_keys(parsed, is_multirun(argv))
-    exps = [experiment_from_config(*compose_job(job)) for job in job_overrides(parsed)]
-    for out in sorted({e.run.out for e in exps}):
-        check_out_writable(out)
+    hydra_words = hydra_overrides(parsed)
+    if hydra_words:
+        compose_job(hydra_words)  # a launcher that is not installed, an option it lacks: named alone
+    exps = [experiment_from_config(*compose_job(job + hydra_words)) for job in job_overrides(parsed)]
+    for out in dict.fromkeys(e.run.out for e in exps):
+        check_out(out)
+    for exp in exps:
+        check_lengths(exp)
     check_folders(exps)
+    check_writable(exps)
     return exps
+
+
+def sweep_folder(exps: list[Experiment]) -> tuple[str, bool]:
+    """Where Hydra's sweeper writes its record of a multirun (multirun.yaml): the first job's out=
+    that can be written (never the working directory's runs/ when out= itself is swept), else a
+    temporary folder. -> (folder, whether it is temporary)."""
+    for out in dict.fromkeys(e.run.out for e in exps):
+        probe = _existing(pathlib.Path(os.path.abspath(out)), out)
+        if os.access(probe, os.W_OK | os.X_OK):
+            return os.path.abspath(out), False
+    return tempfile.mkdtemp(prefix="mjx_mips-sweep-"), True
+
+
+def _report(folder: str, num: int, status: int) -> None:
+    """A job's exit status, for the process that launched it (the job may run in another process)."""
+    try:
+        pathlib.Path(folder, f"{num}.status").write_text(str(status))
+    except OSError:
+        pass  # a launcher on other hosts: the folder is not there; main() falls back on the run folders
+
+
+def _reported(folder: str) -> dict[int, int]:
+    out = {}
+    for f in pathlib.Path(folder).glob("*.status"):
+        try:
+            out[int(f.stem)] = int(f.read_text())
+        except (OSError, ValueError):
+            pass
+    return out
+
+
+_FOLLOWING: list[int] = []
+
+
+def _follow_parent(parent: int) -> None:
+    """In a launcher's worker process: Ctrl-C and SIGTERM stop the job as they stop a run, and the
+    worker stops (SIGTERM to itself) when the process that launched it dies, even by SIGKILL."""
+    if _FOLLOWING:
+        return
+    _FOLLOWING.append(parent)
+    import signal
+    import threading
+    import time
+
+    try:
+        interrupts.install()
+    except ValueError:  # not the worker's main thread: its own handling stays
+        pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="mjx_mips-follow-parent", daemon=True).start()
 
 
 def _wants_debug(argv: list[str]) -> bool:
@@ -218,54 +400,91 @@ def failure(e: BaseException, exp: Experiment | None = None) -> tuple[int, str]:
     return EXIT_INTERNAL, f"{where}unexpected {type(e).__name__}: {first} (debug=true shows the traceback)"
 
 
+INTERRUPTED = "interrupted; rerun the same command to resume"
+
+
 def main(argv: list[str]) -> int:
     """Validate, then run every job through Hydra. -> exit status (EXIT_STATUS documents them)."""
     debug = _wants_debug(argv)
     try:
         exps = validate_all(argv)
+        interrupts.check()
     except KeyboardInterrupt:
         print("interrupted before any run started", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as e:  # noqa: BLE001 - every failure ends in one line
+        if interrupts.interrupted():  # e.g. an ImportError a library made of the KeyboardInterrupt
+            print("interrupted before any run started", file=sys.stderr)
+            return EXIT_INTERRUPTED
         if debug:
             raise
         status, message = failure(e)
         print(f"error: {message}", file=sys.stderr)
         return status
 
-    import hydra
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import OmegaConf
+    try:
+        import hydra
+        from hydra.core.hydra_config import HydraConfig
+        from omegaconf import OmegaConf
 
-    statuses: list[int] = []
+        sweep_dir, temporary = sweep_folder(exps) if is_multirun(argv) else (None, False)
+        register_hydra_configs(sweep_dir)
+        reports = tempfile.mkdtemp(prefix="mjx_mips-jobs-")
+    except KeyboardInterrupt:
+        print("interrupted before any run started", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    launcher, statuses = os.getpid(), []
 
     @hydra.main(config_path=None, config_name="config", version_base=None)
     def hydra_entry(cfg) -> None:
+        worker = os.getpid() != launcher
+        if worker:
+            _follow_parent(launcher)
+        num = HydraConfig.get().job.get("num") or 0
         raw = OmegaConf.to_container(cfg, resolve=True)
         exp = experiment_from_config(raw, HydraConfig.get().runtime.choices["method"])
+        status = EXIT_OK
         try:
+            interrupts.check()
             run_experiment(exp)
+        except KeyboardInterrupt:
+            _report(reports, num, EXIT_INTERRUPTED)
+            if worker and os.getppid() != launcher:  # the launching process is gone: nobody to tell
+                print(f"[{exp.name}] {INTERRUPTED}", file=sys.stderr)
+                os._exit(EXIT_INTERRUPTED)
+            raise
         except Exception as e:  # noqa: BLE001 - one failed run must not cost a sweep its other runs
+            if interrupts.interrupted():  # the error came of the interrupt
+                _report(reports, num, EXIT_INTERRUPTED)
+                raise KeyboardInterrupt from None
+            status, message = failure(e, exp)
+            _report(reports, num, status)
             if debug:
                 raise
-            status, message = failure(e, exp)
             print(f"error: {message}", file=sys.stderr)
-            statuses.append(status)
+        statuses.append(status)
+        _report(reports, num, status)
 
     saved_argv = sys.argv
-    sys.argv = [saved_argv[0]] + list(argv)  # hydra.main reads the command line from sys.argv
+    sys.argv = [saved_argv[0]] + hydra_argv(argv)  # hydra.main reads the command line from sys.argv
     try:
         hydra_entry()
+        interrupts.check()
+        reported = _reported(reports)
     except KeyboardInterrupt:
-        print("interrupted; rerun the same command to resume", file=sys.stderr)
+        print(INTERRUPTED, file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         sys.argv = saved_argv
+        shutil.rmtree(reports, ignore_errors=True)
+        if temporary:
+            shutil.rmtree(sweep_dir, ignore_errors=True)
     if any(o in ("--cfg", "-c", "--help", "-h", "--hydra-help", "--info", "-i") for o in argv):
         return EXIT_OK  # Hydra printed what was asked and ran nothing
-    # A launcher that runs jobs in other processes (joblib, submitit) reports no failure back
-    # here: a job that did not finish every one of its seeds counts as a failed run.
-    unfinished = [one for e in exps for one in e.seeds() if not (one.folder / "summary.json").exists()]
-    if unfinished and not statuses:
-        statuses.append(EXIT_RUN_FAILED)
-    return max(statuses, default=EXIT_OK)
+    # Each job reported its status (statuses: the jobs run in this process; reported: every job,
+    # wherever it ran). One that did not (its worker was killed, or it ran on another host) and
+    # left a seed unfinished counts as a failed run.
+    for num, exp in enumerate(exps):
+        if num not in reported and any(not (one.folder / "summary.json").exists() for one in exp.seeds()):
+            statuses.append(EXIT_RUN_FAILED)
+    return max([*statuses, *reported.values()], default=EXIT_OK)

@@ -39,15 +39,30 @@ SEED_LIMIT = 2**32  # jax.random.PRNGKey keeps 32 bits of a seed: larger ones wo
 BATCH_LIMIT = 2**24  # the MI histogram's float32 counts are exact up to 2^24 samples (mi.py)
 
 
+NAME_MAX = 255  # bytes of one file name on Linux's file systems (ext4, xfs, btrfs, tmpfs)
+
+
+def _printable(name: str, value: str, what: str) -> None:
+    if any(not c.isprintable() for c in value):
+        raise ConfigError(name, value, f"must be {what} without control characters (newline, tab, ...)")
+    if value != value.strip():
+        raise ConfigError(name, value, f"must be {what} without spaces at its start or end")
+
+
 def _non_empty_path(name: str, value: Any) -> str:
     if not isinstance(value, str) or not value.strip():
         raise ConfigError(name, value, "must be a non-empty path")
+    _printable(name, value, "a path")
     return value
 
 
 def _folder_name(name: str, value: Any) -> str:
     if not isinstance(value, str) or not value or "/" in value or value.startswith("."):
-        raise ConfigError(name, value, "must be a plain folder name")
+        raise ConfigError(name, value, "must be a plain folder name (no '/', not starting with '.')")
+    _printable(name, value, "a folder name")
+    if len(value.encode("utf-8", "surrogateescape")) > NAME_MAX:
+        raise ConfigError(name, value, f"must be a folder name of at most {NAME_MAX} bytes "
+                          f"(it has {len(value.encode('utf-8', 'surrogateescape'))})")
     return value
 
 
@@ -208,14 +223,16 @@ def default_config() -> dict:
 
 
 # Hydra's side of the run: no logging files, no working-directory change, and the sweep's record
-# (multirun.yaml) in the results root.
+# (multirun.yaml) in the results root (the command line passes the folder it chose: the first
+# job's out=, see cli.sweep_folder).
 HYDRA_SETTINGS = {"run": {"dir": "."}, "sweep": {"dir": "${out}", "subdir": "."}, "output_subdir": None, "job": {"chdir": False}}
 
 
-def register_hydra_configs() -> None:
+def register_hydra_configs(sweep_dir: str | None = None) -> None:
     """Give Hydra's ConfigStore every configuration it composes: the primary config "config"
     (defaults list: the settings' schema, the default method, Hydra's logging off), "schema" (the
-    top level: RunSettings and `mi`) and the group "method" (one option per registered method)."""
+    top level: RunSettings and `mi`) and the group "method" (one option per registered method).
+    sweep_dir: the folder of a multirun's record (default: the out= of the configuration)."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
@@ -225,4 +242,7 @@ def register_hydra_configs() -> None:
         cs.store(group="method", name=name, node=dataclasses.asdict(cls.Params()))
     defaults = ["schema", {"method": DEFAULT_METHOD}, "_self_",
                 {"override hydra/job_logging": "disabled"}, {"override hydra/hydra_logging": "disabled"}]
-    cs.store(name="config", node={"defaults": defaults, "hydra": HYDRA_SETTINGS})
+    hydra_settings = HYDRA_SETTINGS
+    if sweep_dir is not None:  # a path, not an interpolation
+        hydra_settings = HYDRA_SETTINGS | {"sweep": HYDRA_SETTINGS["sweep"] | {"dir": sweep_dir.replace("${", "\\${")}}
+    cs.store(name="config", node={"defaults": defaults, "hydra": hydra_settings})

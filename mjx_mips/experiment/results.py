@@ -10,8 +10,10 @@
 flattened ("method" is the method's name, "method.epsilon" its settings, "mi.n_bins" the
 estimator's), then iteration, rollouts and every metric of metrics.jsonl. Folders that are not
 runs (the runner's own `.partial` / `.old` staging folders, folders whose seed part is not a
-number) and damaged runs are skipped, each with one warning naming it and why (`strict=True`
-raises instead). `mean_ci`, `value_at` and `iterations_to` are the statistics the tables use.
+number) and damaged runs (a config.yaml or metrics.jsonl that does not parse, rows of another
+run, a finished run without one row per iteration) are skipped, each with one warning naming it
+and why (`strict=True` raises Damaged instead). `mean_ci`, `value_at` and `iterations_to` are
+the statistics the tables use.
 """
 from __future__ import annotations
 
@@ -139,10 +141,9 @@ def _run_frames(root: pathlib.Path, strict: bool):
     import pandas as pd
 
     def skip(folder, why):
-        message = f"load_runs: skipped {folder}: {why}"
         if strict:
-            raise Damaged(message)
-        warnings.warn(message, stacklevel=3)
+            raise Damaged(f"load_runs(strict=True): {folder} is not a loadable run: {why}")
+        warnings.warn(f"load_runs: skipped {folder}: {why}", stacklevel=3)
 
     for folder in sorted(p for p in root.glob("*/*/*") if p.is_dir()):
         m = _SEED_FOLDER.match(folder.name)
@@ -152,7 +153,12 @@ def _run_frames(root: pathlib.Path, strict: bool):
             continue
         try:
             config = _read_config(folder)
-            rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"))
+            finished = (folder / "summary.json").exists()
+            # a finished run's rows are whole: one per iteration, none torn
+            rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"), torn_tail_ok=not finished)
+            if finished and len(rows) != config.get("iterations"):
+                raise Damaged(f"{folder / 'metrics.jsonl'} holds {len(rows)} rows for the {config.get('iterations')} "
+                              "iterations of a finished run")
         except RunError as e:
             skip(folder, str(e))
             continue

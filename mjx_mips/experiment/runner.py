@@ -20,6 +20,7 @@ import jax
 import numpy as np
 
 from mjx_mips import backend
+from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import Experiment
 from mjx_mips.experiment.sinks import open_sink
 from mjx_mips.experiment.store import Damaged, RunError, RunFolder, differences
@@ -200,6 +201,7 @@ def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, 
     sinks = [open_sink(run.log, f.path, r) for f, r in zip(folders, rows)]  # log=: rows besides metrics.jsonl
     run_t0 = time.perf_counter()
     for i in range(start, run.iterations):
+        interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was dropped (raised in a gc callback) stops here
         ta = time.perf_counter()
         sampled = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, i), i))
         tb = time.perf_counter()

@@ -1,0 +1,64 @@
+"""Ctrl-C and SIGTERM for the command line: one line and exit status 130 from the first instant.
+
+`install()` (sweeps/run.py calls it before importing anything else) makes SIGINT and SIGTERM
+raise KeyboardInterrupt, as Python's own SIGINT handler does, and also records them. An exception
+cannot be delivered everywhere: raised during an import, the importing library often turns it
+into an ImportError (numpy, jaxlib do), and raised inside a garbage-collector callback (JAX has
+one) or a finaliser it is printed as "Exception ignored ..." and dropped. So the record counts,
+not the exception: during an import the handler only records; `check()` raises KeyboardInterrupt
+wherever the command can stop cleanly (after the imports, after validation, before each job and
+each iteration); and the command line exits with 130 whenever `interrupted()`, whatever became
+of the exception (any error after an interrupt counts as the interrupt). Dropped
+KeyboardInterrupts are not printed (`sys.unraisablehook`), so the user sees one line.
+
+Standard library only: this module is imported before JAX, Hydra and the rest.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+
+_received: list[int] = []  # the signals received, in order
+
+
+def _importing(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _handler(signum, frame) -> None:
+    _received.append(signum)
+    if not _importing(frame):  # during an import: raised by the next check(), after it
+        raise KeyboardInterrupt
+
+
+def _unraisable(hook):
+    def quiet(unraisable) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return  # recorded by _handler; check() raises it again where it can be handled
+        hook(unraisable)
+
+    return quiet
+
+
+def install() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt and are recorded (main thread only)."""
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+    if not getattr(sys.unraisablehook, "_mjx_mips_quiet", False):
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
+        sys.unraisablehook._mjx_mips_quiet = True
+
+
+def interrupted() -> bool:
+    """Whether SIGINT or SIGTERM arrived since install()."""
+    return bool(_received)
+
+
+def check() -> None:
+    """Raise KeyboardInterrupt if an interrupt arrived whose exception may have been dropped."""
+    if _received:
+        raise KeyboardInterrupt

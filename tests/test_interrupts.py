@@ -1,0 +1,141 @@
+"""Signals, with real processes (issue 23, third pass): Ctrl-C at any instant from the start of
+`python sweeps/run.py` is one line and exit status 130, even when Python drops the
+KeyboardInterrupt, and the joblib launcher's workers report their statuses, stop with their
+parent and never outlive it."""
+import fcntl
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from _cli import ENV, run_cli, start_cli
+from _fake_search import patch
+from mjx_mips.experiment import cli
+from mjx_mips.experiment.store import checkpoint_bytes
+
+HERE = pathlib.Path(__file__).resolve().parent
+INTERRUPTED = ("interrupted; rerun the same command to resume", "interrupted before any run started")
+LONG = ["task=synthetic", "batch=8", "iterations=1000000", "checkpoint_every=50", "progress=false"]
+
+
+def _lines(err) -> list[str]:
+    return (err.decode() if isinstance(err, bytes) else err).strip().splitlines()
+
+
+# --------------------------------------------------------------------------- item 5
+
+
+@pytest.fixture(scope="module")
+def startup() -> float:
+    """Seconds Python takes to start (its site module: .pth files) before a script's first
+    statement runs. A signal before then is the interpreter's: it dies of SIGINT, or reports a
+    fatal error in the site module, and no script can handle that."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], env=ENV, check=True)
+    return time.perf_counter() - t0
+
+
+@pytest.mark.parametrize("sig, delay", [("INT", 0.0), ("INT", 0.2), ("INT", 0.5), ("INT", 1.0), ("INT", 2.0),
+                                        ("INT", 4.0), ("INT", 8.0), ("TERM", 1.0), ("TERM", 8.0)])
+def test_ctrl_c_at_any_instant_is_one_line_and_status_130(tmp_path, startup, sig, delay):
+    """From the first statement of sweeps/run.py through its imports, validation, compilation
+    and the loop (where each delay lands depends on the machine: together they cover the start)."""
+    proc = start_cli(*LONG, f"out={tmp_path}")
+    time.sleep(2 * startup + delay)
+    proc.send_signal(getattr(signal, "SIG" + sig))
+    _, err = proc.communicate(timeout=300)
+    lines = _lines(err)
+    assert proc.returncode == 130 and len(lines) == 1 and lines[0] in INTERRUPTED, (proc.returncode, lines)
+
+
+def test_a_ctrl_c_that_python_drops_in_a_gc_callback_still_stops_the_run(tmp_path):
+    """Python drops a KeyboardInterrupt raised in a garbage-collector callback (JAX has one):
+    the recorded signal stops the run at its next iteration, with the same line and status."""
+    out, marker = tmp_path / "out", tmp_path / "raised"
+    label = out / "synthetic" / "mi_em"
+    triggers = os.pathsep.join(str(label / f) for f in ("seed0.partial/metrics.jsonl", "seed0/metrics.jsonl"))
+    proc = subprocess.run([sys.executable, str(HERE / "_fake_cli.py"), "--gc-interrupt", triggers, str(marker), "--",
+                           *LONG, f"out={out}"], capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=600)
+    assert proc.returncode == 130 and _lines(proc.stderr) == [INTERRUPTED[0]], (proc.returncode, proc.stderr[-3000:])
+    assert marker.read_text() == "KeyboardInterrupt raised in a gc callback\n"  # it was raised there, and dropped
+    assert not (label / "seed0" / "summary.json").exists()
+
+
+# --------------------------------------------------------------------------- item 9: the joblib launcher
+
+JOBLIB = ["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1"]
+
+
+def test_a_joblib_job_reports_its_own_exit_status(tmp_path, capsys, monkeypatch):
+    """Damage that only the job finds (a checkpoint, digest and all, of another state's arrays):
+    its 5 comes back from the worker as 5, the other job finishes."""
+    args = ["task=synthetic", "batch=8", "iterations=2", "checkpoint_every=1", "progress=false", f"out={tmp_path}"]
+    patch(monkeypatch, interrupt_at=1)
+    assert cli.main([*args, "seed=1"]) == 130  # seed1: a checkpoint at iteration 1
+    capsys.readouterr()
+    folder = tmp_path / "synthetic" / "mi_em" / "seed1"
+    with np.load(folder / "checkpoint.npz") as z:
+        identity, run_id = json.loads(str(z["config"])), str(z["run_id"])
+    (folder / "checkpoint.npz").write_bytes(checkpoint_bytes({"other": np.zeros(3)}, 1, identity, run_id))
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    r = run_cli(*JOBLIB, *args)
+    assert r.returncode == 5, r.stderr[-3000:]
+    assert "error: [synthetic/mi_em/seed1] " in r.stderr and "holds other arrays than this configuration's state" in r.stderr
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+    assert (tmp_path / "synthetic" / "mi_em" / "seed0" / "summary.json").exists()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = pathlib.Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has stopped: only its exit status is left to collect
+
+
+def _held(lock: pathlib.Path) -> bool:
+    fd = os.open(lock, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return False
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+
+
+@pytest.mark.parametrize("sig", ["TERM", "INT", "KILL"])
+def test_a_joblib_parents_signal_or_death_stops_its_workers(tmp_path, sig):
+    proc = start_cli(*JOBLIB, *LONG, f"out={tmp_path}")
+    label = tmp_path / "synthetic" / "mi_em"
+    try:
+        deadline, workers = time.time() + 600, {}
+        while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
+            for s in (0, 1):
+                try:
+                    workers[s] = json.loads((label / f"seed{s}.owner").read_text())["pid"]
+                except (OSError, ValueError, KeyError):
+                    pass
+            time.sleep(0.2)
+        assert len(workers) == 2 and proc.pid not in workers.values(), (workers, proc.poll())
+        proc.send_signal(getattr(signal, "SIG" + sig))
+        _, err = proc.communicate(timeout=120)
+        if sig == "KILL":
+            assert proc.returncode == -signal.SIGKILL
+        else:
+            assert proc.returncode == 130 and _lines(err)[-1] == INTERRUPTED[0], (proc.returncode, _lines(err)[-5:])
+        deadline = time.time() + 60
+        while any(_alive(pid) for pid in workers.values()) and time.time() < deadline:
+            time.sleep(0.2)
+        assert not any(_alive(pid) for pid in workers.values()), "a worker outlived its parent"
+        assert not any(_held(label / f"seed{s}.lock") for s in (0, 1))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
