@@ -42,12 +42,12 @@ from mjx_mips.validation import ConfigError
 EXIT_STATUS = {
     0: "every run finished (or had finished already)",
     1: "an unexpected error (a bug: debug=true shows the traceback)",
-    2: "bad input: a setting, an override or a run folder holding another configuration; nothing ran",
+    2: "bad input: a setting, an override, a flag, out= or label=, or a run folder holding another configuration; nothing ran",
     3: "a run failed: every rollout diverged or the search distribution became non-finite (the others ran)",
     4: "a run folder is being written by another process",
     5: "a run folder is damaged or inconsistent (nothing was deleted; overwrite=true starts it again)",
-    6: "out of resources: a file could not be written (disk full, read-only) or the device ran out of memory",
-    130: "interrupted (Ctrl-C); rerun the same command to resume",
+    6: "out of resources: a file could not be written (disk full; a read-only out= with a run left to do) or the device ran out of memory",
+    130: "interrupted (Ctrl-C or SIGTERM); rerun the same command to resume",
 }
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_RESOURCES, EXIT_INTERRUPTED = 0, 1, 2, 3, 6, 130
 
