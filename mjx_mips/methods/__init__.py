@@ -13,6 +13,7 @@
 | cmaes | cmaes.py | CMA-ES (evosax) over the weights |
 | mi_em_tempered | mi_em_tempered.py | per-timestep tempered REPS weights d_k^(e_t) in the weighted E-step |
 | mi_em_blend | mi_em_blend.py | each timestep's marginal moved towards the reference's fit by e_t |
+| evosax | evosax_es.py | an evosax strategy (`strategy`: sep_cma_es, open_es, pgpe, snes, xnes, simple_ga) over the weights |
 
 Adding a method: a module defining a `Method` subclass (name, Params, tell), and one line below.
 """
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 from mjx_mips.methods.base import Batch, Method, Params, SearchState, apply_floor
 from mjx_mips.methods.cmaes import CMAES
+from mjx_mips.methods.evosax_es import EvosaxES
 from mjx_mips.methods.mi_em import MIEM
 from mjx_mips.methods.mi_em_blend import MIEMBlend
 from mjx_mips.methods.mi_em_tempered import MIEMTempered
@@ -43,7 +45,7 @@ def register(cls: type[Method]) -> type[Method]:
     return cls
 
 
-for _cls in (MIEM, RewardEM, PI2, CMAES, MIEMTempered, MIEMBlend):  # the registry: one entry per method
+for _cls in (MIEM, RewardEM, PI2, CMAES, MIEMTempered, MIEMBlend, EvosaxES):  # the registry: one entry per method
     register(_cls)
 
 

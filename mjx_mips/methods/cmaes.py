@@ -3,20 +3,21 @@
 CMA-ES works in scaled coordinates x = (w - mu0) / s0, with mu0 and s0 the initial ProMP's mean
 and per-weight std: its initial search distribution is then N(0, I), CMA-ES's own starting
 point, and `min_std` is directly a floor on its step size. The ProMP of the state is CMA-ES's
-distribution mapped back (mu_w = mu0 + s0 m, Sigma_w = sigma^2 s0 C s0).
+distribution mapped back (mu_w = mu0 + s0 m, Sigma_w = sigma^2 s0 C s0). The coordinates, the
+fitness and the mapping are evosax_es.py's, which runs the other evosax strategies the same way.
 """
 from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any, ClassVar, NamedTuple
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 from jax import Array
 
-from mjx_mips.linalg import make_spd
 from mjx_mips.methods.base import Batch, Method, Params, SearchState, floor_variance
+from mjx_mips.methods.evosax_es import ScaledState, fitness_to_minimise, from_scaled, scaled_promp, scaled_start, to_scaled
 from mjx_mips.promp import ProMP
 from mjx_mips.validation import number, setting
 
@@ -26,12 +27,7 @@ class CMAESParams(Params):
     std_init: float = setting(1.0, "initial step size, in units of the initial ProMP's std of each weight", number(positive=True))
 
 
-class CMAState(NamedTuple):
-    """evosax's CMA-ES state in scaled coordinates x = (w - mu0) / s0, and the scale s0 [M]."""
-
-    es_state: Any
-    mu0: Array
-    s0: Array
+CMAState = ScaledState  # evosax's CMA-ES state in scaled coordinates x = (w - mu0) / s0, mu0 [M], s0 [M]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,30 +47,25 @@ class CMAES(Method):
 
     def _to_promp(self, promp: ProMP, inner: CMAState) -> ProMP:
         st = inner.es_state
-        mu_w = inner.mu0 + inner.s0 * st.mean
-        Sigma_w = (st.std**2) * st.C * jnp.outer(inner.s0, inner.s0)
-        return promp._replace(mu_w=mu_w, Sigma_w=make_spd(Sigma_w))
+        return scaled_promp(promp, inner, st.mean, (st.std**2) * st.C)
 
     def init(self, promp: ProMP) -> SearchState:
         es, params = self._es
-        s0 = jnp.sqrt(jnp.diag(promp.Sigma_w))
+        mu0, s0 = scaled_start(promp)
         es_state = es.init(jax.random.PRNGKey(0), jnp.zeros(self.n_weights), params)
-        return SearchState(promp, floor_variance(promp, self.params.min_std), CMAState(es_state, promp.mu_w, s0))
+        return SearchState(promp, floor_variance(promp, self.params.min_std), CMAState(es_state, mu0, s0))
 
     def ask(self, key: Array, state: SearchState) -> tuple[Array, SearchState]:
         es, params = self._es
         inner = state.inner
         x, es_state = es.ask(key, inner.es_state, params)
         inner = inner._replace(es_state=es_state)
-        return inner.mu0 + inner.s0 * x, state._replace(inner=inner)
+        return from_scaled(x, inner), state._replace(inner=inner)
 
     def tell(self, state: SearchState, batch: Batch) -> tuple[SearchState, dict]:
         es, params = self._es
         inner = state.inner
-        R, valid = batch.returns, batch.valid
-        # evosax minimises; invalid rollouts rank below every valid one.
-        fitness = jnp.where(valid, -R, jnp.max(jnp.where(valid, -R, -jnp.inf)) + 1.0)
-        x = (batch.W - inner.mu0) / inner.s0
-        es_state, _ = es.tell(jax.random.PRNGKey(0), x, fitness, inner.es_state, params)
+        fitness = fitness_to_minimise(batch.returns, batch.valid)  # evosax minimises
+        es_state, _ = es.tell(jax.random.PRNGKey(0), to_scaled(batch.W, inner), fitness, inner.es_state, params)
         inner = inner._replace(es_state=es_state)
         return state._replace(promp=self._to_promp(state.promp, inner), inner=inner), {"cma_step": es_state.std}
