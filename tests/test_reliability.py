@@ -185,7 +185,7 @@ def test_a_checkpoint_of_another_configuration_is_refused(tmp_path):
     (a / "summary.json").unlink()
     (a / "checkpoint.npz").write_bytes((tmp_path / "b" / "synthetic" / "mi_em" / "seed0" / "checkpoint.npz").read_bytes())
     r = run_cli(*SYNTH, "iterations=10", "checkpoint_every=5", f"out={tmp_path / 'a'}")
-    _one_line(r, 5, "was written by another configuration (method.epsilon=2.0->0.5)")
+    _one_line(r, 5, "was written by another configuration (method.epsilon=2.0->0.5;")
 
 
 @pytest.mark.parametrize("name, damage", [("checkpoint.npz", b"PK\x03\x04 not a zip"), ("config.yaml", b"task: [unclosed"),

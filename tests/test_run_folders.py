@@ -191,7 +191,7 @@ def test_a_hand_edited_config_is_refused_whatever_the_command_says(tmp_path, cap
     before = files(tmp_path)
     for eps in ("0.7", "0.5"):
         one_line(cli_run(capsys, *ARGS, f"method.epsilon={eps}", f"out={tmp_path}"), 5,
-                 "checkpoint.npz contradicts config.yaml, written with it (config.yaml was edited? method.epsilon=0.5->0.7)")
+                 "checkpoint.npz was written by another configuration (method.epsilon=0.5->0.7; config.yaml, written with it, says otherwise")
     assert files(tmp_path) == before
 
 

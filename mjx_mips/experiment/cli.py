@@ -242,7 +242,7 @@ def check_out(out: str) -> None:
 def _longest_paths(exp: Experiment) -> list[str]:
     """The longest paths a run folder's writer makes: a temp file in the staging folder, the owner's temp file."""
     folder = pathlib.Path(os.path.abspath(exp.folder))
-    tmp = ".checkpoint.npz.tmp" + "9" * 10  # a pid has at most 10 digits (the kernel's limit is 2^22)
+    tmp = ".checkpoint.npz.tmp" + "9" * 10  # a pid: Linux allows at most 2^22 (7 digits); 10 leave room
     return [str(folder.with_name(folder.name + ".partial") / tmp), str(folder.parent / f".{folder.name}.owner.tmp{'9' * 10}")]
 
 

@@ -41,7 +41,6 @@ as older runs wrote them, still load.
 from __future__ import annotations
 
 import errno
-import fcntl
 import hashlib
 import io
 import json
@@ -385,8 +384,8 @@ class RunFolder:
         if ckpt.identity is None:
             raise _damaged(path, "holds no configuration to check it against")
         if ckpt.identity != saved:
-            raise _damaged(path, f"contradicts config.yaml, written with it (config.yaml was edited? "
-                           f"{', '.join(differences(ckpt.identity, saved))})")
+            raise _damaged(path, f"was written by another configuration ({', '.join(differences(ckpt.identity, saved))}; "
+                           "config.yaml, written with it, says otherwise: one of the two was edited or replaced)")
         if ckpt.run_id != config.get("run_id"):
             raise _damaged(path, f"belongs to another run (run_id {ckpt.run_id!r}, config.yaml's {config.get('run_id')!r})")
         total = config.get("iterations")
@@ -478,6 +477,8 @@ class RunFolder:
     def check_free(self) -> None:
         """Raise Busy (naming the holder) if a live process holds the run's lock right now. Only
         probes the lock (flock on a read-only descriptor, as filelock's): writes nothing."""
+        import fcntl
+
         try:
             fd = os.open(self.lock_path, os.O_RDONLY)
         except OSError:
