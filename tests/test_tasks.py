@@ -84,12 +84,14 @@ def test_the_package_installs_no_top_level_tasks_or_sweeps(tmp_path):
     """The folders install inside mjx_mips (pyproject's package-dir), not as top-level packages
     that would collide with another project's `tasks`."""
     import importlib.util
+    import os
     import subprocess
     import sys
 
     assert tasks.__name__ == "mjx_mips.tasks"
     code = "import importlib.util as u; print(u.find_spec('tasks') is None and u.find_spec('sweeps') is None)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # what is installed, not a source checkout on the path
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env, check=True)
     assert out.stdout.strip() == "True"
     assert importlib.util.find_spec("mjx_mips.sweeps.run") is not None
 
