@@ -173,6 +173,27 @@ def test_a_multirun_over_out_writes_its_record_into_an_out_not_the_working_direc
         assert (tmp_path / root / "synthetic" / "mi_em" / "seed0" / "summary.json").exists()
 
 
+def test_the_callers_logging_is_left_alone(tmp_path, capsys, fake):
+    """cli.main in a process that already logs (JAX's absl handler, a user's handler) neither
+    closes those handlers' streams nor disables existing loggers: Hydra's "disabled" logging did
+    both, and closed the stream pytest captures into."""
+    import io
+    import logging
+
+    stream = io.StringIO()
+    handler = logging.StreamHandler(stream)
+    root, jax_log = logging.getLogger(), logging.getLogger("jax")
+    root.addHandler(handler)
+    try:
+        assert cli_run(capsys, *ARGS, f"out={tmp_path}")[0] == 0
+        assert cli_run(capsys, "-m", *ARGS, "seed=0,1", f"out={tmp_path}")[0] == 0
+        assert handler in root.handlers and not stream.closed and not jax_log.disabled
+        logging.getLogger("mine").warning("still heard")
+        assert "still heard" in stream.getvalue()
+    finally:
+        root.removeHandler(handler)
+
+
 # --------------------------------------------------------------------------- item 10: a read-only out=
 
 

@@ -230,7 +230,7 @@ HYDRA_SETTINGS = {"run": {"dir": "."}, "sweep": {"dir": "${out}", "subdir": "."}
 
 def register_hydra_configs(sweep_dir: str | None = None) -> None:
     """Give Hydra's ConfigStore every configuration it composes: the primary config "config"
-    (defaults list: the settings' schema, the default method, Hydra's logging off), "schema" (the
+    (defaults list: the settings' schema, the default method, Hydra's logging left alone), "schema" (the
     top level: RunSettings and `mi`) and the group "method" (one option per registered method).
     sweep_dir: the folder of a multirun's record (default: the out= of the configuration)."""
     from hydra.core.config_store import ConfigStore
@@ -240,8 +240,12 @@ def register_hydra_configs(sweep_dir: str | None = None) -> None:
     for name in method_names():
         cls = get_method(name)
         cs.store(group="method", name=name, node=dataclasses.asdict(cls.Params()))
+    # Logging "none" (root: null) makes Hydra skip logging.config.dictConfig altogether. Its
+    # "disabled" option would run it: that closes every handler already installed (absl's, the
+    # caller's, pytest's capture streams) and disables every existing logger (JAX's warnings) for
+    # the rest of the process, which an in-process cli.main must not do.
     defaults = ["schema", {"method": DEFAULT_METHOD}, "_self_",
-                {"override hydra/job_logging": "disabled"}, {"override hydra/hydra_logging": "disabled"}]
+                {"override hydra/job_logging": "none"}, {"override hydra/hydra_logging": "none"}]
     hydra_settings = HYDRA_SETTINGS
     if sweep_dir is not None:  # a path, not an interpolation
         hydra_settings = HYDRA_SETTINGS | {"sweep": HYDRA_SETTINGS["sweep"] | {"dir": sweep_dir.replace("${", "\\${")}}
