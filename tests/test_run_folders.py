@@ -299,3 +299,34 @@ def test_a_kill_at_any_step_of_the_swap_is_repaired_by_the_next_start(killed_swa
         assert run_id != yaml.safe_load((old / "config.yaml").read_text())["run_id"]
         strip = lambda rs: [{k: v for k, v in r.items() if k not in ("run_id", "t_rollout_ms", "t_update_ms", "t_iter_ms")} for r in rs]  # noqa: E731
         assert strip(rows(folder)) == strip(rows(old))  # the same configuration: the same numbers
+
+
+# --------------------------------------------------------------------------- keep_checkpoints=true
+
+
+def test_kept_checkpoints_are_the_states_of_shorter_runs_and_survive_a_resume(tmp_path, capsys, monkeypatch, fake):
+    """keep_checkpoints=true keeps every checkpoint as checkpoints/it<iteration>.npz: the one after
+    2 iterations holds the state a separate 2-iteration run ends with (the search is deterministic
+    given the seed), a killed run resumed keeps the earlier ones, and the finished folder passes
+    the checks a rerun makes before it skips it."""
+    from mjx_mips.experiment.store import read_checkpoint
+
+    patch(monkeypatch, interrupt_at=3)
+    assert cli_run(capsys, *ARGS, "keep_checkpoints=true", f"out={tmp_path / 'kept'}")[0] == 130
+    patch(monkeypatch)
+    run = tmp_path / "kept" / "synthetic" / "mi_em" / "seed0"
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["it00002.npz"]
+    assert cli_run(capsys, *ARGS, "keep_checkpoints=true", f"out={tmp_path / 'kept'}")[0] == 0  # resumed at 2
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["it00002.npz", "it00004.npz"]
+    assert (run / "checkpoints" / "it00004.npz").read_bytes() == (run / "checkpoint.npz").read_bytes()
+    short_args = [a if a != "iterations=4" else "iterations=2" for a in ARGS]
+    assert cli_run(capsys, *short_args, f"out={tmp_path / 'short'}")[0] == 0
+    short = tmp_path / "short" / "synthetic" / "mi_em" / "seed0"
+    kept, alone = read_checkpoint(run / "checkpoints" / "it00002.npz"), read_checkpoint(short / "checkpoint.npz")
+    assert kept.iteration == alone.iteration == 2
+    assert kept.arrays.keys() == alone.arrays.keys()
+    for name in kept.arrays:
+        np.testing.assert_array_equal(kept.arrays[name], alone.arrays[name], err_msg=name)
+    status, lines = cli_run(capsys, *ARGS, f"out={tmp_path / 'kept'}")  # keep_checkpoints is not identity
+    assert status == 0 and "finished already" in lines[-1], lines
+    assert not (short / "checkpoints").exists()

@@ -83,6 +83,7 @@ class RunSettings(Settings):
     label: Optional[str] = setting(None, "run folder name instead of the method's (default: method + variant)", optional(_folder_name))
     overwrite: bool = setting(False, "redo a finished run / replace a run made with another configuration", boolean)
     checkpoint_every: int = setting(10, "iterations between atomic checkpoints", integer(1))
+    keep_checkpoints: bool = setting(False, "also keep every checkpoint as <run>/checkpoints/it<iteration>.npz", boolean)
     progress: bool = setting(True, "progress line on stderr", boolean)
     log: str = setting("none", "metrics besides metrics.jsonl: none | tensorboard (<run>/tb/, experiment/sinks.py)", check_sink)  # sink (issue 20)
     debug: bool = setting(False, "show tracebacks instead of one-line errors", boolean)
@@ -90,7 +91,7 @@ class RunSettings(Settings):
 
 # Settings that change how a run is executed or reported, not its results (chunking, sharding and
 # vmapping seeds change float32 rounding at most), so a run may be resumed with other values.
-NON_IDENTITY = frozenset({"out", "overwrite", "checkpoint_every", "progress", "debug", "label", "chunk", "shard", "n_seeds", "log"})
+NON_IDENTITY = frozenset({"out", "overwrite", "checkpoint_every", "keep_checkpoints", "progress", "debug", "label", "chunk", "shard", "n_seeds", "log"})
 
 
 def identity_of(config: dict) -> dict:

@@ -4,6 +4,7 @@
         config.yaml      the resolved configuration and the run's id (written with the first checkpoint)
         metrics.jsonl    one JSON line per iteration, rows 0, 1, 2, ... in order, each with the run's id
         checkpoint.npz   the search state by name, its iteration, configuration, run id and digest
+        checkpoints/it<iteration>.npz  with keep_checkpoints=true: every checkpoint, kept (same format)
         summary.json     written last: its presence marks a finished run
     <out>/<task>/<label>/seed<k>.lock    held (flock, via filelock) by the process writing the run
     <out>/<task>/<label>/seed<k>.owner   who holds it: pid, host, start time
@@ -60,6 +61,14 @@ import yaml
 from mjx_mips.experiment.config import Experiment, identity_of
 
 RUN_FILES = ("config.yaml", "metrics.jsonl", "checkpoint.npz", "summary.json")  # what a run folder holds
+KEPT_CHECKPOINTS = "checkpoints"  # keep_checkpoints=true: <run>/checkpoints/it<iteration>.npz
+
+
+def kept_checkpoint_name(iteration: int) -> str:
+    """The file name of the checkpoint kept after `iteration` iterations (zero-padded: sorts by iteration)."""
+    return f"it{iteration:05d}.npz"
+
+
 CHECKPOINT_FORMAT = 2  # 2: arrays by name ("state.promp.mu_w"), run id, digest; 1: leaf0, leaf1, ...
 _TEMP = re.compile(r"^\..+\.tmp\d+$")  # what atomic_write leaves behind when killed
 
@@ -277,6 +286,7 @@ class RunFolder:
         self.exp = exp
         self.config, self.identity = exp.to_dict(), exp.identity()
         self.out, self.iterations, self.overwrite = exp.run.out, exp.run.iterations, exp.run.overwrite
+        self.keep_checkpoints = exp.run.keep_checkpoints
         self.name, self.path = exp.name, exp.folder
         self.partial = self.path.with_name(self.path.name + ".partial")
         self.old = self.path.with_name(self.path.name + ".old")
@@ -302,7 +312,12 @@ class RunFolder:
             return True
         if any(self.path.parent.glob(f".{self.owner_path.name}.tmp*")):
             return True
-        return self.path.is_dir() and any(_TEMP.match(f.name) for f in self.path.iterdir())
+        return bool(self._temp_files())
+
+    def _temp_files(self) -> list[pathlib.Path]:
+        """The temp files killed atomic writes left in the run folder and its kept checkpoints."""
+        folders = [d for d in (self.path, self.path / KEPT_CHECKPOINTS) if d.is_dir()]
+        return [f for d in folders for f in d.iterdir() if _TEMP.match(f.name)]
 
     def repair(self) -> None:
         """Repair what a killed writer left (`_repair`), under the lock, if anything. Raises Busy
@@ -459,10 +474,8 @@ class RunFolder:
                 shutil.rmtree(self.old)  # the new run is in place: the old one was being deleted
             else:
                 os.replace(self.old, self.path)  # no new run to put in place: the old run back
-        if self.path.is_dir():
-            for f in self.path.iterdir():
-                if _TEMP.match(f.name):
-                    f.unlink(missing_ok=True)
+        for f in self._temp_files():
+            f.unlink(missing_ok=True)
         for f in self.path.parent.glob(f".{self.owner_path.name}.tmp*"):
             f.unlink(missing_ok=True)
 
@@ -526,7 +539,12 @@ class RunFolder:
     def checkpoint(self, state, iteration: int) -> None:
         """Save the state after `iteration` iterations. A fresh run's first checkpoint also writes
         its config.yaml and swaps the run into place (replacing what was there)."""
-        atomic_write(self._writing / "checkpoint.npz", checkpoint_bytes(state, iteration, self.identity, self.run_id))
+        data = checkpoint_bytes(state, iteration, self.identity, self.run_id)
+        if self.keep_checkpoints:  # first, so that checkpoint.npz is never newer than the kept ones
+            kept = self._writing / KEPT_CHECKPOINTS
+            kept.mkdir(exist_ok=True)
+            atomic_write(kept / kept_checkpoint_name(iteration), data)
+        atomic_write(self._writing / "checkpoint.npz", data)
         if self.staging:
             config = self.config | {"run_id": self.run_id}
             atomic_write(self.partial / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
