@@ -17,9 +17,10 @@ the same via-point task whose goal at the end starts to count at search iteratio
   horizon + 1 iterations (horizon = iterations run after the switch), a lower bound, and the
   cell says how many seeds were so counted;
 - from each seed's checkpoint of the distribution in force at the switch (the state after the
-  S updates made on the old reward, saved while the run passed iteration S; `--checkpoints`
-  folder <task>/<label>/seed<k>.npz), its batch of iteration S re-simulated exactly as the run
-  did (the S seeds as one program, key fold_in(PRNGKey(seed), S); the re-simulated mean
+  S updates made on the old reward: the run's own `checkpoints/it<S>.npz` when it ran with
+  keep_checkpoints=true, else `--checkpoints` folder <task>/<label>/seed<k>.npz, copied while
+  the run passed iteration S), its batch of iteration S re-simulated exactly as the run
+  did (the seeds as one program, key fold_in(PRNGKey(seed), S); the re-simulated mean
   trajectory's reward is checked against the logged one): the end-point spread (the RMS distance
   of the samples' end effectors at the last record from their centroid, m), the distance of the
   centroid and of the mean trajectory's end point from the new goal, the samples' median
@@ -108,6 +109,18 @@ def gains(df, switch: int, reference: str, metric: str, threshold: float) -> dic
 
 
 # ---- the distribution at the switch, re-simulated from its checkpoints ------------------------
+def switch_checkpoint(run: pathlib.Path, caught: pathlib.Path, switch: int) -> pathlib.Path | None:
+    """The checkpoint of the distribution in force at the switch: the one the run kept
+    (keep_checkpoints=true: <run>/checkpoints/it<S>.npz), else one caught while the run passed
+    iteration S (`caught`), else None."""
+    from mjx_mips.experiment.store import KEPT_CHECKPOINTS, kept_checkpoint_name
+
+    for path in (run / KEPT_CHECKPOINTS / kept_checkpoint_name(switch), caught):
+        if path.exists():
+            return path
+    return None
+
+
 def endpoint_stats(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str, label: str, logged) -> dict | None:
     """The batch of iteration S of every seed of <task>/<label>, re-simulated from the checkpoints
     of the distribution at the switch. logged: that label's rows (to check the re-simulation).
@@ -125,12 +138,13 @@ def endpoint_stats(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: 
     from mjx_mips.tasks import get_task
 
     seeds = sorted(int(p.name[4:]) for p in (runs_root / task_name / label).glob("seed*") if p.name[4:].isdigit())
-    paths = [ckpt_root / task_name / label / f"seed{s}.npz" for s in seeds]
-    if not seeds or not all(p.exists() for p in paths):
-        return None
-    exp = experiment_from_saved(yaml.safe_load((runs_root / task_name / label / f"seed{seeds[0]}" / "config.yaml").read_text()))
     task = get_task(task_name)
     S = task.switch_iteration
+    paths = [switch_checkpoint(runs_root / task_name / label / f"seed{s}", ckpt_root / task_name / label / f"seed{s}.npz", S)
+             for s in seeds]
+    if not seeds or None in paths:
+        return None
+    exp = experiment_from_saved(yaml.safe_load((runs_root / task_name / label / f"seed{seeds[0]}" / "config.yaml").read_text()))
     method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
     like = method.init(task.init_promp())
     states = []
@@ -297,7 +311,7 @@ def main(argv=None) -> int:
     for (task, label), g in df.groupby(["task", "label"]):
         ep = endpoint_stats(root, ckpts, task, label, g)
         if ep is None:
-            print(f"note: {task}/{label}: no checkpoints at the switch under {ckpts}; its end points are left out", file=sys.stderr)
+            print(f"note: {task}/{label}: no checkpoints at the switch (kept in its run folders or under {ckpts}); its end points are left out", file=sys.stderr)
         else:
             endpoints[(task, label)] = ep
     md, data = tables(df, a.reference, endpoints)

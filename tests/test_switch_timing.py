@@ -75,3 +75,17 @@ def test_tables_read_the_switch_from_the_registered_task_and_count_rollouts():
     row = next(line for line in md.splitlines() if line.startswith("| m |"))
     assert "| 1 ± 0 (2/2) | 8 ± 0 | 1 ± 0 |" in row  # 1 iteration, 8 rollouts (K = 8), a gain of 1
     assert "(reference)" in next(line for line in md.splitlines() if line.startswith("| reward_em |"))
+
+
+def test_the_switch_checkpoint_is_the_runs_kept_one_else_the_caught_one(tmp_path):
+    switch_checkpoint = st.switch_checkpoint
+    run, caught = tmp_path / "run" / "seed0", tmp_path / "caught" / "seed0.npz"
+    assert switch_checkpoint(run, caught, 50) is None
+    caught.parent.mkdir(parents=True)
+    caught.write_bytes(b"")
+    assert switch_checkpoint(run, caught, 50) == caught
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints" / "it00040.npz").write_bytes(b"")
+    assert switch_checkpoint(run, caught, 50) == caught  # kept, but not at the switch
+    (run / "checkpoints" / "it00050.npz").write_bytes(b"")
+    assert switch_checkpoint(run, caught, 50) == run / "checkpoints" / "it00050.npz"
