@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from mjx_mips.task import TaskSpec, missing_members
 
-from . import hole, multi_viapoint, reach7, synthetic, viapoint, viapoint_goal, viapoint_switch
+from . import hole, hole_insert, multi_viapoint, reach7, synthetic, viapoint, viapoint_goal, viapoint_switch
 from .base import Target, Task
 
 __all__ = ["Task", "TaskSpec", "Target", "get_task", "task_names", "register", "make_brax_env"]
@@ -26,6 +26,7 @@ _SUITE = (  # the registry: one entry per task module
     multi_viapoint.TASK,
     reach7.TASK,
     hole.TASK,
+    hole_insert.TASK,
     synthetic.TASK,
 )
 

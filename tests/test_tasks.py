@@ -18,7 +18,7 @@ from mjx_mips.rollout import check_model, make_rollout
 from mjx_mips.tasks import Target, Task, get_task, task_names
 from mjx_mips.tasks.synthetic import VIA, sample_dataset
 
-REQUIRED = {"synthetic", "viapoint", "viapoint_goal", "multi_viapoint", "reach7", "hole"}
+REQUIRED = {"synthetic", "viapoint", "viapoint_goal", "multi_viapoint", "reach7", "hole", "hole_insert"}
 PHYSICS = sorted(n for n in task_names() if get_task(n).physics)
 
 
