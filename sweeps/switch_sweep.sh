@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # When does kept exploration pay? The switch task with its goal appearing at search iteration
 # 20, 50 and 100 (viapoint_switch, viapoint_switch50, viapoint_switch100), the reference
-# (reward_em), mi_em_blend and PI2, 10 seeds as one program each, K = 256, 40 iterations after the
-# switch; each run keeps its checkpoints (keep_checkpoints=true), so the distribution at the
-# switch can be re-simulated. About 1 h 30 min on 2 cores; rerunning resumes what is unfinished.
+# (reward_em), mi_em_blend and PI2, 10 seeds as one program each, K = 256; 40 iterations after
+# the switch at 20, 30 after those at 50 and 100 (the reference re-succeeds in about 10). Each
+# run keeps its checkpoints (keep_checkpoints=true), so the distribution at the switch can be
+# re-simulated. About 1 h 15 min on 2 cores; rerunning resumes what is unfinished.
 #   bash sweeps/switch_sweep.sh [out]
 #   python sweeps/switch_timing.py --root <out> --out results/switch_timing
 set -euo pipefail
@@ -11,5 +12,5 @@ R=${1:-results/cpu_switch_runs}
 export OPENBLAS_NUM_THREADS=1
 run() { python3 sweeps/run.py -m "$@" method=reward_em,mi_em_blend,pi2 n_seeds=10 batch=256 keep_checkpoints=true progress=false out=$R; }
 run task=viapoint_switch iterations=60
-run task=viapoint_switch50 iterations=90
-run task=viapoint_switch100 iterations=140
+run task=viapoint_switch50 iterations=80
+run task=viapoint_switch100 iterations=130
