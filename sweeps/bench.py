@@ -1,11 +1,11 @@
 """Benchmarks: batched MJX rollouts against mujoco.rollout, one policy-search iteration by phase,
 and the EM update against the printed equations in float64 NumPy.
 
-    python sweeps/bench.py                                   # viapoint, reach7, hole; K up to 65536
+    python sweeps/bench.py                                   # viapoint, reach7, hole, hole_insert; K up to 65536
     python sweeps/bench.py --tasks viapoint --K 1024,4096 --cpu-K 1024 --out /tmp/bench
 
-The three default tasks are the three arms (the other planar tasks simulate the same arm as
-viapoint). Appends one record per measurement to <out>/benchmarks.json (also, as it goes, to
+The default tasks are the three arms and hole_insert, the redesigned slot task (the other planar
+tasks simulate the same arm as viapoint). Appends one record per measurement to <out>/benchmarks.json (also, as it goes, to
 benchmarks.json.partial, which survives a kill) and prints a table; `python sweeps/bench_report.py`
 turns the records into results/benchmarks.md and the log-log plot. Every record names the card,
 the date, the command and the jax, jaxlib, mujoco and mujoco-mjx versions. Times are medians over
@@ -26,7 +26,7 @@ import numpy as np
 
 from mjx_mips import backend
 
-DEFAULT_TASKS = ("viapoint", "reach7", "hole")
+DEFAULT_TASKS = ("viapoint", "reach7", "hole", "hole_insert")
 
 
 def peak_memory_bytes() -> int | None:
