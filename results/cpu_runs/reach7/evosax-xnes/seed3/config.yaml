@@ -1,0 +1,27 @@
+task: reach7
+seed: 3
+n_seeds: 1
+batch: 256
+iterations: 40
+fit_to: desired
+chunk: null
+shard: false
+out: /tmp/evo_cpu_runs
+label: evosax-xnes
+overwrite: false
+checkpoint_every: 10
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: evosax
+  min_std: 0.01
+  strategy: xnes
+  std_init: 1.0
+  lr: auto
+  elite_ratio: auto
+  mutation_std: auto
+run_id: f3c10664a35a4642a0026d495325156f
