@@ -1,0 +1,22 @@
+task: viapoint
+seed: 1
+n_seeds: 1
+batch: 256
+iterations: 40
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_tuning_runs
+label: pi2-h100
+overwrite: false
+checkpoint_every: 10
+progress: false
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: pi2
+  min_std: 0.01
+  h: 100.0
+run_id: 7f54f41269a94d34a0b90d514756ebb0
