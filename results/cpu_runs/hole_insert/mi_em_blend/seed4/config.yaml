@@ -1,0 +1,29 @@
+task: hole_insert
+seed: 4
+n_seeds: 1
+batch: 256
+iterations: 40
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_runs
+label: mi_em_blend
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: false
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em_blend
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+  relevance: mi
+  debias: true
+run_id: 85f632431c734c8fa25d3acd00f39510
