@@ -2,7 +2,7 @@
 # When does kept exploration pay? The switch task with its goal appearing at search iteration
 # 20, 50 and 100 (viapoint_switch, viapoint_switch50, viapoint_switch100), the reference
 # (reward_em), mi_em_blend and PI2, 10 seeds as one program each, K = 256; 40 iterations after
-# the switch at 20, 30 after those at 50 and 100 (the reference re-succeeds in about 10). Each
+# the switch at 20, 30 after those at 50 and 100 (at 20 the reference re-succeeded in about 10). Each
 # run keeps its checkpoints (keep_checkpoints=true), so the distribution at the switch can be
 # re-simulated. About 1 h 15 min on 2 cores; rerunning resumes what is unfinished.
 #   bash sweeps/switch_sweep.sh [out]
