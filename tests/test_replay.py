@@ -91,8 +91,10 @@ def hole_case():
     inside = replay.mujoco_paths(task, W).penetration > 0
     first = np.where(inside.any(1), inside.argmax(1), -1)
     free, late = np.flatnonzero(first < 0), np.flatnonzero(first >= 10)
-    if len(free) < 2 or len(late) < 2:
-        pytest.skip(f"the hole task's widened initial samples gave {len(free)} contact-free and {len(late)} late-contact motions")
+    # The samples are fixed (PRNGKey(1)); 34 are contact-free and 15 touch from record 10 on. Too
+    # few means the hole task changed under this test: a failure, not a skip.
+    assert len(free) >= 2 and len(late) >= 6, (
+        f"the hole task's widened initial samples gave {len(free)} contact-free and {len(late)} late-contact motions")
     pick = np.concatenate([free[:2], late[:6]])
     return task, W[pick], replay.compare(task, W[pick])
 

@@ -13,6 +13,7 @@ distribution). `mjx_mips.em` documents the EM itself (eqs 2-7).
 """
 from __future__ import annotations
 
+import abc
 import dataclasses
 
 from jax import Array
@@ -52,9 +53,9 @@ class EMMethod(Method):
         d, eta = reps.reps_weights(batch.returns, self.params.epsilon, mask=batch.valid)
         return d, {"reps_eta": eta}
 
+    @abc.abstractmethod
     def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
-        """The importance of each observation, delta [K, T], and its metrics."""
-        raise NotImplementedError(f"{type(self).__name__} defines no delta")
+        """The importance of each observation, delta [K, T], and its metrics (each EM method's own)."""
 
     def update(self, state: SearchState, batch: Batch, d: Array) -> tuple[SearchState, dict]:
         """The new state from the EM fit with this method's delta."""
