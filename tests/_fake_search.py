@@ -66,3 +66,21 @@ def patch(monkeypatch, interrupt_at=None) -> list:
 
     monkeypatch.setattr(mjx_mips.search, "make_search", fake)
     return calls
+
+
+# ---- the command line in this process, with the fake search ----------------------------------
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    """The fake search in place (`patch`); the list of its calls (empty: nothing compiled)."""
+    return patch(monkeypatch)
+
+
+def cli_run(capsys, *args) -> tuple[int, list[str]]:
+    """cli.main as sweeps/run.py calls it. -> (exit status, stderr lines)."""
+    from mjx_mips.experiment import cli
+
+    status = cli.main([str(a) for a in args])
+    return status, capsys.readouterr().err.strip().splitlines()

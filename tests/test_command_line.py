@@ -15,21 +15,11 @@ import sys
 import pytest
 
 from _cli import ENV
-from _fake_search import patch
-from mjx_mips.experiment import cli
+from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
 
 HERE = pathlib.Path(__file__).resolve().parent
 ARGS = ["task=synthetic", "batch=8", "iterations=2", "checkpoint_every=1", "progress=false"]
 
-
-@pytest.fixture
-def fake(monkeypatch):
-    return patch(monkeypatch)
-
-
-def cli_run(capsys, *args):
-    status = cli.main([str(a) for a in args])
-    return status, capsys.readouterr().err.strip().splitlines()
 
 
 def refused(capsys, fake, out: pathlib.Path, *args, status=2) -> str:

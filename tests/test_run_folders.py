@@ -19,7 +19,7 @@ import pytest
 import yaml
 
 from _cli import ENV
-from _fake_search import patch
+from _fake_search import cli_run, fake, patch  # noqa: F401 (fake: a fixture)
 from mjx_mips.experiment import cli
 from mjx_mips.experiment.results import load_runs
 from mjx_mips.experiment.store import Damaged
@@ -27,16 +27,6 @@ from mjx_mips.experiment.store import Damaged
 HERE = pathlib.Path(__file__).resolve().parent
 ARGS = ["task=synthetic", "batch=8", "iterations=4", "checkpoint_every=2", "progress=false"]
 
-
-@pytest.fixture
-def fake(monkeypatch):
-    return patch(monkeypatch)
-
-
-def cli_run(capsys, *args):
-    """cli.main as sweeps/run.py calls it. -> (exit status, stderr lines)."""
-    status = cli.main([str(a) for a in args])
-    return status, capsys.readouterr().err.strip().splitlines()
 
 
 def one_line(result, status: int, needle: str) -> None:
