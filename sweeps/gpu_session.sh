@@ -2,8 +2,9 @@
 # The project's GPU results, made on an offline GPU host in one call each (wheels from
 # sweeps/fetch_wheels.sh in .whl/; everything lands under $OUT).
 #   bash sweeps/gpu_session.sh bench               # GPU import check, the main job's wall time, sweeps/bench.py
-#   bash sweeps/gpu_session.sh sweep "ARGS" ...    # one `python sweeps/run.py -m ARGS` per argument, into
-#                                                  # $OUT/runs.tgz (resuming the runs in .gpu_runs/runs.tgz)
+#   bash sweeps/gpu_session.sh sweep "ARGS" ...    # one `python sweeps/run.py -m ARGS` per argument, out=$RUNS
+#                                                  # (default /tmp/runs), packed into $OUT/runs.tgz (resuming
+#                                                  # the runs in .gpu_runs/runs.tgz)
 #   bash sweeps/gpu_session.sh all "ARGS" ...      # bench (BENCH_SECONDS), then the sweep in the time left
 #   bash sweeps/gpu_session.sh speed               # sweeps/bench.py alone (BENCH_ARGS), into $OUT/bench
 #   bash sweeps/gpu_session.sh tests               # the CPU test suite under this host's JAX
@@ -17,6 +18,7 @@ set -uo pipefail
 for d in tasks sweeps; do [ -e "mjx_mips/$d" ] || ln -s "../$d" "mjx_mips/$d"; done
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_MIPS_CACHE=/tmp/jax_cache OPENBLAS_NUM_THREADS=1
 OUT=${OUT:-/tmp/out}
+RUNS=${RUNS:-/tmp/runs}  # the sweep's out= (a .gpu_runs/runs.tgz to resume holds a folder of this name)
 mkdir -p "$OUT"
 end=$((SECONDS + ${SECONDS_LEFT:-520}))
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
@@ -41,14 +43,14 @@ tests() {
 
 sweep() {
   [ "${WITH_TESTS:-0}" = 1 ] && { tests & }
-  mkdir -p /tmp/runs
-  [ -f .gpu_runs/runs.tgz ] && tar xzf .gpu_runs/runs.tgz -C /tmp
+  mkdir -p "$RUNS"
+  [ -f .gpu_runs/runs.tgz ] && tar xzf .gpu_runs/runs.tgz -C "$(dirname "$RUNS")"
   for args in "$@"; do
     left=$((end - SECONDS)); [ "$left" -gt 20 ] || break
     echo "== python sweeps/run.py -m $args (${left} s left)" | tee -a "$OUT/sweep.log"
-    timeout "$left" python3 sweeps/run.py -m $args out=/tmp/runs progress=false 2>&1 | tee -a "$OUT/sweep.log"
+    timeout "$left" python3 sweeps/run.py -m $args out="$RUNS" progress=false 2>&1 | tee -a "$OUT/sweep.log"
   done
-  tar czf "$OUT/runs.tgz" -C /tmp runs
+  tar czf "$OUT/runs.tgz" -C "$(dirname "$RUNS")" "$(basename "$RUNS")"
   wait
 }
 
