@@ -1,0 +1,24 @@
+task: hole_insert
+seed: 4
+n_seeds: 1
+batch: 256
+iterations: 40
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_runs
+label: cmaes
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: false
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: cmaes
+  min_std: 0.01
+  std_init: 1.0
+run_id: af1d1a41c03c4d8c988b816627438900
