@@ -1,9 +1,9 @@
 """Choose a baseline's main knob by the rule written in results/README.md before the tuning runs.
 
-    python sweeps/choose_knob.py --root results/cpu_tuning_runs --knob pi2-h --incumbent 10
-    python sweeps/choose_knob.py --root results/cpu_tuning_runs --knob cmaes-std_init --incumbent 1.0 --out <md>
+    python sweeps/choose_knob.py --root results/cpu_tuning_runs --knobs pi2-h=10,cmaes-std_init=1.0 --out <md>
 
-The runs are labelled <knob><value> (`label=pi2-h${method.h}`), one label per value. Per task: the
+Each knob is given as <label prefix>=<incumbent value>. The runs are labelled <prefix><value>
+(`label=pi2-h${method.h}`), one label per value. Per knob and task: the
 value with the best mean-trajectory reward after --at iterations (the mean over seeds) is the
 best; a value whose 95% Student-t CI overlaps the best's is tied with it; if the incumbent is the
 best or tied with it, the incumbent is chosen, else the best. Across tasks: if one value is the
@@ -82,7 +82,7 @@ def report(df, knob: str, incumbent: str, count: int) -> str:
         score = scores(g, labels, count)
         per_task[task] = score
         best, tied = contenders(score)
-        lines += [f"## {task} ({knob}<value>, mean_traj_reward after {count} iterations)", "",
+        lines += [f"### {task} (mean_traj_reward after {count} iterations decides)", "",
                   f"| value | seeds | mean_traj_reward | success_rate after {count} | iterations to success_rate >= 0.5 | status |",
                   "|---|---|---|---|---|---|"]
         for label in labels:
@@ -94,36 +94,50 @@ def report(df, knob: str, incumbent: str, count: int) -> str:
             lines.append(f"| {vals[label]} | {runs.ngroups} | {fmt_mean_ci(*score[label])} | {succ} | {to50} | {status} |")
         lines += ["", f"Chosen on {task} alone: {vals[choose(score, inc_label)]}.", ""]
     if not per_task:
-        raise ValueError(f"--knob {knob!r}: no label starts with it (labels: {', '.join(sorted(df.label.unique()))})")
+        raise ValueError(f"--knobs {knob}=...: no label starts with {knob!r} (labels: {', '.join(sorted(df.label.unique()))})")
     if inc_label not in set.intersection(*(set(s) for s in per_task.values())):
-        raise ValueError(f"--incumbent {incumbent!r}: no run labelled {inc_label!r} on every task")
+        raise ValueError(f"--knobs {knob}={incumbent}: no run labelled {inc_label!r} on every task")
     if len(per_task) > 1:
         pick = choose_across(per_task, inc_label)
         lines.append("Across the tasks: " + ", ".join(f"{t} {values_of([l], knob)[l]}" for t, l in pick.items()) + ".")
     return "\n".join(lines) + "\n"
 
 
+def parse_knobs(text: str) -> list[tuple[str, str]]:
+    """'pi2-h=10,cmaes-std_init=1.0' -> [('pi2-h', '10'), ('cmaes-std_init', '1.0')]."""
+    pairs = [item.partition("=") for item in text.split(",")]
+    if not text or any(not k or not sep or not v for k, sep, v in pairs):
+        raise ValueError(f"--knobs {text!r}: expected <label prefix>=<incumbent value>[,...], e.g. pi2-h=10")
+    return [(k, v) for k, _, v in pairs]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--root", required=True, help="results root that sweeps/run.py wrote (out=)")
-    p.add_argument("--knob", required=True, help="the label prefix before the value, e.g. pi2-h or cmaes-std_init")
-    p.add_argument("--incumbent", required=True, help="the value the tables use now, e.g. 10")
+    p.add_argument("--knobs", required=True, help="<label prefix>=<incumbent value>[,...], e.g. pi2-h=10,cmaes-std_init=1.0")
     p.add_argument("--at", type=int, default=40, help="iterations after which the reward decides")
-    p.add_argument("--header", default="", help="text put above the tables (commands, card, date)")
+    p.add_argument("--title", default="Choosing the baselines' knobs (the rule of results/README.md)")
+    p.add_argument("--header", default="", help="text put under the title (commands, card, date)")
     p.add_argument("--out", help="write the Markdown here as well")
     a = p.parse_args(argv)
     if a.at < 1:
         print(f"error: --at {a.at}: must be a positive iteration count", file=sys.stderr)
+        return 2
+    try:
+        knobs = parse_knobs(a.knobs)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
     df = load_runs(a.root)
     if df.empty:
         print(f"error: --root {a.root}: no */*/seed*/metrics.jsonl under it", file=sys.stderr)
         return 2
     try:
-        text = f"# Choosing {a.knob} (the rule of results/README.md)\n\n{a.header}\n\n" + report(df, a.knob, a.incumbent, a.at)
+        parts = [f"## {knob}<value> (incumbent {incumbent})\n\n" + report(df, knob, incumbent, a.at) for knob, incumbent in knobs]
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    text = f"# {a.title}\n\n{a.header}\n\n" + "\n".join(parts)
     print(text)
     if a.out:
         from mjx_mips.experiment.store import atomic_write

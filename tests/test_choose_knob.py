@@ -55,7 +55,8 @@ def test_the_report_applies_the_rule_to_run_folders(tmp_path):
     # h3: -0.51 ± 0.127, up to -0.383 (not tied)
     assert -0.21 - _half_width(-0.20, -0.22) < -0.32 + _half_width(-0.30, -0.34)
     assert -0.51 + _half_width(-0.50, -0.52) < -0.21 - _half_width(-0.20, -0.22)
-    text = choose_knob.report(choose_knob.load_runs(tmp_path), "pi2-h", "10", count=2)
+    assert choose_knob.main(["--root", str(tmp_path), "--knobs", "pi2-h=10", "--at", "2", "--out", str(tmp_path / "t.md")]) == 0
+    text = (tmp_path / "t.md").read_text()
     assert "| 30 | 2 | -0.21 ± 0.13 |" in text and "best" in text.split("| 30 |")[1].splitlines()[0]
     assert "tied (incumbent)" in text.split("| 10 |")[1].splitlines()[0]
     assert text.split("| 3 |")[1].splitlines()[0].endswith("|  |")  # neither best nor tied
@@ -63,9 +64,11 @@ def test_the_report_applies_the_rule_to_run_folders(tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--knob", "cmaes-std_init", "--incumbent", "1.0"], "--knob 'cmaes-std_init': no label starts with it"),
-    (["--knob", "pi2-h", "--incumbent", "7"], "--incumbent '7': no run labelled 'pi2-h7'"),
-    (["--knob", "pi2-h", "--incumbent", "10", "--at", "0"], "--at 0: must be a positive iteration count"),
+    (["--knobs", "cmaes-std_init=1.0"], "--knobs cmaes-std_init=...: no label starts with 'cmaes-std_init'"),
+    (["--knobs", "pi2-h=7"], "--knobs pi2-h=7: no run labelled 'pi2-h7' on every task"),
+    (["--knobs", "pi2-h"], "--knobs 'pi2-h': expected <label prefix>=<incumbent value>"),
+    (["--knobs", "pi2-h=10,"], "--knobs 'pi2-h=10,': expected"),
+    (["--knobs", "pi2-h=10", "--at", "0"], "--at 0: must be a positive iteration count"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     _write_run(tmp_path, "toy", "pi2-h10", 0, -0.3)
