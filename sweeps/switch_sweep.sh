@@ -7,7 +7,7 @@
 # re-simulated. About 1 h 15 min on 2 cores; rerunning resumes what is unfinished.
 #   bash sweeps/switch_sweep.sh [out]
 #   python sweeps/switch_timing.py --root <out> --out results/switch_timing
-# (results/switch_timing.md was made without the PI2 job at 100: it did not fit the session)
+
 set -euo pipefail
 R=${1:-results/cpu_switch_runs}
 export OPENBLAS_NUM_THREADS=1
