@@ -32,6 +32,8 @@ def scores(df, labels, count: int) -> dict[str, tuple[float, float]]:
     out = {}
     for label in labels:
         vals = [value_at(r, "mean_traj_reward", count) for _, r in df[df.label == label].groupby("seed")]
+        if not np.all(np.isfinite(vals)):  # a diverged run must not win or lose silently
+            raise ValueError(f"{label}: mean_traj_reward after {count} iterations is not finite in some seed: {vals}")
         out[label] = mean_ci(vals)
     return out
 

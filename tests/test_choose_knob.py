@@ -63,6 +63,13 @@ def test_the_report_applies_the_rule_to_run_folders(tmp_path):
     assert "Chosen on toy alone: 10." in text
 
 
+def test_a_diverged_seed_is_refused_not_ranked(tmp_path, capsys):
+    _write_run(tmp_path, "toy", "pi2-h10", 0, -0.3)
+    _write_run(tmp_path, "toy", "pi2-h10", 1, float("nan"))
+    assert choose_knob.main(["--root", str(tmp_path), "--knobs", "pi2-h=10", "--at", "2"]) == 2
+    assert "pi2-h10: mean_traj_reward after 2 iterations is not finite" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--knobs", "cmaes-std_init=1.0"], "--knobs cmaes-std_init=...: no label starts with 'cmaes-std_init'"),
     (["--knobs", "pi2-h=7"], "--knobs pi2-h=7: no run labelled 'pi2-h7' on every task"),
