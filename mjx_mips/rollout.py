@@ -23,9 +23,10 @@ What one rollout does (all K at once: jax.vmap over worlds, jax.lax.scan over ti
 
 The task is read only through `mjx_mips.task.TaskSpec`.
 
-`finite[k]` is False exactly when some recorded qpos or qvel of sample k is not finite
-(MJX produces NaN/inf when a simulation blows up). The other outputs of such a sample are left
-as they are (NaN included): callers mask with `finite`.
+`finite[k]` is False exactly when some recorded qpos or qvel of sample k is not finite (MJX
+produces NaN/inf when a simulation blows up) or its return is not (a finite state whose score
+overflows float32). The other outputs of such a sample are left as they are (NaN included):
+callers mask with `finite`.
 
 Memory: with chunk_size given and K > chunk_size, W is padded (edge rows) to a multiple of
 chunk_size, reshaped to [n_chunks, chunk_size, M] and the chunks run one after another with
@@ -56,7 +57,7 @@ class Rollout(NamedTuple):
     qvel [K, T, nv]; ee [K, T, 3]: end-effector site (m); q_des, qd_des [K, T, D]: the desired
     trajectory; penetration [K, T] (m); rewards [K, T]; returns [K] = sum_t rewards;
     target_error [K, J]: distance to each task target at its record (m);
-    success [K] bool; finite [K] bool (False: the simulated state of that sample blew up).
+    success [K] bool; finite [K] bool (False: the simulated state or the return of that sample blew up).
     """
 
     q: Array
@@ -260,11 +261,15 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
         else:
             q, v, ee, pen = sim
             qj = q[..., qpos_adr]
-        finite = jnp.all(jnp.isfinite(q), axis=(-2, -1)) & jnp.all(jnp.isfinite(v), axis=(-2, -1))
         score = task.score(ee, v, pen)
+        returns = jnp.sum(score.rewards, axis=-1)
+        # A finite state can still score beyond float32 (an effort term of a wild path, a contact
+        # depth of an exploding simulation): such a sample is as diverged as one whose state is NaN.
+        finite = (jnp.all(jnp.isfinite(q), axis=(-2, -1)) & jnp.all(jnp.isfinite(v), axis=(-2, -1))
+                  & jnp.isfinite(returns))
         return Rollout(
             q=q, q_joints=qj, qvel=v, ee=ee, q_des=q_des, qd_des=qd_des, penetration=pen,
-            rewards=score.rewards, returns=jnp.sum(score.rewards, axis=-1),
+            rewards=score.rewards, returns=returns,
             target_error=score.target_error, success=score.success, finite=finite,
         )
 

@@ -215,6 +215,21 @@ def test_diverging_samples_are_flagged_and_do_not_touch_the_others():
         np.testing.assert_array_equal(np.asarray(getattr(ro, field))[good], np.asarray(getattr(ref, field))[good], err_msg=field)
 
 
+def test_a_finite_state_whose_score_overflows_is_flagged_too():
+    """q and qvel finite but the effort term beyond float32 (|qdd| ~ 1e21, squared ~ 1e42 > 3.4e38):
+    the return is -inf, so the sample counts as diverged, not as a number that ranks."""
+    W = initial_samples("synthetic")
+    bad = W.at[3].set(1e18 * (-1.0) ** jnp.arange(W.shape[1]))  # alternating: a wildly bending path
+    ro, ref = rollout_fn("synthetic")(bad), initial_rollout("synthetic")
+    assert np.all(np.isfinite(np.asarray(ro.q[3]))) and np.all(np.isfinite(np.asarray(ro.qvel[3])))
+    acc = np.diff(np.asarray(ro.qvel[3], np.float64), axis=0) / get_task("synthetic").control_dt
+    assert np.max(acc**2) > np.finfo(np.float32).max  # float64: the effort term cannot fit float32
+    expect = np.ones(K, bool)
+    expect[3] = False
+    np.testing.assert_array_equal(ro.finite, expect)
+    np.testing.assert_array_equal(np.asarray(ro.returns)[expect], np.asarray(ref.returns)[expect])
+
+
 # ---- reachable success: hand-built trajectories through the targets ---------------------------
 def inverse_kinematics(m, site, target, q, iters=100):
     """Damped least-squares IK of a site position (float64 MuJoCo). -> q [nq]."""
