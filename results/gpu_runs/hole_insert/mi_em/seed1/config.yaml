@@ -1,0 +1,27 @@
+task: hole_insert
+seed: 1
+n_seeds: 1
+batch: 4096
+iterations: 100
+fit_to: desired
+chunk: null
+shard: false
+out: /tmp/runs
+label: mi_em
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: false
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+run_id: d36b26e14fbf4246b2f69bbe6493a386

@@ -1,0 +1,29 @@
+task: hole_insert
+seed: 1
+n_seeds: 1
+batch: 4096
+iterations: 100
+fit_to: desired
+chunk: null
+shard: false
+out: /tmp/runs
+label: mi_em_blend
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: false
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em_blend
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+  relevance: mi
+  debias: true
+run_id: 42ddf4fd3dc143aa85c0da4a8245ab96

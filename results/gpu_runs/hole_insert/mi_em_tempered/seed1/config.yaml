@@ -1,0 +1,29 @@
+task: hole_insert
+seed: 1
+n_seeds: 1
+batch: 4096
+iterations: 100
+fit_to: desired
+chunk: null
+shard: false
+out: /tmp/runs
+label: mi_em_tempered
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: false
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em_tempered
+  min_std: 0.01
+  epsilon: 0.5
+  estep: weighted
+  em_iters: 1
+  min_obs_std: 0.001
+  relevance: mi
+  debias: true
+run_id: 5b3c78014efd41ffb58f8d7bd14307f7

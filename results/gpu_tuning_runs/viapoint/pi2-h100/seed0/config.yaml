@@ -1,0 +1,24 @@
+task: viapoint
+seed: 0
+n_seeds: 1
+batch: 4096
+iterations: 40
+fit_to: desired
+chunk: null
+shard: false
+out: /tmp/runs
+label: pi2-h100
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: false
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: pi2
+  min_std: 0.01
+  h: 100.0
+run_id: d1c028c506ec465b9fa1aa9fd57b826f
