@@ -1,0 +1,29 @@
+task: viapoint_switch100
+seed: 2
+n_seeds: 1
+batch: 256
+iterations: 200
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_switch_runs_long
+label: mi_em_blend
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: true
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em_blend
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+  relevance: mi
+  debias: true
+run_id: ded7b54332b241e4aefad2c9f514239c
