@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from mjx_mips.experiment.results import load_runs, mean_ci, value_at
-from mjx_mips.sweeps.tabulate import _reached, fmt_mean_ci
+from mjx_mips.sweeps.tabulate import _reached, fmt_mean_ci, print_and_write
 
 
 def values_of(labels, knob: str) -> dict[str, str]:
@@ -140,11 +140,7 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     text = f"# {a.title}\n\n{a.header}\n\n" + "\n".join(parts)
-    print(text)
-    if a.out:
-        from mjx_mips.experiment.store import atomic_write
-
-        atomic_write(pathlib.Path(a.out), text.encode())
+    print_and_write(text, a.out)
     return 0
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from mjx_mips.experiment.results import load_runs, mean_ci, value_at
 from mjx_mips.mi import auto_n_bins
-from mjx_mips.sweeps.tabulate import fmt_mean_ci, known_metric, parse_at
+from mjx_mips.sweeps.tabulate import fmt_mean_ci, known_metric, parse_at, print_and_write
 
 
 def scores(df, metric: str, count: int) -> dict[str, tuple[float, float, int]]:
@@ -126,11 +126,7 @@ def main(argv=None) -> int:
             + "\n## Noise of the MI profile at iteration 0 (mi_em; every seed samples the same prior)\n\n"
             + "n_bins is the automatic choice for K, so the MI values of different K are on different scales "
               "(at most log n_bins); the relative spread is comparable.\n\n" + mi_noise_table(frames, names))
-    print(text)
-    if a.out:
-        from mjx_mips.experiment.store import atomic_write
-
-        atomic_write(pathlib.Path(a.out), text.encode())
+    print_and_write(text, a.out)
     return 0
 
 

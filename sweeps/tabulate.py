@@ -29,6 +29,15 @@ def fmt_mean_ci(mean: float, half: float, digits: int = 3) -> str:
     return f"{mean:.{digits}g} ± {half:.2g}"
 
 
+def print_and_write(text: str, out: str | None) -> None:
+    """A report to stdout and, if `out` is given, atomically to that file (no half-written file)."""
+    print(text)
+    if out:
+        from mjx_mips.experiment.store import atomic_write
+
+        atomic_write(pathlib.Path(out), text.encode())
+
+
 def _reached(runs, metric: str, threshold: float, after: int = 0) -> str:
     its = [iterations_to(r, metric, threshold, after) for _, r in runs]
     got = [i for i in its if i is not None]
