@@ -13,7 +13,6 @@ else each task keeps its own choice. Success and iterations to 50% are shown, an
 from __future__ import annotations
 
 import argparse
-import pathlib
 import sys
 
 import numpy as np
