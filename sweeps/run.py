@@ -30,7 +30,10 @@ try:  # from the first statement on, Ctrl-C (or SIGTERM) is one line and exit st
         return cli.main(sys.argv[1:])
 
     if __name__ == "__main__":
-        sys.exit(main())
+        status = main()
+        if status == 130:  # interrupted: leave without finalisation (interrupts.leave says why)
+            interrupts.leave(status)
+        sys.exit(status)
 except SystemExit:
     raise
 except BaseException as e:
@@ -40,4 +43,6 @@ except BaseException as e:
     if __name__ != "__main__" or not (isinstance(e, KeyboardInterrupt) or (interrupts and interrupts.interrupted())):
         raise
     print("interrupted; rerun the same command to resume", file=sys.stderr)  # any error after a Ctrl-C is the Ctrl-C
-    sys.exit(130)
+    if interrupts:
+        interrupts.leave(130)
+    sys.exit(130)  # interrupted before the handler was in place: nothing of JAX's to finalise yet

@@ -54,6 +54,26 @@ def test_ctrl_c_at_any_instant_is_one_line_and_status_130(tmp_path, startup, sig
     assert proc.returncode == 130 and len(lines) == 1 and lines[0] in INTERRUPTED, (proc.returncode, lines)
 
 
+def test_an_interrupted_command_leaves_with_its_output_flushed_and_no_finalisation(tmp_path):
+    """interrupts.leave: what the process printed reaches its (buffered, piped) streams, the
+    status is the one given, and nothing of Python's finalisation runs (no atexit handler, no
+    destructor: finalising what an interrupt left half-built is what crashed)."""
+    script = ("import atexit, sys\n"
+              "from mjx_mips.experiment import interrupts\n"
+              "atexit.register(lambda: print('atexit ran'))\n"
+              "class Noisy:\n"
+              "    def __del__(self):\n"
+              "        print('destructor ran')\n"
+              "kept = Noisy()\n"
+              "sys.stdout.write('printed before')\n"
+              "sys.stderr.write('interrupted; rerun the same command to resume')\n"
+              "interrupts.leave(130)\n"
+              "print('after leave')\n")
+    env = {k: v for k, v in ENV.items() if k != "PYTHONUNBUFFERED"}  # block-buffered pipes: flushing counts
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert (proc.returncode, proc.stdout, proc.stderr) == (130, "printed before", INTERRUPTED[0])
+
+
 def test_a_ctrl_c_that_python_drops_in_a_gc_callback_still_stops_the_run(tmp_path):
     """Python drops a KeyboardInterrupt raised in a garbage-collector callback (JAX has one):
     the recorded signal stops the run at its next iteration, with the same line and status."""

@@ -9,14 +9,17 @@ not the exception: during an import the handler only records; `check()` raises K
 wherever the command can stop cleanly (after the imports, after validation, before each job and
 each iteration); and the command line exits with 130 whenever `interrupted()`, whatever became
 of the exception (any error after an interrupt counts as the interrupt). Dropped
-KeyboardInterrupts are not printed (`sys.unraisablehook`), so the user sees one line.
+KeyboardInterrupts are not printed (`sys.unraisablehook`), so the user sees one line. The
+interrupted command then leaves through `leave()`, without Python's finalisation.
 
 Standard library only: this module is imported before JAX, Hydra and the rest.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
+from typing import NoReturn
 
 _received: list[int] = []  # the signals received, in order
 
@@ -62,3 +65,23 @@ def check() -> None:
     """Raise KeyboardInterrupt if an interrupt arrived whose exception may have been dropped."""
     if _received:
         raise KeyboardInterrupt
+
+
+def leave(status: int) -> NoReturn:
+    """Flush stdout and stderr and end the process with `status` at once, skipping Python's
+    finalisation (atexit handlers, object destructors, module teardown).
+
+    A KeyboardInterrupt raised at an arbitrary instant can leave a library half-way through
+    something (JAX compiling its first operations, say), and finalising those half-built objects
+    then can crash the process: SIGSEGV after the "interrupted" line, about once in 20 SIGTERMs
+    during the start-up of `python sweeps/run.py` (CI, and reproduced on 2 cores). Nothing an
+    interrupted command holds needs finalising: run files are written atomically or appended and
+    closed row by row, a sink is flushed with each checkpoint (rows after it are redone on
+    resume), the run locks are released by the kernel, and the command removed its temporary
+    folders on the way out."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken stream: nothing more can reach it
+            pass
+    os._exit(status)
