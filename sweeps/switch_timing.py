@@ -121,10 +121,12 @@ def switch_checkpoint(run: pathlib.Path, caught: pathlib.Path, switch: int) -> p
     return None
 
 
-def endpoint_stats(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str, label: str, logged) -> dict | None:
+def resimulate_switch(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str, label: str, logged):
     """The batch of iteration S of every seed of <task>/<label>, re-simulated from the checkpoints
-    of the distribution at the switch. logged: that label's rows (to check the re-simulation).
-    -> per-seed arrays (see the module docstring), or None if any seed's checkpoint is missing."""
+    of the distribution at the switch as the run made it (the seeds as one program), and checked
+    against the run's logged mean-trajectory reward at S. logged: that label's rows.
+    -> (task, exp, method, search, state, sampled, seeds) with state and sampled as the search
+    returns them for len(seeds) seeds, or None if any seed's checkpoint is missing."""
     import jax
     import jax.numpy as jnp
 
@@ -133,7 +135,6 @@ def endpoint_stats(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: 
 
     from mjx_mips.experiment.store import read_checkpoint, restore_state
     from mjx_mips.methods import get_method
-    from mjx_mips.rollout import make_rollout
     from mjx_mips.search import iteration_keys, make_search, seed_keys
     from mjx_mips.tasks import get_task
 
@@ -163,6 +164,23 @@ def endpoint_stats(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: 
     want = np.array([float(logged[(logged.seed == s) & (logged.iteration == S)].mean_traj_reward.iloc[0]) for s in seeds])
     if not np.allclose(got, want, rtol=1e-5, atol=1e-7):
         raise ValueError(f"{task_name}/{label}: re-simulated mean-trajectory rewards {got} differ from the logged {want}")
+    return task, exp, method, search, state, sampled, seeds
+
+
+def endpoint_stats(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str, label: str, logged) -> dict | None:
+    """The end points of the batch of iteration S of every seed of <task>/<label>, re-simulated
+    (resimulate_switch). -> per-seed arrays (see the module docstring), or None if any seed's
+    checkpoint is missing."""
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_mips.rollout import make_rollout
+
+    again = resimulate_switch(runs_root, ckpt_root, task_name, label, logged)
+    if again is None:
+        return None
+    task, _, _, _, state, sampled, seeds = again
+    n, S = len(seeds), task.switch_iteration
     variant = task.at_iteration(S)
     goal = np.asarray(variant.targets[-1].point, np.float64)
     M = task.n_weights
