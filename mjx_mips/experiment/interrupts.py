@@ -72,9 +72,9 @@ def leave(status: int) -> NoReturn:
     finalisation (atexit handlers, object destructors, module teardown).
 
     A KeyboardInterrupt raised at an arbitrary instant can leave a library half-way through
-    something (JAX compiling its first operations, say), and finalising those half-built objects
-    then can crash the process: SIGSEGV after the "interrupted" line, about once in 20 SIGTERMs
-    during the start-up of `python sweeps/run.py` (CI, and reproduced on 2 cores). Nothing an
+    something (JAX compiling its first operations, say), and finalising what it left can crash
+    the process: SIGSEGV after the "interrupted" line, once on CI (SIGTERM 8 s into
+    `python sweeps/run.py`) and once in 154 SIGTERMs sent 3-22 s in on a 2-core machine. Nothing an
     interrupted command holds needs finalising: run files are written atomically or appended and
     closed row by row, a sink is flushed with each checkpoint (rows after it are redone on
     resume), the run locks are released by the kernel, and the command removed its temporary
