@@ -57,7 +57,8 @@ def test_ctrl_c_at_any_instant_is_one_line_and_status_130(tmp_path, startup, sig
 def test_an_interrupted_command_leaves_with_its_output_flushed_and_no_finalisation(tmp_path):
     """interrupts.leave: what the process printed reaches its (buffered, piped) streams, the
     status is the one given, and nothing of Python's finalisation runs (no atexit handler, no
-    destructor: finalising what an interrupt left half-built is what crashed)."""
+    destructor: finalising what an interrupt left half-built is what crashed), unless the process
+    holds multiprocessing state."""
     script = ("import atexit, sys\n"
               "from mjx_mips.experiment import interrupts\n"
               "atexit.register(lambda: print('atexit ran'))\n"
@@ -72,6 +73,12 @@ def test_an_interrupted_command_leaves_with_its_output_flushed_and_no_finalisati
     env = {k: v for k, v in ENV.items() if k != "PYTHONUNBUFFERED"}  # block-buffered pipes: flushing counts
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
     assert (proc.returncode, proc.stdout, proc.stderr) == (130, "printed before", INTERRUPTED[0])
+    # A process with multiprocessing state (a joblib launcher's pool: named semaphores, children)
+    # exits the usual way, whose hooks release that state: no semaphore is leaked.
+    pooled = script.replace("import atexit, sys\n", "import atexit, sys\nimport multiprocessing\nlock = multiprocessing.Lock()\n")
+    proc = subprocess.run([sys.executable, "-c", pooled], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 130 and proc.stdout.startswith("printed before") and "atexit ran" in proc.stdout, proc
+    assert "after leave" not in proc.stdout and "leaked" not in proc.stderr, proc
 
 
 def test_a_ctrl_c_that_python_drops_in_a_gc_callback_still_stops_the_run(tmp_path):

@@ -68,8 +68,9 @@ def check() -> None:
 
 
 def leave(status: int) -> NoReturn:
-    """Flush stdout and stderr and end the process with `status` at once, skipping Python's
-    finalisation (atexit handlers, object destructors, module teardown).
+    """End the interrupted process with `status`: at once, skipping Python's finalisation (atexit
+    handlers, object destructors, module teardown) after flushing stdout and stderr, unless the
+    process holds multiprocessing state, which then exits the usual way.
 
     A KeyboardInterrupt raised at an arbitrary instant can leave a library half-way through
     something (JAX compiling its first operations, say), and finalising what it left can crash
@@ -78,7 +79,17 @@ def leave(status: int) -> NoReturn:
     interrupted command holds needs finalising: run files are written atomically or appended and
     closed row by row, a sink is flushed with each checkpoint (rows after it are redone on
     resume), the run locks are released by the kernel, and the command removed its temporary
-    folders on the way out."""
+    folders on the way out.
+
+    Multiprocessing state is the exception: the joblib launcher's parent holds its worker pool's
+    named semaphores and child processes, which only Python's own exit hooks (multiprocessing's,
+    loky's) release; skipped, the semaphores leak and loky's resource tracker warns about them on
+    the user's terminal after the "interrupted" line (seen on CI). Such a parent runs no JAX
+    computation itself (its jobs run in the workers), and a process that never made a pool,
+    queue, lock or child has not imported multiprocessing.util (a single run, or a sweep run in
+    process, does not)."""
+    if "multiprocessing.util" in sys.modules:
+        sys.exit(status)
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
