@@ -85,9 +85,10 @@ def leave(status: int) -> NoReturn:
     named semaphores and child processes, which only Python's own exit hooks (multiprocessing's,
     loky's) release; skipped, the semaphores leak and loky's resource tracker warns about them on
     the user's terminal after the "interrupted" line (seen on CI). Such a parent runs no JAX
-    computation itself (its jobs run in the workers), and a process that never made a pool,
-    queue, lock or child has not imported multiprocessing.util (a single run, or a sweep run in
-    process, does not)."""
+    computation itself (its jobs run in the workers). multiprocessing.util, imported by anything
+    that makes a pool, queue, lock or child, is taken as the sign of such state: a single run, or
+    a sweep run in process, does not import it (JAX 0.10); where some library imports it anyway,
+    the process exits the usual way, as every interrupted process did before."""
     if "multiprocessing.util" in sys.modules:
         sys.exit(status)
     for stream in (sys.stdout, sys.stderr):
