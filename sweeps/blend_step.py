@@ -42,8 +42,8 @@ import sys
 
 import numpy as np
 
-from mjx_mips.experiment.results import load_runs, mean_ci
-from mjx_mips.sweeps.switch_timing import resimulate_switch, switch_of
+from mjx_mips.experiment.results import mean_ci
+from mjx_mips.sweeps.switch_timing import add_run_arguments, resimulate_switch, switch_of, switch_runs
 from mjx_mips.sweeps.tabulate import print_and_write
 
 COLUMNS = (("old_e_last", "old reward: e_T", 2), ("old_kept_blend", "std at T kept, blend", 3),
@@ -152,15 +152,14 @@ def table(results: dict) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--root", default="results/cpu_switch_runs", help="results root of the switch runs (out=)")
-    p.add_argument("--checkpoints", default="results/switch_checkpoints", help="<task>/<label>/seed<k>.npz at the switch")
+    add_run_arguments(p)
     p.add_argument("--label", default="mi_em_blend", help="the run label of the mi_em_blend runs")
     p.add_argument("--out", default="results/blend_step.md")
     p.add_argument("--header", default="", help="text put above the table (command, machine, date)")
     a = p.parse_args(argv)
     root, ckpts = pathlib.Path(a.root), pathlib.Path(a.checkpoints)
-    df = load_runs(root)
-    df = df[np.array([switch_of(t) is not None for t in df.task]) & (df.label == a.label).to_numpy()] if not df.empty else df
+    df = switch_runs(root)
+    df = df[df.label == a.label] if not df.empty else df
     if df.empty:
         print(f"error: --label={a.label!r}: no runs of a switch task with that label under {root}", file=sys.stderr)
         return 2

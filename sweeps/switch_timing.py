@@ -53,6 +53,18 @@ def switch_of(task: str) -> int | None:
         return None
 
 
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """--root and --checkpoints: where the switch runs and their checkpoints at the switch are."""
+    p.add_argument("--root", default="results/cpu_switch_runs", help="results root of the switch runs (out=)")
+    p.add_argument("--checkpoints", default="results/switch_checkpoints", help="<task>/<label>/seed<k>.npz at the switch")
+
+
+def switch_runs(root: pathlib.Path):
+    """load_runs(root) with the rows of switch tasks only (an empty frame if none)."""
+    df = load_runs(root)
+    return df[np.array([switch_of(t) is not None for t in df.task], bool)] if not df.empty else df
+
+
 def resuccess(df, switch: int, metric: str, threshold: float):
     """Rows of one task -> {label: (iterations after the switch per seed, NaN where never; horizon)}.
     horizon: the fewest iterations any seed of the label ran after the switch."""
@@ -310,15 +322,13 @@ def plot(data: dict, reference: str, path: pathlib.Path) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--root", default="results/cpu_switch_runs", help="results root of the switch runs (out=)")
-    p.add_argument("--checkpoints", default="results/switch_checkpoints", help="<task>/<label>/seed<k>.npz at the switch")
+    add_run_arguments(p)
     p.add_argument("--out", default="results/switch_timing", help="writes <out>.md and <out>.png")
     p.add_argument("--reference", default="reward_em")
     p.add_argument("--header", default="", help="text put above the tables (command, machine, date)")
     a = p.parse_args(argv)
     root, ckpts, out = pathlib.Path(a.root), pathlib.Path(a.checkpoints), pathlib.Path(a.out)
-    df = load_runs(root)
-    df = df[[switch_of(t) is not None for t in df.task]] if not df.empty else df
+    df = switch_runs(root)
     if df.empty:
         print(f"error: no runs of a switch task under {root}", file=sys.stderr)
         return 2
