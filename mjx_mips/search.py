@@ -237,6 +237,12 @@ def make_search(
     return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration, place)
 
 
+def seed_of(tree, s: int, n_seeds: int):
+    """Seed s of a pytree laid out as the phases lay out S = n_seeds seeds (a leading seed axis;
+    the tree itself for one seed)."""
+    return tree if n_seeds == 1 else jax.tree.map(lambda x: x[s], tree)
+
+
 def seed_keys(seeds) -> Array:
     """The base key of each seed. seeds: an int, or a sequence of S ints -> key, or keys [S, 2]."""
     if isinstance(seeds, int):

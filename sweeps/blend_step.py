@@ -66,13 +66,6 @@ def reference_fit_of(method):
     return ReferenceFit(**{f.name: getattr(method, f.name) for f in dataclasses.fields(method)})
 
 
-def seed_part(tree, s: int, n: int):
-    """Seed s of a tree with a leading seed axis (the search's layout for n > 1 seeds)."""
-    import jax
-
-    return tree if n == 1 else jax.tree.map(lambda x: x[s], tree)
-
-
 def first_step(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str, label: str, logged) -> dict | None:
     """The per-seed quantities of the module docstring for <task>/<label>. -> {column: [n]} or None
     if a seed's checkpoint at the switch is missing."""
@@ -83,7 +76,7 @@ def first_step(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str,
     from mjx_mips.methods.mi_em_blend import MIEMBlend
     from mjx_mips.promp import blend_per_timestep, mean_trajectory, trajectory_covariance
     from mjx_mips.rollout import make_rollout
-    from mjx_mips.search import batch_of, iteration_keys, seed_keys
+    from mjx_mips.search import batch_of, iteration_keys, seed_keys, seed_of
 
     again = resimulate_switch(runs_root, ckpt_root, task_name, label, logged)
     if again is None:
@@ -95,9 +88,13 @@ def first_step(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str,
     n, S = len(seeds), task.switch_iteration
     out = {key: [] for key, _, _ in COLUMNS}
     means = []
+
+    def seed_batch(phase, s: int):
+        """Seed s's state after ask and the Batch its method is told, of a rollout phase's output."""
+        return seed_of(phase.state, s, n), batch_of(seed_of(phase.rollout, s, n), seed_of(phase.W, s, n), exp.run.fit_to, exp.mi)
+
     for s, seed in enumerate(seeds):
-        state = seed_part(sampled.state, s, n)
-        batch = batch_of(seed_part(sampled.rollout, s, n), seed_part(sampled.W, s, n), exp.run.fit_to, exp.mi)
+        state, batch = seed_batch(sampled, s)
         blended, _ = method.tell(state, batch)
         fitted, _ = reference.tell(state, batch)
         e = np.asarray(relevance(method.params, batch), np.float64)
@@ -121,8 +118,7 @@ def first_step(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str,
         return float(np.sqrt(np.trace(np.asarray(trajectory_covariance(promp, include_noise=False)[0][-1], np.float64))))
 
     for s in range(n):
-        state = seed_part(before.state, s, n)
-        batch = batch_of(seed_part(before.rollout, s, n), seed_part(before.W, s, n), exp.run.fit_to, exp.mi)
+        state, batch = seed_batch(before, s)
         e = relevance(method.params, batch)
         was = end_std(state.promp)
         out["old_e_last"].append(float(e[-1]))

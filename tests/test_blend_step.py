@@ -1,5 +1,6 @@
 """sweeps/blend_step.py: the reference fit it compares the blend's step with is the reference
-method's update (reward_em, a class of its own) of the same samples, and bad input is one line."""
+method's update (reward_em, a class of its own) of the same samples, bad input is one line, and
+search.seed_of (which it slices seeds with) takes one seed."""
 from __future__ import annotations
 
 import jax
@@ -7,7 +8,7 @@ import numpy as np
 
 from mjx_mips.methods import make_method
 from mjx_mips.mi import MISettings
-from mjx_mips.search import batch_of, iteration_key, make_search
+from mjx_mips.search import batch_of, iteration_key, make_search, seed_of
 from mjx_mips.sweeps import blend_step
 from mjx_mips.tasks import get_task
 
@@ -30,11 +31,11 @@ def test_the_reference_fit_of_the_blend_is_reward_ems_update_of_the_same_batch()
     assert np.abs(np.asarray(blended.promp.Sigma_w) - np.asarray(want.promp.Sigma_w)).max() > 1e-3 * float(np.abs(want.promp.Sigma_w).max())
 
 
-def test_seed_part_takes_one_seed_of_a_stacked_tree_and_leaves_a_single_one():
+def test_seed_of_takes_one_seed_of_a_stacked_tree_and_leaves_a_single_one():
     tree = {"a": np.arange(6).reshape(3, 2), "b": np.arange(3)}
-    part = blend_step.seed_part(tree, 1, 3)
+    part = seed_of(tree, 1, 3)
     assert part["a"].tolist() == [2, 3] and part["b"] == 1
-    assert blend_step.seed_part(tree, 0, 1) is tree
+    assert seed_of(tree, 0, 1) is tree
 
 
 def test_no_blend_runs_under_the_root_is_one_line_and_status_2(tmp_path, capsys):

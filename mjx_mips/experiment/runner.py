@@ -24,7 +24,7 @@ from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import Experiment
 from mjx_mips.experiment.sinks import open_sink
 from mjx_mips.experiment.store import Damaged, RunError, RunFolder, differences
-from mjx_mips.search import Search, iteration_keys, seed_keys
+from mjx_mips.search import Search, iteration_keys, seed_keys, seed_of
 from mjx_mips.validation import ConfigError
 
 __all__ = ["RunError", "execute", "check_folders"]
@@ -45,11 +45,6 @@ def _to_python_seeds(metrics: dict, n_seeds: int) -> list[dict]:
     if n_seeds == 1:
         return [_to_python(metrics)]
     return [_to_python({k: np.asarray(v)[s] for k, v in metrics.items()}) for s in range(n_seeds)]
-
-
-def _seed_of(tree, s: int, n_seeds: int):
-    """Seed s of a pytree of host arrays with a leading seed axis (the tree itself for one seed)."""
-    return tree if n_seeds == 1 else jax.tree.map(lambda x: x[s], tree)
 
 
 def _check_finite(row: dict, iteration: int) -> None:
@@ -216,10 +211,10 @@ def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, 
         host_promp = host_state.promp if checkpoint else host_state
         for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host_metrics, S))):
             row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
-            _check_row(f, row, _seed_of(host_promp, s, S), i)
+            _check_row(f, row, seed_of(host_promp, s, S), i)
             rows[s].append(f.append(row | timing))
             if checkpoint:
-                f.checkpoint(_seed_of(host_state, s, S), i + 1)
+                f.checkpoint(seed_of(host_state, s, S), i + 1)
             sinks[s](rows[s][-1], checkpoint)
         progress.update(rows[0][-1])
     for sink in sinks:
