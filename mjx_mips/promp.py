@@ -232,6 +232,94 @@ def condition(promp: ProMP, t_index: int | Array, y: Array, Sigma_obs: Array) ->
     return promp._replace(mu_w=mu_w, Sigma_w=Sigma_w)
 
 
+def mix_per_weight(old: ProMP, new: ProMP, e_w: Array) -> ProMP:
+    """The ProMP whose weight i moves from `old` to `new` by e_w[i], with no projection.
+
+    e_w [M] in [0, 1]. With A = diag(sqrt(e_w)), B = diag(sqrt(1 - e_w)), the result is the
+    distribution of B w_old + A w_new for independent draws, its mean taken as the convex one:
+
+        mu_w    = e_w * mu_new + (1 - e_w) * mu_old
+        Sigma_w = A Sigma_new A + B Sigma_old B          (a sum of two PSD matrices: PSD)
+        Sigma_y = mean(e_w) Sigma_new_y + (1 - mean(e_w)) Sigma_old_y
+
+    so every weight's variance is the convex combination e Var_new + (1 - e) Var_old, and a block
+    of weights with e_w = 0 keeps old's marginal exactly (cross-covariances with weights of other
+    e_w shrink by sqrt(e_i e_j) + sqrt((1 - e_i)(1 - e_j)) <= 1). e_w = 0 returns old and
+    e_w = 1 returns new, bitwise (x * 1 + y * 0 = x in IEEE arithmetic for finite y).
+    """
+    e = jnp.clip(e_w, 0.0, 1.0)
+    a, b = jnp.sqrt(e), jnp.sqrt(1.0 - e)
+    mu_w = e * new.mu_w + (1.0 - e) * old.mu_w
+    Sigma_w = a[:, None] * new.Sigma_w * a[None, :] + b[:, None] * old.Sigma_w * b[None, :]
+    share = jnp.mean(e)
+    Sigma_y = share * new.Sigma_y + (1.0 - share) * old.Sigma_y
+    return new._replace(mu_w=mu_w, Sigma_w=Sigma_w, Sigma_y=Sigma_y)
+
+
+def relevant_directions(phi: Array, relevant: Array, tol: float) -> tuple[Array, Array]:
+    """The weight directions that move the relevant timesteps, per joint.
+
+    phi [T, F], relevant [T] bool -> (V [F, F] orthogonal, keep [F] bool): V's columns are the
+    right-singular vectors of diag(relevant) phi, keep marks those whose singular value is at
+    least tol times the largest (none when no timestep is relevant). A direction left out moves
+    every relevant timestep by less than tol * s_1 per unit of its coordinate.
+    """
+    _, s, Vt = jnp.linalg.svd(jnp.where(relevant[:, None], phi, 0.0), full_matrices=True)
+    s = jnp.zeros(phi.shape[-1], phi.dtype).at[: s.shape[0]].set(s)  # T < F: the missing ones are 0
+    return Vt.T, (s >= tol * s[0]) & (s[0] > 0)
+
+
+def _rotate(S: Array, V: Array, n_dims: int, inverse: bool = False) -> Array:
+    """U^T S U (or U S U^T), U = I_D kron V, for S [M, M]; for a vector S [M], U^T S (or U S)."""
+    F = V.shape[0]
+    R = V.T if inverse else V
+    if S.ndim == 1:
+        return jnp.einsum("df,fi->di", S.reshape(n_dims, F), R).reshape(-1)
+    S4 = S.reshape(n_dims, F, n_dims, F)
+    return jnp.einsum("fi,dfeg,gj->diej", R, S4, R).reshape(S.shape)
+
+
+def keep_conditional(old: ProMP, new: ProMP, relevant: Array, tol: float = 0.01) -> ProMP:
+    """Jeffrey's rule: new's marginal over the relevant timesteps, old's conditional given them.
+
+    relevant [T] bool. In the coordinates u = U^T w, U = I_D kron V (`relevant_directions`), split
+    into the directions that move the relevant timesteps (a) and the rest (b):
+
+        a     ~ N(m_new,a, S_new,aa)                                   (new's, the reference fit)
+        b | a ~ N(m_old,b + H (a - m_old,a), S_old,bb - H S_old,ab),   H = S_old,ba S_old,aa^-1
+
+    so the trajectory distribution at the relevant timesteps is new's (up to the directions below
+    tol, which move them by less than tol * s_1 each), and whatever does not move them keeps old's
+    distribution given them: its variance where old had no correlation with them, exactly. In
+    matrices, with A = diag(keep), B = I - A:
+
+        mu_w    = U (A m_new + B m_old + H (m_new - m_old))
+        Sigma_w = U ((A + H) S_new (A + H)^T + B S_old B - H A S_old B) U^T
+
+    the sum of a PSD matrix and old's conditional covariance (a Schur complement): PSD by
+    construction; rounding is cleared by make_spd. No relevant direction returns old, all return
+    new, bitwise. Sigma_y is new's where any direction is relevant.
+    """
+    D = old.n_dims
+    V, keep_f = relevant_directions(old.phi, relevant, tol)
+    k = jnp.tile(keep_f, D).astype(old.mu_w.dtype)  # [M]: 1 on the relevant coordinates (a)
+    m_old, m_new = _rotate(old.mu_w, V, D), _rotate(new.mu_w, V, D)
+    S_old, S_new = _rotate(old.Sigma_w, V, D), _rotate(new.Sigma_w, V, D)
+    # S_old,aa^-1 inside an SPD matrix of full size: A S A + B is block-diag(S_aa, I) in (a, b) order.
+    S_ab = k[:, None] * S_old * (1.0 - k)[None, :]  # A S_old B
+    eye = jnp.eye(k.shape[0], dtype=k.dtype)
+    H = (k[:, None] * jnp.linalg.solve(k[:, None] * S_old * k[None, :] + jnp.diag(1.0 - k), S_ab)).T  # B S A S_aa^-1
+    mean = k * m_new + (1.0 - k) * m_old + H @ (m_new - m_old)
+    L = jnp.diag(k) + H
+    cov = L @ S_new @ L.T + (1.0 - k)[:, None] * S_old * (1.0 - k)[None, :] - H @ S_ab
+    mu_w = _rotate(mean, V, D, inverse=True)
+    Sigma_w = make_spd(_rotate(symmetrize(cov), V, D, inverse=True))
+    none, every = ~jnp.any(keep_f), jnp.all(keep_f)
+    pick = lambda a, b, c: jnp.where(none, a, jnp.where(every, b, c))  # noqa: E731
+    return new._replace(mu_w=pick(old.mu_w, new.mu_w, mu_w), Sigma_w=pick(old.Sigma_w, new.Sigma_w, Sigma_w),
+                        Sigma_y=jnp.where(none, old.Sigma_y, new.Sigma_y))
+
+
 def blend_per_timestep(old: ProMP, new: ProMP, e: Array) -> ProMP:
     """The ProMP whose trajectory distribution moves from `old` to `new` by e_t at timestep t.
 

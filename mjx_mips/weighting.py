@@ -67,19 +67,54 @@ def mi_weights(Y: Array, R: Array, d: Array, n_bins: int, miller_madow: bool = F
     return delta_from_eta(d, eta(Y, mi_t, valid), valid)
 
 
-def timestep_relevance(mi_t: Array, trace_cov: Array | None, floor: float | Array = 0.0) -> Array:
-    """e_t in [0, 1]: how much timestep t's values tell about the reward, relative to the most
-    telling timestep. mi_t [T]; trace_cov [T] or None; floor: the MI read where there is no
-    information (`MISettings.independence_level`) -> [T].
+def relevance_score(mi_t: Array, trace_cov: Array | None, floor: float | Array = 0.0) -> Array:
+    """How much timestep t's values tell about the reward, unnormalised. mi_t [T]; trace_cov [T]
+    or None; floor: the MI read where there is no information (`MISettings.independence_level`)
+    -> s [T] >= 0.
 
-        e_t = s_t / max_t s_t,   s_t = max(MI_t - floor, 0) * (trace_cov_t, if given)
+        s_t = max(MI_t - floor, 0) * (trace_cov_t, if given)
 
     With trace_cov, s_t is eq 1's eta_t (on the debiased MI); without it, the information alone,
-    which does not drop where the variance has already collapsed. All zeros when no timestep
-    reads above the floor.
+    which does not drop where the variance has already collapsed.
     """
     score = jnp.maximum(mi_t - floor, 0.0)
-    if trace_cov is not None:
-        score = score * trace_cov
+    return score if trace_cov is None else score * trace_cov
+
+
+def normalised(score: Array) -> Array:
+    """score [T] >= 0 relative to its largest entry, in [0, 1]; all zeros when every entry is 0."""
     top = jnp.max(score)
     return jnp.where(top > 0, score / jnp.where(top > 0, top, 1.0), 0.0)
+
+
+def timestep_relevance(mi_t: Array, trace_cov: Array | None, floor: float | Array = 0.0) -> Array:
+    """e_t in [0, 1]: how much timestep t's values tell about the reward, relative to the most
+    telling timestep of this batch (`relevance_score`, normalised). -> [T]. All zeros when no
+    timestep reads above the floor.
+    """
+    return normalised(relevance_score(mi_t, trace_cov, floor))
+
+
+WEIGHT_RELEVANCES = ("mean", "max")
+SUPPORT = 0.05  # a basis function's support for weight relevance "max": activation >= 5% of its peak
+
+
+def weight_relevance(e_t: Array, phi: Array, n_dims: int, how: str = "mean") -> Array:
+    """Each weight's relevance from the timesteps' e_t [T], phi [T, F] -> e_w [M = D * F]
+    (dimension-major, every joint's weight f alike, as e_t is one profile for all joints).
+
+        mean:  e_f = sum_t phi[t, f] e_t / sum_t phi[t, f]       (the average over its support)
+        max:   e_f = max { e_t : phi[t, f] >= SUPPORT * max_t phi[t, f] }
+
+    "max" counts a weight as relevant as the most relevant timestep it still moves noticeably:
+    a weight that carries a few percent of a via-point's value must converge with it for the
+    samples to hit the via-point, which an average over its own support does not make it do.
+    """
+    if how == "mean":
+        e_f = (phi.T @ e_t) / jnp.sum(phi, axis=0)
+    elif how == "max":
+        support = phi >= SUPPORT * jnp.max(phi, axis=0, keepdims=True)  # [T, F]
+        e_f = jnp.max(jnp.where(support, e_t[:, None], 0.0), axis=0)
+    else:
+        raise ValueError(f"how={how!r}: choose one of {', '.join(WEIGHT_RELEVANCES)}")
+    return jnp.tile(e_f, n_dims)

@@ -23,6 +23,7 @@ _SUITE = (  # the registry: one entry per task module
     viapoint_switch.TASK,
     viapoint_switch.TASK50,
     viapoint_switch.TASK100,
+    viapoint_switch.TASK200,
     multi_viapoint.TASK,
     reach7.TASK,
     hole.TASK,

@@ -1,8 +1,9 @@
 """viapoint_switch: the planar 5-link arm through a via-point; after a given iteration of the search
 a goal at the end of the movement starts to count as well.
 
-Three registered tasks differ only in that iteration: `viapoint_switch` (20, SWITCH_ITERATION),
-`viapoint_switch50` (50) and `viapoint_switch100` (100), all made by `switch_task`, so that the
+Four registered tasks differ only in that iteration: `viapoint_switch` (20, SWITCH_ITERATION),
+`viapoint_switch50` (50), `viapoint_switch100` (100) and `viapoint_switch200` (200), all made by
+`switch_task`, so that the
 gain of a search that kept the end's exploration can be measured against how long the end was
 ignored. Until the switch iteration the task is `viapoint` (via-point (0.70, 0.30, 0) at record 50,
 the end free); from then on it is `viapoint_goal`'s reward, via-point and goal (0.20, 0.70, 0) at
@@ -53,3 +54,4 @@ def switch_task(switch_iteration: int, name: str | None = None) -> SwitchTask:
 TASK = switch_task(SWITCH_ITERATION, name="viapoint_switch")  # the first one; its results predate the others
 TASK50 = switch_task(50)
 TASK100 = switch_task(100)
+TASK200 = switch_task(200)

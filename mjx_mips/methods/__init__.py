@@ -13,6 +13,8 @@
 | cmaes | cmaes.py | CMA-ES (evosax) over the weights |
 | mi_em_tempered | mi_em_tempered.py | per-timestep tempered REPS weights d_k^(e_t) in the weighted E-step |
 | mi_em_blend | mi_em_blend.py | each timestep's marginal moved towards the reference's fit by e_t |
+| mi_em_cond | mi_em_cond.py | the reference's fit at the relevant timesteps (running max of MI), the current distribution's conditional given them elsewhere (Jeffrey's rule) |
+| mi_em_mix | mi_em_mix.py | each weight moved towards the reference's fit by its basis function's relevance (running max of MI), no projection |
 | evosax | evosax_es.py | an evosax strategy (`strategy`: sep_cma_es, open_es, pgpe, snes, xnes, simple_ga) over the weights |
 
 Adding a method: a module defining a `Method` subclass (name, Params, tell), and one line below.
@@ -24,6 +26,8 @@ from mjx_mips.methods.cmaes import CMAES
 from mjx_mips.methods.evosax_es import EvosaxES
 from mjx_mips.methods.mi_em import MIEM
 from mjx_mips.methods.mi_em_blend import MIEMBlend
+from mjx_mips.methods.mi_em_cond import MIEMCond
+from mjx_mips.methods.mi_em_mix import MIEMMix
 from mjx_mips.methods.mi_em_tempered import MIEMTempered
 from mjx_mips.methods.pi2 import PI2
 from mjx_mips.methods.reward_em import RewardEM
@@ -45,7 +49,7 @@ def register(cls: type[Method]) -> type[Method]:
     return cls
 
 
-for _cls in (MIEM, RewardEM, PI2, CMAES, MIEMTempered, MIEMBlend, EvosaxES):  # the registry: one entry per method
+for _cls in (MIEM, RewardEM, PI2, CMAES, MIEMTempered, MIEMBlend, EvosaxES, MIEMMix, MIEMCond):  # the registry: one entry per method
     register(_cls)
 
 

@@ -22,10 +22,15 @@ class RelevanceParams(EMParams):
     debias: bool = setting(True, "subtract the MI an uninformative timestep reads (plug-in bias) before normalising", boolean)
 
 
-def relevance(params: RelevanceParams, batch: Batch) -> Array:
-    """e_t [T] of this batch."""
+def relevance_score(params: RelevanceParams, batch: Batch) -> Array:
+    """This batch's unnormalised score s_t [T] (`weighting.relevance_score`)."""
     trace_cov = weighting.timestep_trace_cov(batch.Y, batch.valid) if params.relevance == "eta" else None
-    return weighting.timestep_relevance(batch.mi_t, trace_cov, batch.mi_floor if params.debias else 0.0)
+    return weighting.relevance_score(batch.mi_t, trace_cov, batch.mi_floor if params.debias else 0.0)
+
+
+def relevance(params: RelevanceParams, batch: Batch) -> Array:
+    """e_t [T] of this batch: its score relative to the batch's most telling timestep."""
+    return weighting.normalised(relevance_score(params, batch))
 
 
 def relevance_metrics(e: Array) -> dict:
@@ -33,3 +38,31 @@ def relevance_metrics(e: Array) -> dict:
     import jax.numpy as jnp
 
     return {"relevance_mean": jnp.mean(e), "relevance_argmax_phase": jnp.argmax(e) / (e.shape[0] - 1)}
+
+
+MEMORIES = ("max", "none")
+
+
+@dataclasses.dataclass(frozen=True)
+class RememberedParams(RelevanceParams):
+    """RelevanceParams plus how e_t outlives its batch (the methods whose state keeps a memory)."""
+
+    memory: str = setting("max", "e_t from: max (the running maximum of each timestep's score over the "
+                          "iterations so far, normalised by its peak) | none (this batch's alone)",
+                          choice(MEMORIES), variant=True)
+
+
+def remembered_relevance(params: RememberedParams, memory: Array, batch: Batch) -> tuple[Array, Array]:
+    """(the new memory [T], e_t [T]). memory: the running maximum of the score s_t
+    (`weighting.relevance_score`) over the batches so far (zeros before the first); e_t: the new
+    memory relative to its peak (memory=max), or this batch's score relative to its own (none).
+
+    MI(y_t; R) of one batch falls once a target is learned (its values then vary too little to move
+    the reward); the running maximum makes e_t a property of the task as learned so far: it rises
+    in the first batch in which a new target counts and never falls.
+    """
+    import jax.numpy as jnp
+
+    score = relevance_score(params, batch)
+    memory = jnp.maximum(memory, score) if params.memory == "max" else score
+    return memory, weighting.normalised(memory)
