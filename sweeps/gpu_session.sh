@@ -8,6 +8,8 @@
 #   bash sweeps/gpu_session.sh all "ARGS" ...      # bench (BENCH_SECONDS), then the sweep in the time left
 #   bash sweeps/gpu_session.sh speed               # sweeps/bench.py alone (BENCH_ARGS), into $OUT/bench
 #   bash sweeps/gpu_session.sh tests               # the CPU test suite under this host's JAX
+#   bash sweeps/gpu_session.sh study NAME "ARGS" ...   # one `python sweeps/mi_study.py ARGS --out $RUNS/NAME` per
+#                                                  # argument, packed into $OUT/NAME.tgz (resuming .gpu_runs/NAME.tgz)
 # WITH_TESTS=1 also runs the CPU test suite in the background of a sweep (the host's spare cores).
 # SECONDS_LEFT bounds the whole call (default 520 s) so that what finished is packed before a kill.
 set -uo pipefail
@@ -54,6 +56,20 @@ sweep() {
   wait
 }
 
+study() {
+  local name=$1; shift
+  mkdir -p "$RUNS"
+  [ -f ".gpu_runs/$name.tgz" ] && tar xzf ".gpu_runs/$name.tgz" -C "$RUNS"
+  for args in "$@"; do
+    left=$((end - SECONDS)); [ "$left" -gt 20 ] || break
+    echo "== python sweeps/mi_study.py $args --out $RUNS/$name (${left} s left)" | tee -a "$OUT/$name.log"
+    timeout "$left" python3 sweeps/mi_study.py $args --out "$RUNS/$name" 2>&1 | tee -a "$OUT/$name.log"
+  done
+  python3 -c "import sys, pathlib; sys.path.insert(0, 'sweeps'); import mi_study; print('pruned', mi_study.prune_kept_checkpoints(pathlib.Path(sys.argv[1])))" "$RUNS/$name"
+  tar czf "$OUT/$name.tgz" -C "$RUNS" "$name"
+  ls -la "$OUT"
+}
+
 what=${1:-bench}
 shift || true
 case "$what" in
@@ -62,5 +78,6 @@ case "$what" in
   all) bench; sweep "$@" ;;
   speed) speed ;;
   tests) tests; cat "$OUT/tests_cpu.log" ;;
-  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests" >&2; exit 2 ;;
+  study) study "$@" ;;
+  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | study NAME ARGS..." >&2; exit 2 ;;
 esac
