@@ -1,10 +1,20 @@
-"""Test-wide settings: CPU, float32 on the device side, and the JAX compilation cache.
+"""Test-wide settings: CPU, float32 on the device side, the two tiers, and one JAX compilation
+cache per session.
 
-The persistent cache keeps MJX compiles (about 20 s per arm on a CPU) from being paid twice
-across test files and across CI runs on the same machine.
+Tiers. `python -m pytest` runs the fast tier: every test not marked `slow`. `--full` runs every
+test; the slow ones start real processes and kill or interrupt them, train Brax, or set up four
+XLA devices (docs/testing.md lists both tiers' slowest tests). `-m EXPR` selects by marker as
+usual and then deselects nothing.
+
+Compilation cache. The session compiles into a temporary folder of its own, removed at its end:
+no test reads or fills the user's cache (~/.cache/mjx_mips or $MJX_MIPS_CACHE), and every
+process a test starts (sweeps/run.py reads $MJX_MIPS_CACHE) shares the session's, so an MJX
+program compiled once (about 5 s per arm on a CPU) is loaded, not compiled, by the next process.
 """
 import os
 import pathlib
+import shutil
+import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # jaxlib's CPU LAPACK kernels call OpenBLAS; its own threads fight XLA's for 2 cores and make
@@ -13,11 +23,36 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import jax  # noqa: E402
 
-_CACHE = pathlib.Path(__file__).resolve().parent.parent / ".jax_cache"
-os.environ.setdefault("MJX_MIPS_CACHE", str(_CACHE))  # sweeps/run.py in subprocesses shares it
-jax.config.update("jax_compilation_cache_dir", str(_CACHE))
+# One folder per session: made here (before anything compiles) unless a pytest-xdist controller
+# made it already (its workers inherit the variable), removed by whoever made it.
+_OWN_CACHE = "MJX_MIPS_TEST_SESSION_CACHE" not in os.environ
+if _OWN_CACHE:
+    os.environ["MJX_MIPS_TEST_SESSION_CACHE"] = tempfile.mkdtemp(prefix="mjx_mips-test-cache-")
+CACHE = pathlib.Path(os.environ["MJX_MIPS_TEST_SESSION_CACHE"])
+os.environ["MJX_MIPS_CACHE"] = str(CACHE)  # forced, not defaulted: never the user's cache
+jax.config.update("jax_compilation_cache_dir", str(CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def pytest_unconfigure(config):
+    if _OWN_CACHE and os.environ.get("PYTEST_XDIST_WORKER") is None:
+        shutil.rmtree(CACHE, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- the tiers
+def pytest_addoption(parser):
+    parser.addoption("--full", action="store_true", default=False,
+                     help="the full tier: the tests marked slow too (real processes, kills, Brax training, 4 devices)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--full") or config.option.markexpr:
+        return
+    slow = [item for item in items if item.get_closest_marker("slow")]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [item for item in items if not item.get_closest_marker("slow")]
 
 
 # --------------------------------------------------------------------------- the suite itself

@@ -33,6 +33,7 @@ print("ok", jax.__version__, backend.compiler_options())
 """
 
 
+@pytest.mark.slow
 def test_import_and_a_jitted_mjx_rollout_exit_cleanly_in_a_fresh_process():
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, timeout=600)

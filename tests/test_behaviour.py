@@ -21,6 +21,7 @@ Regenerate (after an intended change of behaviour, saying why in the commit):
     python tests/test_behaviour.py tests/fixtures/behaviour.json
 """
 import dataclasses
+import functools
 import json
 import pathlib
 import platform
@@ -79,14 +80,21 @@ def run_all() -> list[dict]:
     return [run_case(c["task"], c["batch"], c["method"], c["n_bins"], FIX["horizon"], FIX["iterations"]) for c in FIX["cases"]]
 
 
-@pytest.fixture(scope="module")
-def results():
-    return run_all()
+@functools.lru_cache(maxsize=None)
+def result(index: int) -> dict:
+    c = FIX["cases"][index]
+    return run_case(c["task"], c["batch"], c["method"], c["n_bins"], FIX["horizon"], FIX["iterations"])
 
 
-@pytest.mark.parametrize("index", range(len(FIX["cases"])), ids=[_case_id(c) for c in FIX["cases"]])
-def test_metrics_match_the_fixture(results, index):
-    case, got = FIX["cases"][index], results[index]
+# The fast tier pins the physics-free cases (every method variant, no simulation to compile); the
+# full tier the viapoint ones too.
+CASES = [pytest.param(i, id=_case_id(c), marks=pytest.mark.slow if c["task"] != "synthetic" else ())
+         for i, c in enumerate(FIX["cases"])]
+
+
+@pytest.mark.parametrize("index", CASES)
+def test_metrics_match_the_fixture(index):
+    case, got = FIX["cases"][index], result(index)
     if SAME_PLATFORM:
         assert got["rows"] == case["rows"]
         assert got["mu_w"] == case["mu_w"] and got["Sigma_w_diag"] == case["Sigma_w_diag"]

@@ -7,6 +7,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+
+from _tiers import fast_first
 from brax.envs.base import PipelineEnv
 
 from mjx_mips.backend import compiler_options
@@ -25,7 +27,7 @@ def compiled(name):
     return env, jit(env.reset), jit(env.step)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", fast_first(NAMES))
 def test_reset_and_step_under_jit(name):
     task = get_task(name)
     env, reset, step = compiled(name)
@@ -81,6 +83,7 @@ def test_no_brax_env_without_physics():
         make_brax_env("synthetic")
 
 
+@pytest.mark.slow
 def test_wrapped_for_training_every_episode_scores_the_via_point_and_ends_on_time():
     """brax.envs.wrappers.training.wrap (episodes, auto-reset, a batch of envs) over 2.5 episodes: done at
     steps 99 and 198, the via-point's distance charged at steps 50, 149 and 248, every episode."""
@@ -126,6 +129,7 @@ print("reward", float(metrics["eval/episode_reward"]))
 """
 
 
+@pytest.mark.slow
 def test_brax_ppo_trains_on_a_task_for_a_tiny_budget():
     """brax.training's PPO end to end on viapoint (1600 steps, 4 envs), in its own process: it
     jits everything itself, so on jaxlib 0.10 the CPU options go in through XLA_FLAGS there."""

@@ -1,17 +1,22 @@
-"""`python sweeps/run.py` as a user runs it: every method on a tiny batch, and bad input."""
+"""`python sweeps/run.py` as a user runs it: every method on a tiny batch, and bad input; in a
+process of its own (the full tier) and in this one (cli.main as sweeps/run.py calls it: the fast
+tier)."""
 import json
 import math
 
 import pytest
 
 from _cli import metrics, run_cli
+from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
 from mjx_mips.experiment.cli import validate_all
+from mjx_mips.methods import method_names
 from mjx_mips.validation import ConfigError
 
 METHODS = ("mi_em", "reward_em", "pi2", "cmaes")
 TASKS = ("synthetic", "viapoint")
 
 
+@pytest.mark.slow
 def test_every_method_runs_the_default_task(tmp_path):
     """One multirun (one process, one compile of the rollout) of all methods, K = 32, 3 iterations."""
     r = run_cli("-m", "task=viapoint", f"method={','.join(METHODS)}", "batch=32", "iterations=3", f"out={tmp_path}")
@@ -27,9 +32,7 @@ def test_every_method_runs_the_default_task(tmp_path):
         assert (folder / "config.yaml").exists() and (folder / "checkpoint.npz").exists()
 
 
-@pytest.mark.parametrize(
-    "args, message",
-    [
+BAD_INPUT = [
         (["task=nope"], "error: task='nope': choose one of "),
         (["method=ppo"], "error: method='ppo': choose one of mi_em, reward_em, pi2, cmaes"),
         (["batch=0"], "error: batch=0: must be an integer >= 2"),
@@ -43,8 +46,11 @@ def test_every_method_runs_the_default_task(tmp_path):
         (["-m", "seed=0,-1"], "error: seed=-1: must be an integer >= 0"),
         (["seed=1", "seed=2"], "error: seed='2': seed is given twice"),
         (["~task"], "error: ~task='null': settings can be set, not added (+) or deleted (~)"),
-    ],
-)
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args, message", BAD_INPUT)
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
     r = run_cli(*args, f"out={tmp_path / 'out'}", timeout=120)
     assert r.returncode == 2
@@ -54,6 +60,28 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("args, message", BAD_INPUT)
+def test_bad_input_in_this_process_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, fake, args, message):
+    status, lines = cli_run(capsys, *args, f"out={tmp_path / 'out'}")
+    assert status == 2 and len(lines) == 1 and lines[0].startswith(message), lines
+    assert fake == [] and not (tmp_path / "out").exists()  # nothing was built, nothing written
+
+
+def test_every_method_runs_for_real_in_this_process(tmp_path, capsys):
+    """Every registered method, the real search, as the runner runs it: synthetic at K = 64 with
+    6 bins, the shapes test_methods.py compiles too (the session's cache serves both)."""
+    status, lines = cli_run(capsys, "-m", "task=synthetic", f"method={','.join(method_names())}", "batch=64", "mi.n_bins=6",
+                            "iterations=2", "progress=false", f"out={tmp_path}")
+    assert status == 0, lines
+    for method in method_names():
+        folder = tmp_path / "synthetic" / method / "seed0"
+        rows = metrics(folder)
+        assert [row["iteration"] for row in rows] == [0, 1] and rows[-1]["rollouts"] == 128
+        assert all(math.isfinite(v) for row in rows for v in row.values())
+        assert json.loads((folder / "summary.json").read_text())["method"] == method
+
+
+@pytest.mark.slow
 def test_debug_flag_shows_the_traceback(tmp_path):
     r = run_cli("batch=0", "debug=true", f"out={tmp_path}", timeout=120)
     assert r.returncode != 0 and "Traceback" in r.stderr and "batch=0" in r.stderr
@@ -69,6 +97,7 @@ def test_a_multirun_is_validated_whole_before_any_job_runs(tmp_path):
     }
 
 
+@pytest.mark.slow
 def test_a_multirun_runs_through_hydras_joblib_launcher(tmp_path):
     """Validation up front, the jobs launched by the plugin in its own worker processes."""
     r = run_cli("-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "task=synthetic", "seed=0,1",
@@ -81,6 +110,7 @@ def test_a_multirun_runs_through_hydras_joblib_launcher(tmp_path):
     assert bad.returncode == 2 and bad.stderr.startswith("error: seed=-1") and not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_a_task_whose_targets_change_runs_through_the_switch(tmp_path):
     """viapoint_switch adds a target at iteration 20: the runs' shapes change mid-search."""
     r = run_cli("task=viapoint_switch", "batch=16", "iterations=21", "progress=false", f"out={tmp_path}")

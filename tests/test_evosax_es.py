@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from _cli import metrics, run_cli
+from _tiers import fast_first
 from mjx_mips import backend
 from mjx_mips.methods import Batch, get_method, make_method
 from mjx_mips.methods.evosax_es import STRATEGIES, from_scaled, scaled_start, to_scaled
@@ -68,7 +69,7 @@ def _direct(strategy, K, M):
     return es, p, (st.replace(B=jnp.eye(M)) if strategy == "xnes" else st)
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", fast_first(STRATEGIES))
 def test_wiring_matches_evosax_driven_directly_and_learns_a_quadratic(strategy):
     promp = _promp()
     M = promp.mu_w.shape[0]
@@ -111,7 +112,7 @@ def _moments64(strategy, st, n_weights, elites=K // 2):
     return E.mean(0), np.cov(E.T, bias=True) + f(st.std) ** 2 * eye
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", fast_first(STRATEGIES))
 def test_the_state_promp_is_the_next_population_mapped_back(strategy):
     """In float64 by hand (mu_w = mu0 + s0 m, Sigma_w = s0 C s0), and against a population of 4096."""
     n = 4096
@@ -166,7 +167,7 @@ def test_xnes_of_the_pinned_evosax_keeps_b_diagonal_and_doubles_std_init():
     assert np.all(B[~np.eye(4, dtype=bool)] == 0) and not np.allclose(np.diag(B), 0.5)
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", fast_first(STRATEGIES))
 def test_every_strategy_improves_the_synthetic_task(strategy):
     task = dataclasses.replace(get_task("synthetic"), horizon=20)
     search = make_search(task, make_method("evosax", K, task.n_weights, strategy=strategy), MISettings(n_bins=4))
@@ -180,7 +181,7 @@ def test_every_strategy_improves_the_synthetic_task(strategy):
     assert np.all(np.diag(np.asarray(state.promp.Sigma_w)) >= np.asarray(state.floor_var) * (1 - 1e-4))
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", fast_first(STRATEGIES))
 def test_ask_and_tell_vmapped_over_seeds_match_single_seeds(strategy):
     """Seeds as one program (search.py vmaps ask and tell over S identical initial states): seed 1
     of a pair is seed 1 run alone."""
@@ -224,6 +225,7 @@ def test_settings_refused_in_one_line():
     assert P().variant_suffix() == "-sep_cma_es" and P(strategy="pgpe").variant_suffix() == "-pgpe"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -244,6 +246,7 @@ def test_bad_input_on_the_command_line_is_one_line_exit_2(tmp_path, args, messag
     assert not list((tmp_path / "out").glob("*/*/seed*/metrics.jsonl"))
 
 
+@pytest.mark.slow
 def test_strategies_run_with_two_seeds_on_the_command_line(tmp_path):
     """One multirun, n_seeds = 2 (one program per strategy), each seed in its labelled folder."""
     strategies = ("simple_ga", "pgpe")

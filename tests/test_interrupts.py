@@ -41,6 +41,7 @@ def startup() -> float:
     return time.perf_counter() - t0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, delay", [("INT", 0.0), ("INT", 0.2), ("INT", 0.5), ("INT", 1.0), ("INT", 2.0),
                                         ("INT", 4.0), ("INT", 8.0), ("TERM", 1.0), ("TERM", 8.0)])
 def test_ctrl_c_at_any_instant_is_one_line_and_status_130(tmp_path, startup, sig, delay):
@@ -81,6 +82,7 @@ def test_an_interrupted_command_leaves_with_its_output_flushed_and_no_finalisati
     assert "after leave" not in proc.stdout and "leaked" not in proc.stderr, proc
 
 
+@pytest.mark.slow
 def test_a_ctrl_c_that_python_drops_in_a_gc_callback_still_stops_the_run(tmp_path):
     """Python drops a KeyboardInterrupt raised in a garbage-collector callback (JAX has one):
     the recorded signal stops the run at its next iteration, with the same line and status."""
@@ -99,6 +101,7 @@ def test_a_ctrl_c_that_python_drops_in_a_gc_callback_still_stops_the_run(tmp_pat
 JOBLIB = ["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1"]
 
 
+@pytest.mark.slow
 def test_a_joblib_job_reports_its_own_exit_status(tmp_path, capsys, monkeypatch):
     """Damage that only the job finds (a checkpoint, digest and all, of another state's arrays):
     its 5 comes back from the worker as 5, the other job finishes."""
@@ -137,6 +140,7 @@ def _held(lock: pathlib.Path) -> bool:
         os.close(fd)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", ["TERM", "INT", "KILL"])
 def test_a_joblib_parents_signal_or_death_stops_its_workers(tmp_path, sig):
     proc = start_cli(*JOBLIB, *LONG, f"out={tmp_path}")

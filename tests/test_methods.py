@@ -5,7 +5,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_mips import backend
 from mjx_mips.promp import make_promp
 from mjx_mips.methods import Method, apply_floor, get_method, make_method, method_names, register
 from mjx_mips.methods.pi2 import pi2_probabilities, pi2_update
@@ -111,7 +110,7 @@ def test_registry_takes_new_methods_and_refuses_clashes():
 def test_every_method_improves_the_synthetic_task(method):
     task = get_task("synthetic")
     search = make_search(task, make_method(method, 64, task.n_weights), MISettings(n_bins=6))
-    step = backend.jit(search.iteration)
+    step = search.iteration  # the phases as the runner runs them: test_cli's real runs load these programs
     state = search.init()
     key = jax.random.PRNGKey(0)
     first = None

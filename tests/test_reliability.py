@@ -59,6 +59,7 @@ def test_a_batch_that_diverges_entirely_stops_the_run(tmp_path):
     assert not folder.exists() and not (tmp_path / "viapoint" / "mi_em" / "seed0.partial").exists()
 
 
+@pytest.mark.slow
 def test_kill_and_resume_gives_the_uninterrupted_metrics(tmp_path):
     args = SYNTH + ["iterations=1500", "checkpoint_every=40"]
     ref = run_cli(*args, f"out={tmp_path / 'ref'}")
@@ -80,6 +81,7 @@ def test_kill_and_resume_gives_the_uninterrupted_metrics(tmp_path):
     assert metrics(folder) == metrics(tmp_path / "ref" / "synthetic" / "mi_em" / "seed0")  # bitwise
 
 
+@pytest.mark.slow
 def test_same_seed_same_metrics_and_finished_runs_are_skipped(tmp_path):
     a = run_cli("-m", *SYNTH, "iterations=5", "seed=0,1", f"out={tmp_path / 'a'}")
     b = run_cli(*SYNTH, "iterations=5", "seed=1", f"out={tmp_path / 'b'}")
@@ -96,6 +98,7 @@ def test_same_seed_same_metrics_and_finished_runs_are_skipped(tmp_path):
     assert metrics(run1) == metrics(tmp_path / "b" / "synthetic" / "mi_em" / "seed1")
 
 
+@pytest.mark.slow
 def test_another_configuration_never_overwrites_results(tmp_path):
     first = run_cli(*SYNTH, "iterations=3", f"out={tmp_path}")
     assert first.returncode == 0
@@ -143,6 +146,7 @@ def _one_line(r, status: int, needle: str) -> None:
     assert "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_a_second_process_on_a_live_run_is_refused_naming_the_holder(tmp_path):
     args = SYNTH + ["iterations=3000", "checkpoint_every=50", f"out={tmp_path}"]
     first = start_cli(*args)
@@ -157,6 +161,7 @@ def test_a_second_process_on_a_live_run_is_refused_naming_the_holder(tmp_path):
         first.wait()
 
 
+@pytest.mark.slow
 def test_resume_refuses_metrics_that_do_not_cover_the_checkpoint_and_deletes_nothing(tmp_path):
     ok = run_cli(*SYNTH, "iterations=30", "checkpoint_every=10", f"out={tmp_path}")
     assert ok.returncode == 0
@@ -177,6 +182,7 @@ def test_resume_refuses_metrics_that_do_not_cover_the_checkpoint_and_deletes_not
     assert r.returncode == 0 and [x["iteration"] for x in metrics(folder)] == list(range(30))
 
 
+@pytest.mark.slow
 def test_a_checkpoint_of_another_configuration_is_refused(tmp_path):
     for eps, out in (("0.5", "a"), ("2.0", "b")):
         r = run_cli(*SYNTH, "iterations=10", "checkpoint_every=5", f"method.epsilon={eps}", f"out={tmp_path / out}")
@@ -188,6 +194,7 @@ def test_a_checkpoint_of_another_configuration_is_refused(tmp_path):
     _one_line(r, 5, "was written by another configuration (method.epsilon=2.0->0.5;")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, damage", [("checkpoint.npz", b"PK\x03\x04 not a zip"), ("config.yaml", b"task: [unclosed"),
                                           ("summary.json", b'{"task": ')])
 def test_a_damaged_file_is_one_line_and_kept(tmp_path, name, damage):
@@ -201,6 +208,7 @@ def test_a_damaged_file_is_one_line_and_kept(tmp_path, name, damage):
     assert (folder / name).read_bytes() == damage
 
 
+@pytest.mark.slow
 def test_a_failed_first_attempt_neither_blocks_the_retry_nor_costs_a_finished_run(tmp_path):
     # a run killed before its first checkpoint (as an out-of-memory crash would be) leaves nothing behind
     args = SYNTH + ["iterations=3000", "checkpoint_every=2000", f"out={tmp_path}"]
@@ -221,6 +229,7 @@ def test_a_failed_first_attempt_neither_blocks_the_retry_nor_costs_a_finished_ru
     assert metrics(folder) == done and (folder / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_a_folder_conflict_is_found_before_a_multirun_starts(tmp_path):
     other = run_cli(*SYNTH, "iterations=3", "seed=1", "method.epsilon=1.5", f"out={tmp_path}")
     assert other.returncode == 0
@@ -231,6 +240,7 @@ def test_a_folder_conflict_is_found_before_a_multirun_starts(tmp_path):
     _one_line(r, 2, "two jobs of this command write")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, status, needle", [
     (["out=${oc.env:MJX_MIPS_NO_SUCH_VARIABLE}"], 2, "MJX_MIPS_NO_SUCH_VARIABLE"),
     (["batch=16777216"], 2, "batch=16777216: must be an integer >= 2 and < 16777216"),
@@ -241,12 +251,14 @@ def test_more_bad_input_is_one_line(tmp_path, args, status, needle):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_an_out_that_is_a_file_is_one_line(tmp_path):
     f = tmp_path / "results"
     f.write_text("not a folder")
     _one_line(run_cli(*SYNTH, f"out={f}", timeout=120), 2, "is a file, not a folder")
 
 
+@pytest.mark.slow
 def test_ctrl_c_says_how_to_resume_and_the_rerun_resumes(tmp_path):
     args = SYNTH + ["iterations=600", "checkpoint_every=20", f"out={tmp_path}"]
     proc = start_cli(*args)

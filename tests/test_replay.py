@@ -38,6 +38,8 @@ import jax
 import numpy as np
 import pytest
 
+from _tiers import fast_first
+
 from mjx_mips.promp import sample_weights
 from mjx_mips.sweeps import replay
 from mjx_mips.tasks import get_task
@@ -57,7 +59,7 @@ def planar_case(name):
     return task, W, replay.compare(task, W), [replay.rounding_bound(task, w) for w in W]
 
 
-@pytest.mark.parametrize("name", ["viapoint", "reach7"])
+@pytest.mark.parametrize("name", fast_first(["viapoint", "reach7"]))
 def test_mjx_stays_within_the_float32_rounding_bound(name):
     task, W, r, bounds = planar_case(name)
     for k, b in enumerate(bounds):

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from _cli import run_cli
+from _fake_search import cli_run
 from mjx_mips.episodic import evaluate
 from mjx_mips.experiment.results import NotARun, load_run
 from mjx_mips.promp import ProMP
@@ -16,10 +16,10 @@ from mjx_mips.tasks.synthetic import VIA
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 
 
-def test_a_run_loads_as_settings_metrics_and_its_learned_promp(tmp_path):
-    r = run_cli("task=synthetic", "batch=16", "iterations=4", "checkpoint_every=2", "method.epsilon=0.7",
-                "progress=false", f"out={tmp_path}")
-    assert r.returncode == 0, r.stderr[-2000:]
+def test_a_run_loads_as_settings_metrics_and_its_learned_promp(tmp_path, capsys):
+    status, lines = cli_run(capsys, "task=synthetic", "batch=16", "iterations=4", "checkpoint_every=2", "method.epsilon=0.7",
+                            "progress=false", f"out={tmp_path}")  # the real search, in this process
+    assert status == 0, lines
     folder = tmp_path / "synthetic" / "mi_em" / "seed0"
     run = load_run(folder)
     assert run.finished and run.iteration == 4 and isinstance(run.promp, ProMP)

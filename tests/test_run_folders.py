@@ -265,6 +265,7 @@ def killed_swaps(tmp_path_factory):
     return template / "synthetic" / "mi_em" / "seed0", results
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("point, sig", KILLS)
 def test_a_kill_at_any_step_of_the_swap_is_repaired_by_the_next_start(killed_swaps, capsys, fake, point, sig):
     old, results = killed_swaps

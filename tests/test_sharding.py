@@ -21,6 +21,7 @@ import jax
 import numpy as np
 import pytest
 
+from conftest import CACHE
 from mjx_mips.search import batch_sharding
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -67,12 +68,14 @@ print(json.dumps(out))
 
 @pytest.fixture(scope="module")
 def four_devices():
+    """The 4-device half, in one process (XLA fixes its device count when it starts)."""
     env = dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS="--xla_force_host_platform_device_count=4")
-    r = subprocess.run([sys.executable, "-c", SCRIPT, str(ROOT / ".jax_cache")], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
+    r = subprocess.run([sys.executable, "-c", SCRIPT, str(CACHE)], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["synthetic/None", "viapoint/None", "viapoint/8"])
 def test_four_devices_match_one(four_devices, case):
     one, four = four_devices[case]["one"], four_devices[case]["four"]
@@ -84,6 +87,7 @@ def test_four_devices_match_one(four_devices, case):
         assert a.keys() == b.keys() and all(np.isfinite(list(b.values())))
 
 
+@pytest.mark.slow
 def test_uneven_batch_is_refused(four_devices):
     assert four_devices["refused"] == "batch=18 does not split over the 4 devices: use a multiple of 4"
 
