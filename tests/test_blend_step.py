@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import jax
 import numpy as np
+import pytest
 
 from mjx_mips.methods import make_method
 from mjx_mips.mi import MISettings
@@ -13,6 +14,7 @@ from mjx_mips.sweeps import blend_step
 from mjx_mips.tasks import get_task
 
 
+@pytest.mark.slow
 def test_the_reference_fit_of_the_blend_is_reward_ems_update_of_the_same_batch():
     task, K, mi = get_task("synthetic"), 64, MISettings(n_bins=6)
     blend = make_method("mi_em_blend", K, task.n_weights)

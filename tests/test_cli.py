@@ -9,7 +9,7 @@ import pytest
 from _cli import metrics, run_cli
 from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
 from mjx_mips.experiment.cli import validate_all
-from mjx_mips.methods import method_names
+from mjx_mips.methods import make_method, method_names
 from mjx_mips.validation import ConfigError
 
 METHODS = ("mi_em", "reward_em", "pi2", "cmaes")
@@ -74,7 +74,7 @@ def test_every_method_runs_for_real_in_this_process(tmp_path, capsys):
                             "iterations=2", "progress=false", f"out={tmp_path}")
     assert status == 0, lines
     for method in method_names():
-        folder = tmp_path / "synthetic" / method / "seed0"
+        folder = tmp_path / "synthetic" / make_method(method, 64, 20).label / "seed0"  # the label: name + variant
         rows = metrics(folder)
         assert [row["iteration"] for row in rows] == [0, 1] and rows[-1]["rollouts"] == 128
         assert all(math.isfinite(v) for row in rows for v in row.values())

@@ -193,6 +193,7 @@ def _synthetic_batch(K=32, seed=0):
     return task, state, batch_of(sampled.rollout, sampled.W, "desired", MISettings(n_bins=4))
 
 
+@pytest.mark.slow  # op by op: 25 s; the fast tier checks both updates' ends bitwise above
 def test_the_ends_of_both_methods_are_the_current_distribution_and_reward_ems_update_bitwise():
     task, state, batch = _synthetic_batch()
     K, M = batch.W.shape

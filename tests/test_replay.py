@@ -101,6 +101,7 @@ def hole_case():
     return task, W[pick], replay.compare(task, W[pick])
 
 
+@pytest.mark.slow  # the fast tier: test_rollout's MJX-against-MuJoCo contact check
 def test_hole_within_the_bound_until_the_first_contact_and_the_same_contacts():
     task, W, r = hole_case()
     touched = 0

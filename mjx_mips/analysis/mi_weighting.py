@@ -1,0 +1,260 @@
+"""Does MI weighting pay? Each method's late-switch re-success against its cost on the fixed tasks,
+judged by the rules of results/mi_weighting.md (written before the runs).
+
+    switch = late_switch(switch_df, [100, 200])     # {label: {S: Resuccess}}
+    fixed  = fixed_cost(fixed_df, "reward_em")       # {label: {task: FixedCost}}
+    rows   = verdicts(switch, fixed)                 # one Verdict per label
+    chosen = chosen_controls(rows, CONTROL_FAMILIES) # the control value each family is compared with
+
+Measures (as switch_timing.py and tabulate.py count them): re-success = iterations from the first
+batch scored with the goal (1 = that batch) until the mean trajectory succeeds; a seed that never
+does counts as the horizon + 1. Fixed-task cost: the samples' success after the last iteration,
+and the iterations until the mean trajectory first succeeds (never: iterations + 1).
+"""
+from __future__ import annotations
+
+import io
+import math
+import pathlib
+from typing import NamedTuple
+
+import numpy as np
+
+from mjx_mips.experiment.results import iterations_to, mean_ci
+from mjx_mips.experiment.store import atomic_write
+
+WITHIN = 15  # iterations after the switch
+SEEDS_NEEDED = 9  # of 10
+SAMPLE_SUCCESS = 0.90
+COST_RATIO = 1.5
+CONTROL_FAMILIES = {"reward_em with an exploration floor": "reward_em-min_std", "the mixing without MI": "mi_em_mix-const"}
+
+
+class Resuccess(NamedTuple):
+    """One label at one switch: iterations per seed (NaN: never within the run), the run's horizon
+    after the switch, how many seeds re-succeeded within WITHIN, and the censored mean ± CI."""
+
+    iterations: np.ndarray
+    horizon: int
+    within: int
+    mean: tuple[float, float]
+
+    @property
+    def n(self) -> int:
+        return int(self.iterations.size)
+
+
+class FixedCost(NamedTuple):
+    """One label on one fixed task: final sample success per seed, iterations until the mean
+    succeeds per seed (censored), their means ± CI, and the ratio of that mean to the reference's."""
+
+    success: tuple[float, float]
+    iterations: tuple[float, float]
+    ratio: float
+    n: int
+
+
+class Verdict(NamedTuple):
+    label: str
+    switch_ok: bool | None  # None: a switch was not run
+    fixed_ok: bool | None  # None: a fixed task was not run
+    switch: dict
+    fixed: dict
+
+    @property
+    def front(self) -> bool:
+        return bool(self.switch_ok) and bool(self.fixed_ok)
+
+
+def switch_of(task: str) -> int | None:
+    from mjx_mips.tasks import get_task
+
+    try:
+        return getattr(get_task(task), "switch_iteration", None)
+    except ValueError:
+        return None
+
+
+def resuccess_at(rows, switch: int) -> dict:
+    """Rows of one switch task -> {label: Resuccess}."""
+    out = {}
+    for label, g in sorted(rows.groupby("label")):
+        its, horizons = [], []
+        for _, r in sorted(g.groupby("seed")):
+            n = iterations_to(r, "mean_traj_success", 1.0, switch)
+            its.append(math.nan if n is None else float(n))
+            horizons.append(int(r.iteration.max()) + 1 - switch)
+        its = np.asarray(its)
+        horizon = min(horizons)
+        censored = np.where(np.isnan(its), horizon + 1.0, its)
+        out[label] = Resuccess(its, horizon, int(np.sum(censored <= WITHIN)), mean_ci(censored))
+    return out
+
+
+def late_switch(df, switches=(100, 200)) -> dict:
+    """{label: {S: Resuccess}} for the switch tasks of df whose switch is in `switches`."""
+    out: dict = {}
+    for task in df.task.unique():
+        S = switch_of(task)
+        if S in switches:
+            for label, r in resuccess_at(df[df.task == task], S).items():
+                out.setdefault(label, {})[S] = r
+    return out
+
+
+def fixed_cost(df, reference: str = "reward_em") -> dict:
+    """{label: {task: FixedCost}}; the ratio is to `reference`'s mean on the same task (NaN if absent)."""
+    per: dict = {}
+    for (task, label), g in df.groupby(["task", "label"]):
+        succ, its = [], []
+        for _, r in sorted(g.groupby("seed")):
+            r = r.sort_values("iteration")
+            succ.append(float(r.success_rate.iloc[-1]))
+            n = iterations_to(r, "mean_traj_success", 1.0)
+            its.append(float(n) if n is not None else float(r.iteration.max()) + 2.0)
+        per.setdefault(label, {})[task] = (mean_ci(succ), mean_ci(its), len(succ))
+    out: dict = {}
+    for label, tasks in per.items():
+        for task, (succ, its, n) in tasks.items():
+            ref = per.get(reference, {}).get(task)
+            ratio = its[0] / ref[1][0] if ref is not None and ref[1][0] > 0 else math.nan
+            out.setdefault(label, {})[task] = FixedCost(succ, its, ratio, n)
+    return out
+
+
+def verdicts(switch: dict, fixed: dict, switches=(100, 200), tasks=None) -> list[Verdict]:
+    """One Verdict per label seen in either: the target of results/mi_weighting.md, part by part."""
+    tasks = sorted({t for v in fixed.values() for t in v}) if tasks is None else list(tasks)
+    out = []
+    for label in sorted(set(switch) | set(fixed)):
+        s, f = switch.get(label, {}), fixed.get(label, {})
+        switch_ok = None if any(S not in s for S in switches) else all(
+            s[S].within >= SEEDS_NEEDED * s[S].n / 10 for S in switches)
+        fixed_ok = None if any(t not in f for t in tasks) else all(
+            f[t].success[0] >= SAMPLE_SUCCESS and f[t].ratio <= COST_RATIO for t in tasks)
+        out.append(Verdict(label, switch_ok, fixed_ok, s, f))
+    return out
+
+
+def chosen_controls(rows: list[Verdict], families: dict = CONTROL_FAMILIES, switches=(100, 200)) -> dict:
+    """{family: (label, meets the fixed tasks)}: among the family's values that meet the fixed-task
+    conditions, the most seeds re-succeeding within WITHIN at the switches together, ties by the
+    fewer mean iterations (summed); if none meets them, the most re-successes alone."""
+    out = {}
+    for family, prefix in families.items():
+        members = [r for r in rows if r.label.startswith(prefix) and all(S in r.switch for S in switches)]
+        if not members:
+            continue
+        ok = [r for r in members if r.fixed_ok]
+        pool = ok or members
+        key = lambda r: (-sum(r.switch[S].within for S in switches), sum(r.switch[S].mean[0] for S in switches))  # noqa: E731
+        best = min(pool, key=key)
+        out[family] = (best.label, bool(ok))
+    return out
+
+
+# ---- the report ---------------------------------------------------------------------------------
+def _ci(m: tuple[float, float], digits: int = 3) -> str:
+    mean, half = m
+    return f"{mean:.{digits}g}" if math.isnan(half) else f"{mean:.{digits}g} ± {half:.2g}"
+
+
+def _yes(ok: bool | None) -> str:
+    return "not run" if ok is None else ("**yes**" if ok else "no")
+
+
+def answer_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=None) -> str:
+    """The table a reader takes in at a glance: per label, the re-success within WITHIN iterations
+    at each late switch, the worst fixed-task sample success and cost ratio, and both verdicts."""
+    tasks = sorted({t for r in rows for t in r.fixed}) if tasks is None else list(tasks)
+    picked = {label: family for family, (label, _) in chosen.items()}
+    head = (["method"] + [f"S = {S}: seeds within {WITHIN} (iterations)" for S in switches]
+            + ["fixed tasks: lowest final sample success", "highest cost (mean iterations to success / reward_em's)",
+               "late switch target", "fixed-task target", "both"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        name = r.label + (f" (the control: {picked[r.label]})" if r.label in picked else "")
+        cells = [name]
+        for S in switches:
+            s = r.switch.get(S)
+            cells.append("-" if s is None else f"{s.within}/{s.n} ({_ci(s.mean)})")
+        f = [r.fixed[t] for t in tasks if t in r.fixed]
+        if f:
+            low = min(range(len(f)), key=lambda i: f[i].success[0])
+            high = max(range(len(f)), key=lambda i: f[i].ratio)
+            low_task = [t for t in tasks if t in r.fixed][low]
+            high_task = [t for t in tasks if t in r.fixed][high]
+            cells += [f"{f[low].success[0]:.0%} ({low_task})", f"{f[high].ratio:.2f} ({high_task})"]
+        else:
+            cells += ["-", "-"]
+        cells += [_yes(r.switch_ok), _yes(r.fixed_ok), "**yes**" if r.front else "no"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def fixed_table(fixed: dict, tasks=None) -> str:
+    """Per label and fixed task: final sample success and iterations until the mean succeeds (mean ± CI)."""
+    tasks = sorted({t for v in fixed.values() for t in v}) if tasks is None else list(tasks)
+    head = ["method"] + [f"{t}: samples' success at the end / mean succeeds after (ratio)" for t in tasks]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label in sorted(fixed):
+        cells = [label]
+        for t in tasks:
+            c = fixed[label].get(t)
+            cells.append("-" if c is None else f"{_ci(c.success, 2)} / {_ci(c.iterations)} ({c.ratio:.2f})")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def conclusion(rows: list[Verdict], chosen: dict) -> str:
+    """One paragraph, from the verdicts alone: which methods reach the target, and what the controls do."""
+    mi = [r for r in rows if r.label.startswith("mi_em") and not r.label.startswith("mi_em_mix-const")]
+    reached = [r.label for r in mi if r.front]
+    controls = [r for r in rows if any(r.label.startswith(p) for p in CONTROL_FAMILIES.values())]
+    controls_reached = [r.label for r in controls if r.front]
+    parts = []
+    if reached and not controls_reached:
+        parts.append(f"**The MI weighting pays**: {', '.join(reached)} reach{'es' if len(reached) == 1 else ''} the target "
+                     "and no control value does.")
+    elif reached:
+        parts.append(f"{', '.join(reached)} reach the target, but so do the controls {', '.join(controls_reached)}: "
+                     "the MI weighting is not what does it.")
+    else:
+        parts.append("**No MI method reaches the target.**")
+    for family, (label, ok) in chosen.items():
+        r = next(x for x in rows if x.label == label)
+        parts.append(f"The control '{family}' compared is {label}" + ("" if ok else " (no value of it meets the fixed-task conditions)")
+                     + f": late switch target {_yes(r.switch_ok).strip('*')}, fixed-task target {_yes(r.fixed_ok).strip('*')}.")
+    return " ".join(parts)
+
+
+def front_plot(rows: list[Verdict], path, switches=(100, 200)) -> None:
+    """Each label as a point: x = its highest fixed-task cost ratio, y = its lowest late-switch
+    re-success share; the target region shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    ax.axvspan(0, COST_RATIO, ymin=0, ymax=1, color="0.93")
+    ax.axhspan(SEEDS_NEEDED / 10, 1.05, color="0.85")
+    for r in rows:
+        if not r.fixed or any(S not in r.switch for S in switches):
+            continue
+        x = max(c.ratio for c in r.fixed.values())
+        y = min(r.switch[S].within / r.switch[S].n for S in switches)
+        low = min(c.success[0] for c in r.fixed.values())
+        ax.scatter([x], [y], s=40 + 160 * low, marker="*" if r.front else "o", zorder=3)
+        ax.annotate(f"{r.label} ({low:.0%})", (x, y), textcoords="offset points", xytext=(5, 4), fontsize=7)
+    ax.set_xlabel("highest cost on the fixed tasks: mean iterations until the mean succeeds / reward_em's")
+    ax.set_ylabel(f"lowest share of seeds re-succeeding within {WITHIN} iterations (S = {', '.join(map(str, switches))})")
+    ax.set_title("the target: the dark band (late switch) left of 1.5 (fixed-task cost); marker size and (%): the lowest "
+                 "final sample success", fontsize=8)
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write(pathlib.Path(path), buf.getvalue())  # a kill leaves the old picture or the new one

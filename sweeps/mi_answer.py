@@ -1,0 +1,67 @@
+"""Does MI weighting pay? The answer table of results/mi_weighting.md's study, from its runs.
+
+    python sweeps/mi_answer.py --switch-root results/mi_switch_runs --fixed-root results/mi_fixed_runs \\
+        --out results/mi_answer --header "..."
+
+Reads the runs with load_runs (switch tasks with S = 100 and 200; the fixed tasks), applies the
+rules written before the runs (mjx_mips/analysis/mi_weighting.py holds them as code) and writes
+<out>.md (the verdict per method, the control each family is compared with, the fixed-task
+table) and <out>.png (every method's late-switch re-success against its fixed-task cost).
+"""
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+
+def main(argv=None) -> int:
+    from mjx_mips.analysis import mi_weighting as mw
+    from mjx_mips.experiment.results import load_runs
+    from mjx_mips.experiment.store import atomic_write
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--switch-root", required=True, help="runs of viapoint_switch100 and viapoint_switch200")
+    p.add_argument("--fixed-root", required=True, help="runs of the fixed tasks")
+    p.add_argument("--reference", default="reward_em")
+    p.add_argument("--out", default="results/mi_answer", help="writes <out>.md and <out>.png")
+    p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
+    a = p.parse_args(argv)
+    roots = {"--switch-root": pathlib.Path(a.switch_root), "--fixed-root": pathlib.Path(a.fixed_root)}
+    for flag, root in roots.items():
+        if not root.is_dir():
+            print(f"error: {flag}={root}: not a folder of runs", file=sys.stderr)
+            return 2
+    switch_df, fixed_df = load_runs(roots["--switch-root"]), load_runs(roots["--fixed-root"])
+    if switch_df.empty or fixed_df.empty:
+        empty = "--switch-root" if switch_df.empty else "--fixed-root"
+        print(f"error: {empty}={roots[empty]}: no runs under it", file=sys.stderr)
+        return 2
+    if a.reference not in set(fixed_df.label):
+        print(f"error: --reference={a.reference!r}: the fixed runs have {', '.join(sorted(set(fixed_df.label)))}", file=sys.stderr)
+        return 2
+    switch = mw.late_switch(switch_df)
+    fixed = mw.fixed_cost(fixed_df, a.reference)
+    rows = mw.verdicts(switch, fixed)
+    chosen = mw.chosen_controls(rows)
+    out = pathlib.Path(a.out)
+    text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
+            f"The rules (results/mi_weighting.md, written before the runs): the target is the mean re-succeeding within "
+            f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at S = 100 and at S = 200, "
+            f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success with the mean succeeding "
+            f"within {mw.COST_RATIO}x {a.reference}'s iterations.\n\n"
+            + mw.conclusion(rows, chosen) + "\n\n" + mw.answer_table(rows, chosen) + "\n\n"
+            "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table(fixed) + "\n")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out.with_suffix(".md"), text.encode())
+    mw.front_plot(rows, out.with_suffix(".png"))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
