@@ -86,9 +86,9 @@ def result(index: int) -> dict:
     return run_case(c["task"], c["batch"], c["method"], c["n_bins"], FIX["horizon"], FIX["iterations"])
 
 
-# The fast tier pins the physics-free cases (every method variant, no simulation to compile); the
-# full tier the viapoint ones too.
-CASES = [pytest.param(i, id=_case_id(c), marks=pytest.mark.slow if c["task"] != "synthetic" else ())
+# The fast tier pins the paper's method and PI2 on the physics-free task; the full tier every case.
+FAST = ("synthetic-mi_em", "synthetic-pi2")
+CASES = [pytest.param(i, id=_case_id(c), marks=() if _case_id(c) in FAST else pytest.mark.slow)
          for i, c in enumerate(FIX["cases"])]
 
 

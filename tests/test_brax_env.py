@@ -53,6 +53,7 @@ def test_reset_and_step_under_jit(name):
     assert not np.allclose(state.obs[: m.nq], task.rest)
 
 
+@pytest.mark.slow  # the fast tier: test_reset_and_step_under_jit[viapoint]
 def test_step_reward_is_the_task_reward_at_a_target_record():
     """At a target record the reward is minus the distance of the simulated end effector."""
     task = get_task("viapoint")

@@ -181,7 +181,8 @@ def test_every_strategy_improves_the_synthetic_task(strategy):
     assert np.all(np.diag(np.asarray(state.promp.Sigma_w)) >= np.asarray(state.floor_var) * (1 - 1e-4))
 
 
-@pytest.mark.parametrize("strategy", fast_first(STRATEGIES))
+@pytest.mark.slow  # the fast tier: test_methods.py and the CLI vmap other methods over seeds
+@pytest.mark.parametrize("strategy", STRATEGIES)
 def test_ask_and_tell_vmapped_over_seeds_match_single_seeds(strategy):
     """Seeds as one program (search.py vmaps ask and tell over S identical initial states): seed 1
     of a pair is seed 1 run alone."""

@@ -73,6 +73,7 @@ def test_bad_options_are_one_line(tmp_path, capsys):
         assert err.strip() == message, err
 
 
+@pytest.mark.slow  # the fast tier: test_rerun_retraces_the_run
 def test_rerun_of_a_seed_run_with_others_vmapped(tmp_path):
     """A run made with n_seeds = 2 is re-run as 2 seeds in one program: bitwise again."""
     from mjx_mips.experiment import cli

@@ -180,6 +180,7 @@ def test_joint_order_is_the_task_s_not_the_model_s():
 
 
 # ---- chunking and jit -------------------------------------------------------------------------
+@pytest.mark.slow  # the fast tier: test_chunking_without_physics
 def test_chunked_rollout_equals_unchunked_under_jit():
     # chunk 3 for K = 8: padded to 9 with copies of the last row, 3 chunks, padding dropped
     chunked = jax.jit(make_rollout(get_task("viapoint"), chunk_size=3), compiler_options=compiler_options())
