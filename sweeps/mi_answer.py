@@ -3,7 +3,8 @@
     python sweeps/mi_answer.py --switch-root results/mi_switch_runs --fixed-root results/mi_fixed_runs \\
         --out results/mi_answer --header "..."
 
-Reads the runs with load_runs (switch tasks with S = 100 and 200; the fixed tasks), applies the
+Reads the runs with load_runs (switch tasks with S = 100 and 200; the fixed tasks; several roots
+each, e.g. earlier runs of the same configurations, which must not overlap), applies the
 rules written before the runs (mjx_mips/analysis/mi_weighting.py holds them as code) and writes
 <out>.md (the verdict per method, the control each family is compared with, the fixed-task
 table) and <out>.png (every method's late-switch re-success against its fixed-task cost).
@@ -21,22 +22,34 @@ def main(argv=None) -> int:
     from mjx_mips.experiment.store import atomic_write
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--switch-root", required=True, help="runs of viapoint_switch100 and viapoint_switch200")
-    p.add_argument("--fixed-root", required=True, help="runs of the fixed tasks")
+    p.add_argument("--switch-root", required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
+    p.add_argument("--fixed-root", required=True, nargs="+", help="runs of the fixed tasks")
     p.add_argument("--reference", default="reward_em")
     p.add_argument("--out", default="results/mi_answer", help="writes <out>.md and <out>.png")
     p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
     a = p.parse_args(argv)
-    roots = {"--switch-root": pathlib.Path(a.switch_root), "--fixed-root": pathlib.Path(a.fixed_root)}
-    for flag, root in roots.items():
-        if not root.is_dir():
-            print(f"error: {flag}={root}: not a folder of runs", file=sys.stderr)
+    import pandas as pd
+
+    frames = {}
+    for flag, roots in (("--switch-root", a.switch_root), ("--fixed-root", a.fixed_root)):
+        dfs = []
+        for root in map(pathlib.Path, roots):
+            if not root.is_dir():
+                print(f"error: {flag}={root}: not a folder of runs", file=sys.stderr)
+                return 2
+            df = load_runs(root)
+            if df.empty:
+                print(f"error: {flag}={root}: no runs under it", file=sys.stderr)
+                return 2
+            dfs.append(df)
+        df = pd.concat(dfs, ignore_index=True)
+        twice = df[df.duplicated(["task", "label", "seed", "iteration"])]
+        if not twice.empty:
+            r = twice.iloc[0]
+            print(f"error: {flag}: {r.task}/{r.label}/seed{r.seed} is in two of the roots {', '.join(roots)}", file=sys.stderr)
             return 2
-    switch_df, fixed_df = load_runs(roots["--switch-root"]), load_runs(roots["--fixed-root"])
-    if switch_df.empty or fixed_df.empty:
-        empty = "--switch-root" if switch_df.empty else "--fixed-root"
-        print(f"error: {empty}={roots[empty]}: no runs under it", file=sys.stderr)
-        return 2
+        frames[flag] = df
+    switch_df, fixed_df = frames["--switch-root"], frames["--fixed-root"]
     if a.reference not in set(fixed_df.label):
         print(f"error: --reference={a.reference!r}: the fixed runs have {', '.join(sorted(set(fixed_df.label)))}", file=sys.stderr)
         return 2

@@ -40,23 +40,25 @@ CONFIGS = {
 PARTS = {
     "switch_late": [("viapoint_switch100", 200, 10), ("viapoint_switch200", 300, 10)],
     "switch_early": [("viapoint_switch", 60, 10), ("viapoint_switch50", 80, 10)],
-    "fixed": [("viapoint,reach7,multi_viapoint,hole_insert", 40, 5)],
+    "fixed": [("viapoint", 40, 5), ("reach7", 40, 5), ("multi_viapoint", 40, 5), ("hole_insert", 40, 5)],
 }
 
 
 def command_lines(part: str, out: str, batch: int, configs: list[str], only: list[str] | None = None,
-                  iterations: int | None = None, seeds: int | None = None) -> list[list[str]]:
+                  iterations: int | None = None, seeds: int | None = None, task: str | None = None) -> list[list[str]]:
     """The sweeps/run.py argument lists of one part (iterations, seeds: instead of the part's, for a
-    quick try)."""
+    quick try; task: that one of the part's tasks alone)."""
     lines = []
-    for task, its, n in PARTS[part]:
+    for tasks, its, n in PARTS[part]:
+        if task is not None and task != tasks:
+            continue
         iterations_, seeds_ = iterations or its, seeds or n
         for group in configs:
             for label, overrides in CONFIGS[group]:
                 if only and not any(label.startswith(o) for o in only):
                     continue
                 switch = part.startswith("switch")
-                line = ["-m", f"task={task}", *overrides, f"label={label}", f"n_seeds={seeds_}", f"batch={batch}",
+                line = ["-m", f"task={tasks}", *overrides, f"label={label}", f"n_seeds={seeds_}", f"batch={batch}",
                         f"iterations={iterations_}", f"out={out}", "progress=false"]
                 lines.append(line + (["keep_checkpoints=true"] if switch else []))
     return lines
@@ -87,6 +89,7 @@ def main(argv=None) -> int:
     p.add_argument("--batch", type=int, default=256)
     p.add_argument("--configs", default="main,controls", help="groups of CONFIGS, comma-separated")
     p.add_argument("--only", default="", help="labels starting with one of these, comma-separated (default: all)")
+    p.add_argument("--task", help="one of the part's tasks alone (e.g. viapoint_switch100)")
     p.add_argument("--iterations", type=int, help="instead of the part's (a quick try, not the study)")
     p.add_argument("--seeds", type=int, help="instead of the part's (a quick try, not the study)")
     p.add_argument("--dry-run", action="store_true", help="print the command lines, run nothing")
@@ -96,7 +99,10 @@ def main(argv=None) -> int:
     if bad:
         print(f"error: --configs={a.configs!r}: choose among {', '.join(CONFIGS)}", file=sys.stderr)
         return 2
-    lines = command_lines(a.part, a.out, a.batch, groups, [o for o in a.only.split(",") if o], a.iterations, a.seeds)
+    if a.task is not None and a.task not in [t for t, _, _ in PARTS[a.part]]:
+        print(f"error: --task={a.task!r}: the part {a.part} has {', '.join(t for t, _, _ in PARTS[a.part])}", file=sys.stderr)
+        return 2
+    lines = command_lines(a.part, a.out, a.batch, groups, [o for o in a.only.split(",") if o], a.iterations, a.seeds, a.task)
     if a.dry_run:
         for line in lines:
             print("python sweeps/run.py " + " ".join(f"'{x}'" if "$" in x else x for x in line))
