@@ -18,7 +18,7 @@ import sys
 
 def main(argv=None) -> int:
     from mjx_mips.analysis import mi_weighting as mw
-    from mjx_mips.experiment.results import load_runs
+    from mjx_mips.experiment.results import load_runs, mean_ci
     from mjx_mips.experiment.store import atomic_write
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -57,6 +57,19 @@ def main(argv=None) -> int:
     fixed = mw.fixed_cost(fixed_df, a.reference)
     rows = mw.verdicts(switch, fixed)
     chosen = mw.chosen_controls(rows)
+    kept = []  # what a self-update keeps of the end point's spread at the switch (blend_step.py's measurement)
+    for root in a.switch_root:
+        for task in sorted(switch_df.task.unique()):
+            for label in sorted(switch_df[switch_df.task == task].label.unique()):
+                if label.startswith(("mi_em_cond", "mi_em_mix")) and (pathlib.Path(root) / task / label).is_dir():
+                    v = mw.switch_self_updates(root, task, label)
+                    if v is not None:
+                        kept.append(f"| {task} | {label} | {mw._ci(mean_ci(v), 4)} | {v.min():.4f} |")
+    kept_md = ("" if not kept else "\n## The update with itself at the switch\n\nThe distribution at the switch (each seed's kept "
+               "checkpoint) updated towards itself with the relevance it remembers: the share of the end point's spread "
+               "kept (root of the trace of the covariance at the last record; mi_em_blend's projection kept 0.977-0.984, "
+               "results/blend_step.md).\n\n| task | method | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|\n"
+               + "\n".join(kept) + "\n")
     out = pathlib.Path(a.out)
     text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
             f"The rules (results/mi_weighting.md, written before the runs): the target is the mean re-succeeding within "
@@ -64,7 +77,8 @@ def main(argv=None) -> int:
             f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success with the mean succeeding "
             f"within {mw.COST_RATIO}x {a.reference}'s iterations.\n\n"
             + mw.conclusion(rows, chosen) + "\n\n" + mw.answer_table(rows, chosen) + "\n\n"
-            "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table(fixed) + "\n")
+            "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table(fixed) + "\n"
+            + kept_md)
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out.with_suffix(".md"), text.encode())
     mw.front_plot(rows, out.with_suffix(".png"))

@@ -258,3 +258,58 @@ def front_plot(rows: list[Verdict], path, switches=(100, 200)) -> None:
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     atomic_write(pathlib.Path(path), buf.getvalue())  # a kill leaves the old picture or the new one
+
+
+# ---- what a self-update keeps ------------------------------------------------------------------
+def end_std(promp) -> float:
+    """The spread of the trajectory distribution at the last record: the root of the trace of its
+    covariance there (Sigma_y left out), in the joints' units."""
+    from mjx_mips.promp import trajectory_covariance
+
+    return float(np.sqrt(np.trace(np.asarray(trajectory_covariance(promp, include_noise=False)[0][-1], np.float64))))
+
+
+def self_update_kept(method, state) -> float:
+    """The share of the end point's spread an update of `method` (mi_em_cond or mi_em_mix) keeps
+    when the fit it moves towards is the current distribution itself (nothing to move towards),
+    with the relevance the state remembers: 1 for an update that keeps what it does not move
+    (blend_step.py's measurement; mi_em_blend's projection kept 0.977-0.984)."""
+    import jax.numpy as jnp
+
+    from mjx_mips import weighting
+    from mjx_mips.promp import keep_conditional, mix_per_weight
+
+    p, memory = state.promp, state.inner
+    e_t = weighting.normalised(memory)
+    if method.name == "mi_em_cond":
+        new = keep_conditional(p, p, e_t >= method.params.threshold, method.params.tol)
+    elif method.name == "mi_em_mix":
+        if method.params.relevance == "constant":
+            e_w = jnp.full(p.mu_w.shape, method.params.e_const, p.mu_w.dtype)
+        else:
+            e_w = weighting.weight_relevance(e_t, p.phi, p.n_dims, method.params.per_weight)
+        new = mix_per_weight(p, p, e_w)
+    else:
+        raise ValueError(f"method {method.name!r}: the self-update is defined for mi_em_cond and mi_em_mix")
+    return end_std(new) / end_std(p)
+
+
+def switch_self_updates(root, task_name: str, label: str) -> np.ndarray | None:
+    """self_update_kept of each seed's distribution at the switch (the run's kept checkpoint
+    it<S>.npz), for the runs <root>/<task>/<label>/seed*. None if a seed kept no such checkpoint."""
+    from mjx_mips.experiment.results import load_run
+    from mjx_mips.experiment.store import KEPT_CHECKPOINTS, kept_checkpoint_name, read_checkpoint, restore_state
+    from mjx_mips.methods import get_method
+
+    root = pathlib.Path(root)
+    S = switch_of(task_name)
+    out = []
+    for folder in sorted((root / task_name / label).glob("seed*")):
+        path = folder / KEPT_CHECKPOINTS / kept_checkpoint_name(S)
+        if not path.exists():
+            return None
+        run = load_run(folder)
+        method = get_method(run.experiment.method)(run.experiment.params, run.experiment.run.batch, run.task.n_weights)
+        state = restore_state(read_checkpoint(path), method.init(run.task.init_promp()), path)
+        out.append(self_update_kept(method, state))
+    return np.asarray(out) if out else None
