@@ -21,7 +21,7 @@ import pathlib
 import sys
 import time
 
-# (label, the method's overrides); a label with ${...} takes its value from a swept setting
+# (label, the method's overrides)
 CONFIGS = {
     "main": [
         ("mi_em_cond", ["method=mi_em_cond"]),
@@ -31,10 +31,8 @@ CONFIGS = {
         ("pi2", ["method=pi2"]),
         ("mi_em_blend", ["method=mi_em_blend"]),
     ],
-    "controls": [
-        ("reward_em-min_std${method.min_std}", ["method=reward_em", "method.min_std=0.03,0.1,0.3"]),
-        ("mi_em_mix-const${method.e_const}", ["method=mi_em_mix", "method.relevance=constant", "method.e_const=0.25,0.5,0.75"]),
-    ],
+    "controls": [(f"reward_em-min_std{v}", ["method=reward_em", f"method.min_std={v}"]) for v in (0.03, 0.1, 0.3)]
+    + [(f"mi_em_mix-const{v}", ["method=mi_em_mix", "method.relevance=constant", f"method.e_const={v}"]) for v in (0.25, 0.5, 0.75)],
 }
 # (task, iterations, seeds) per part
 PARTS = {
@@ -55,7 +53,7 @@ def command_lines(part: str, out: str, batch: int, configs: list[str], only: lis
         iterations_, seeds_ = iterations or its, seeds or n
         for group in configs:
             for label, overrides in CONFIGS[group]:
-                if only and not any(label.startswith(o) for o in only):
+                if only and label not in only:
                     continue
                 switch = part.startswith("switch")
                 line = ["-m", f"task={tasks}", *overrides, f"label={label}", f"n_seeds={seeds_}", f"batch={batch}",
@@ -88,7 +86,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, help="the runs' out= root")
     p.add_argument("--batch", type=int, default=256)
     p.add_argument("--configs", default="main,controls", help="groups of CONFIGS, comma-separated")
-    p.add_argument("--only", default="", help="labels starting with one of these, comma-separated (default: all)")
+    p.add_argument("--only", default="", help="these labels alone, comma-separated (default: all)")
     p.add_argument("--task", help="one of the part's tasks alone (e.g. viapoint_switch100)")
     p.add_argument("--iterations", type=int, help="instead of the part's (a quick try, not the study)")
     p.add_argument("--seeds", type=int, help="instead of the part's (a quick try, not the study)")
