@@ -57,8 +57,8 @@ def main(argv=None) -> int:
     after = task.at_iteration(switch) if switch is not None else task
     threshold = getattr(info.experiment.params, "threshold", None)
     title = (f"{info.experiment.run.task}, {info.experiment.method}, seed {info.experiment.run.seed}, K = {info.experiment.run.batch}: "
-             f"e_t after each update" + (f" (the goal counts from iteration {switch}, dashed)" if switch is not None else "")
-             + (f"; white: e_t = {threshold}" if threshold is not None else ""))
+             "e_t after each update\n" + (f"the goal counts from iteration {switch} (dashed); " if switch is not None else "")
+             + (f"white: e_t = {threshold} (the relevant timesteps' edge)" if threshold is not None else ""))
     heat_map(its, e, a.out, title, switch, getattr(after, "target_indices", ()), threshold)
     print(f"wrote {a.out} ({len(its)} iterations of {run})")
     if made:

@@ -65,7 +65,7 @@ def test_verdicts_and_the_control_chosen_follow_the_written_rules():
         "reward_em-min_std0.03": (ten(2), [8] * 5, [1.0] * 5),
         "mi_em_mix-const0.5": (ten(10), [13] * 5, [1.0] * 5),         # 13/8 > 1.5: fixed no
     })
-    rows = {r.label: r for r in mw.verdicts(switch, fixed)}
+    rows = {r.label: r for r in mw.verdicts(switch, fixed, tasks=("viapoint", "reach7"))}
     assert rows["mi_em_cond"].front and rows["mi_em_cond"].switch_ok and rows["mi_em_cond"].fixed_ok
     assert rows["reward_em-min_std0.3"].switch_ok and not rows["reward_em-min_std0.3"].fixed_ok
     assert not rows["reward_em"].switch_ok and rows["reward_em"].fixed_ok
@@ -84,5 +84,5 @@ def test_verdicts_and_the_control_chosen_follow_the_written_rules():
 def test_a_label_without_a_switch_run_is_not_judged_on_it():
     switch, fixed = _study({"reward_em": ([5] * 10, [8] * 5, [1.0] * 5)})
     del switch["reward_em"][200]
-    (r,) = mw.verdicts(switch, fixed)
+    (r,) = mw.verdicts(switch, fixed, tasks=("viapoint", "reach7"))
     assert r.switch_ok is None and r.fixed_ok and not r.front

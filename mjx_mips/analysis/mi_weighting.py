@@ -27,6 +27,7 @@ WITHIN = 15  # iterations after the switch
 SEEDS_NEEDED = 9  # of 10
 SAMPLE_SUCCESS = 0.90
 COST_RATIO = 1.5
+FIXED_TASKS = ("viapoint", "reach7", "multi_viapoint", "hole_insert")
 CONTROL_FAMILIES = {"reward_em with an exploration floor": "reward_em-min_std", "the mixing without MI": "mi_em_mix-const"}
 
 
@@ -122,11 +123,12 @@ def fixed_cost(df, reference: str = "reward_em") -> dict:
     return out
 
 
-def verdicts(switch: dict, fixed: dict, switches=(100, 200), tasks=None) -> list[Verdict]:
-    """One Verdict per label seen in either: the target of results/mi_weighting.md, part by part."""
-    tasks = sorted({t for v in fixed.values() for t in v}) if tasks is None else list(tasks)
+def verdicts(switch: dict, fixed: dict, switches=(100, 200), tasks=FIXED_TASKS) -> list[Verdict]:
+    """One Verdict per label with a late-switch run: the target of results/mi_weighting.md, part
+    by part (None where a part was not run)."""
+    tasks = list(tasks)
     out = []
-    for label in sorted(set(switch) | set(fixed)):
+    for label in sorted(switch):
         s, f = switch.get(label, {}), fixed.get(label, {})
         switch_ok = None if any(S not in s for S in switches) else all(
             s[S].within >= SEEDS_NEEDED * s[S].n / 10 for S in switches)

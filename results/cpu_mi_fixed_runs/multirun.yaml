@@ -82,7 +82,7 @@ hydra:
     hydra:
     - hydra.mode=MULTIRUN
     task:
-    - task=viapoint
+    - task=reach7
     - method=mi_em_cond
     - label=mi_em_cond
     - n_seeds=5
@@ -93,7 +93,7 @@ hydra:
   job:
     name: cli
     chdir: false
-    override_dirname: batch=256,iterations=40,label=mi_em_cond,method=mi_em_cond,n_seeds=5,out=results/cpu_mi_fixed_runs,progress=false,task=viapoint
+    override_dirname: batch=256,iterations=40,label=mi_em_cond,method=mi_em_cond,n_seeds=5,out=results/cpu_mi_fixed_runs,progress=false,task=reach7
     id: ???
     num: ???
     config_name: config
@@ -131,7 +131,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-task: viapoint
+task: reach7
 seed: 0
 n_seeds: 5
 batch: 256
