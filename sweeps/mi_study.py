@@ -43,9 +43,11 @@ PARTS = {
 
 
 def command_lines(part: str, out: str, batch: int, configs: list[str], only: list[str] | None = None,
-                  iterations: int | None = None, seeds: int | None = None, task: str | None = None) -> list[list[str]]:
+                  iterations: int | None = None, seeds: int | None = None, task: str | None = None,
+                  apart: bool = False) -> list[list[str]]:
     """The sweeps/run.py argument lists of one part (iterations, seeds: instead of the part's, for a
-    quick try; task: that one of the part's tasks alone)."""
+    quick try; task: that one of the part's tasks alone; apart: each seed a program of its own,
+    seed=0,...,S-1 n_seeds=1, instead of the S seeds as one program)."""
     lines = []
     for tasks, its, n in PARTS[part]:
         if task is not None and task != tasks:
@@ -56,7 +58,8 @@ def command_lines(part: str, out: str, batch: int, configs: list[str], only: lis
                 if only and label not in only:
                     continue
                 switch = part.startswith("switch")
-                line = ["-m", f"task={tasks}", *overrides, f"label={label}", f"n_seeds={seeds_}", f"batch={batch}",
+                seeding = [f"seed={','.join(map(str, range(seeds_)))}", "n_seeds=1"] if apart else [f"n_seeds={seeds_}"]
+                line = ["-m", f"task={tasks}", *overrides, f"label={label}", *seeding, f"batch={batch}",
                         f"iterations={iterations_}", f"out={out}", "progress=false"]
                 lines.append(line + (["keep_checkpoints=true"] if switch else []))
     return lines
@@ -90,6 +93,8 @@ def main(argv=None) -> int:
     p.add_argument("--task", help="one of the part's tasks alone (e.g. viapoint_switch100)")
     p.add_argument("--iterations", type=int, help="instead of the part's (a quick try, not the study)")
     p.add_argument("--seeds", type=int, help="instead of the part's (a quick try, not the study)")
+    p.add_argument("--seeds-apart", action="store_true", help="each seed a program of its own (n_seeds=1): on jaxlib "
+                   "0.10's CPU, mi_em_cond's vmapped update deadlocked (docs/method.md)")
     p.add_argument("--dry-run", action="store_true", help="print the command lines, run nothing")
     a = p.parse_args(argv)
     groups = [g for g in a.configs.split(",") if g]
@@ -100,7 +105,7 @@ def main(argv=None) -> int:
     if a.task is not None and a.task not in [t for t, _, _ in PARTS[a.part]]:
         print(f"error: --task={a.task!r}: the part {a.part} has {', '.join(t for t, _, _ in PARTS[a.part])}", file=sys.stderr)
         return 2
-    lines = command_lines(a.part, a.out, a.batch, groups, [o for o in a.only.split(",") if o], a.iterations, a.seeds, a.task)
+    lines = command_lines(a.part, a.out, a.batch, groups, [o for o in a.only.split(",") if o], a.iterations, a.seeds, a.task, a.seeds_apart)
     if a.dry_run:
         for line in lines:
             print("python sweeps/run.py " + " ".join(f"'{x}'" if "$" in x else x for x in line))
