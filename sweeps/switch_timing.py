@@ -326,18 +326,30 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="results/switch_timing", help="writes <out>.md and <out>.png")
     p.add_argument("--reference", default="reward_em")
     p.add_argument("--header", default="", help="text put above the tables (command, machine, date)")
+    p.add_argument("--also", nargs="*", default=[], help="further roots of switch runs (a task's label in one root only)")
     a = p.parse_args(argv)
-    root, ckpts, out = pathlib.Path(a.root), pathlib.Path(a.checkpoints), pathlib.Path(a.out)
-    df = switch_runs(root)
-    if df.empty:
-        print(f"error: no runs of a switch task under {root}", file=sys.stderr)
-        return 2
+    ckpts, out = pathlib.Path(a.checkpoints), pathlib.Path(a.out)
+    import pandas as pd
+
+    frames, where = [], {}
+    for root in map(pathlib.Path, [a.root, *a.also]):
+        one = switch_runs(root)
+        if one.empty:
+            print(f"error: no runs of a switch task under {root}", file=sys.stderr)
+            return 2
+        for key in one.groupby(["task", "label"]).groups:
+            if key in where:
+                print(f"error: {key[0]}/{key[1]} is under both {where[key]} and {root}", file=sys.stderr)
+                return 2
+            where[key] = root
+        frames.append(one)
+    df = pd.concat(frames, ignore_index=True)
     if a.reference not in set(df.label):
         print(f"error: --reference={a.reference!r}: the runs have {', '.join(sorted(set(df.label)))}", file=sys.stderr)
         return 2
     endpoints = {}
     for (task, label), g in df.groupby(["task", "label"]):
-        ep = endpoint_stats(root, ckpts, task, label, g)
+        ep = endpoint_stats(where[(task, label)], ckpts, task, label, g)
         if ep is None:
             print(f"note: {task}/{label}: no checkpoints at the switch (kept in its run folders or under {ckpts}); its end points are left out", file=sys.stderr)
         else:
