@@ -32,8 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_mips import promp as pm
-from mjx_mips.methods import get_method
-from mjx_mips.methods.base import Batch
+from mjx_mips.methods import SearchState, get_method
+from mjx_mips.methods.base import Batch, floor_variance
 from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_keys, make_search, seed_keys
 from mjx_mips.task import record_at
@@ -47,9 +47,6 @@ METHODS = (
     ("MI, weighted E-step", "mi_em", {"estep": "weighted"}),
     ("MI blend", "mi_em_blend", {}),
     ("MI tempered", "mi_em_tempered", {}),
-    ("MI conditional (Jeffrey)", "mi_em_cond", {}),
-    ("MI per-weight mix", "mi_em_mix", {}),
-    ("MI per-weight mix, max", "mi_em_mix", {"per_weight": "max"}),
 )
 # (label, method, its settings, MI settings): how the variants read e_t
 CHOICES = (
@@ -95,7 +92,7 @@ def one_shot(K: int, seed: int, epsilon: float, em_iters: int, mi: MISettings) -
     for label, name, kw in METHODS:
         cls = get_method(name)
         method = cls(cls.Params(epsilon=epsilon, em_iters=em_iters, min_std=0.0, **kw), K, ml.mu_w.shape[0])
-        state, info = jax.jit(method.tell)(method.init(ml), batch)  # min_std = 0: no floor
+        state, info = jax.jit(method.tell)(SearchState(ml, floor_variance(ml, 0.0)), batch)
         fits[label] = state.promp
     from mjx_mips.methods._relevance import relevance
 
@@ -147,8 +144,7 @@ def plot(shot: dict, loops: dict, path: pathlib.Path, t_via: int) -> None:
     ax[0].plot(z[t_via], synthetic.VIA, "o", color="red", ms=7)
     ax[0].set_title(f"data ({Y.shape[0]} trajectories) and their ML ProMP, mean ± std")
     styles = {"reference [6] (REPS d_k)": ("tab:green", "-"), "reference [6], r = d": ("tab:blue", "--"),
-              "MI, as printed": ("k", ":"), "MI blend": ("tab:red", "-"), "MI tempered": ("tab:purple", "-."),
-              "MI conditional (Jeffrey)": ("tab:orange", "-")}
+              "MI, as printed": ("k", ":"), "MI blend": ("tab:red", "-"), "MI tempered": ("tab:purple", "-.")}
     for label, (color, ls) in styles.items():
         p = shot["fits"][label]
         m, s = np.asarray(pm.mean_trajectory(p)[0][:, 0]), std_profile(p)[0]
