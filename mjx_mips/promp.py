@@ -307,7 +307,6 @@ def keep_conditional(old: ProMP, new: ProMP, relevant: Array, tol: float = 0.01)
     S_old, S_new = _rotate(old.Sigma_w, V, D), _rotate(new.Sigma_w, V, D)
     # S_old,aa^-1 inside an SPD matrix of full size: A S A + B is block-diag(S_aa, I) in (a, b) order.
     S_ab = k[:, None] * S_old * (1.0 - k)[None, :]  # A S_old B
-    eye = jnp.eye(k.shape[0], dtype=k.dtype)
     H = (k[:, None] * jnp.linalg.solve(k[:, None] * S_old * k[None, :] + jnp.diag(1.0 - k), S_ab)).T  # B S A S_aa^-1
     mean = k * m_new + (1.0 - k) * m_old + H @ (m_new - m_old)
     L = jnp.diag(k) + H

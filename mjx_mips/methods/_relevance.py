@@ -6,8 +6,9 @@ import dataclasses
 from jax import Array
 
 from mjx_mips import weighting
-from mjx_mips.methods._em import EMParams
-from mjx_mips.methods.base import Batch
+from mjx_mips.methods._em import EMMethod, EMParams
+from mjx_mips.methods.base import Batch, SearchState
+from mjx_mips.promp import ProMP
 from mjx_mips.validation import boolean, choice, setting
 
 RELEVANCES = ("mi", "eta")
@@ -66,3 +67,19 @@ def remembered_relevance(params: RememberedParams, memory: Array, batch: Batch) 
     score = relevance_score(params, batch)
     memory = jnp.maximum(memory, score) if params.memory == "max" else score
     return memory, weighting.normalised(memory)
+
+
+class RememberingEM(EMMethod):
+    """Base of the methods that move the reference's EM fit of the batch (delta_kt = d_k) into the
+    current distribution by a remembered relevance (mi_em_cond, mi_em_mix): SearchState.inner is
+    the running maximum of the score s_t [T], zeros at the start. Subclasses define `update`."""
+
+    def init(self, promp: ProMP) -> SearchState:
+        import jax.numpy as jnp
+
+        state = super().init(promp)
+        return state._replace(inner=jnp.zeros(promp.n_steps, promp.mu_w.dtype))
+
+    def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
+        """The reference's: the fit the current distribution moves towards."""
+        return weighting.reward_weighted_delta(d, batch.Y.shape[1]), {}

@@ -23,11 +23,9 @@ from typing import ClassVar
 import jax.numpy as jnp
 from jax import Array
 
-from mjx_mips import weighting
-from mjx_mips.methods._em import EMMethod
-from mjx_mips.methods._relevance import RememberedParams, relevance_metrics, remembered_relevance
+from mjx_mips.methods._relevance import RememberedParams, RememberingEM, relevance_metrics, remembered_relevance
 from mjx_mips.methods.base import Batch, SearchState, apply_floor
-from mjx_mips.promp import ProMP, keep_conditional
+from mjx_mips.promp import keep_conditional
 from mjx_mips.validation import fraction, number, setting
 
 
@@ -39,17 +37,9 @@ class CondParams(RememberedParams):
 
 
 @dataclasses.dataclass(frozen=True)
-class MIEMCond(EMMethod):
+class MIEMCond(RememberingEM):
     name: ClassVar[str] = "mi_em_cond"
     Params: ClassVar[type] = CondParams
-
-    def init(self, promp: ProMP) -> SearchState:
-        state = super().init(promp)
-        return state._replace(inner=jnp.zeros(promp.n_steps, promp.mu_w.dtype))
-
-    def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
-        """The reference's (the fit whose relevant marginal is taken)."""
-        return weighting.reward_weighted_delta(d, batch.Y.shape[1]), {}
 
     def update(self, state: SearchState, batch: Batch, d: Array) -> tuple[SearchState, dict]:
         fit, _ = super().update(state, batch, d)

@@ -31,10 +31,9 @@ import jax.numpy as jnp
 from jax import Array
 
 from mjx_mips import weighting
-from mjx_mips.methods._em import EMMethod
-from mjx_mips.methods._relevance import RememberedParams, relevance_metrics, remembered_relevance
+from mjx_mips.methods._relevance import RememberedParams, RememberingEM, relevance_metrics, remembered_relevance
 from mjx_mips.methods.base import Batch, SearchState, apply_floor
-from mjx_mips.promp import ProMP, mix_per_weight
+from mjx_mips.promp import mix_per_weight
 from mjx_mips.validation import choice, fraction, setting
 
 SOURCES = ("mi", "eta", "constant")
@@ -51,17 +50,9 @@ class MixParams(RememberedParams):
 
 
 @dataclasses.dataclass(frozen=True)
-class MIEMMix(EMMethod):
+class MIEMMix(RememberingEM):
     name: ClassVar[str] = "mi_em_mix"
     Params: ClassVar[type] = MixParams
-
-    def init(self, promp: ProMP) -> SearchState:
-        state = super().init(promp)
-        return state._replace(inner=jnp.zeros(promp.n_steps, promp.mu_w.dtype))
-
-    def delta(self, batch: Batch, d: Array) -> tuple[Array, dict]:
-        """The reference's (the fit the weights move towards)."""
-        return weighting.reward_weighted_delta(d, batch.Y.shape[1]), {}
 
     def timestep_relevance(self, memory: Array, batch: Batch) -> tuple[Array, Array]:
         """(the new memory [T], e_t [T]) from the old memory and this batch."""
