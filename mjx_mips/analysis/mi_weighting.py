@@ -306,7 +306,7 @@ def switch_self_updates(root, task_name: str, label: str) -> np.ndarray | None:
     root = pathlib.Path(root)
     S = switch_of(task_name)
     out = []
-    for folder in sorted((root / task_name / label).glob("seed*")):
+    for folder in sorted(f for f in (root / task_name / label).glob("seed*") if f.is_dir() and f.name[4:].isdigit()):
         path = folder / KEPT_CHECKPOINTS / kept_checkpoint_name(S)
         if not path.exists():
             return None
