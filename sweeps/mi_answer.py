@@ -18,7 +18,7 @@ import sys
 
 def main(argv=None) -> int:
     from mjx_mips.analysis import mi_weighting as mw
-    from mjx_mips.experiment.results import load_runs, mean_ci
+    from mjx_mips.experiment.results import finished_only, load_runs, mean_ci
     from mjx_mips.experiment.store import atomic_write
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -42,7 +42,7 @@ def main(argv=None) -> int:
                 print(f"error: {flag}={root}: no runs under it", file=sys.stderr)
                 return 2
             dfs.append(df)
-        df = pd.concat(dfs, ignore_index=True)
+        df = finished_only(pd.concat(dfs, ignore_index=True))
         twice = df[df.duplicated(["task", "label", "seed", "iteration"])]
         if not twice.empty:
             r = twice.iloc[0]

@@ -37,7 +37,7 @@ import sys
 
 import numpy as np
 
-from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
+from mjx_mips.experiment.results import finished_only, iterations_to, load_runs, mean_ci
 
 MEAN_SUCCESS = ("mean_traj_success", 1.0)
 SAMPLE_SUCCESS = ("success_rate", 0.5)
@@ -343,7 +343,7 @@ def main(argv=None) -> int:
                 return 2
             where[key] = root
         frames.append(one)
-    df = pd.concat(frames, ignore_index=True)
+    df = finished_only(pd.concat(frames, ignore_index=True))  # a run still being written does not count
     if a.reference not in set(df.label):
         print(f"error: --reference={a.reference!r}: the runs have {', '.join(sorted(set(df.label)))}", file=sys.stderr)
         return 2

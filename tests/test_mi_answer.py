@@ -86,3 +86,11 @@ def test_a_label_without_a_switch_run_is_not_judged_on_it():
     del switch["reward_em"][200]
     (r,) = mw.verdicts(switch, fixed, tasks=("viapoint", "reach7"))
     assert r.switch_ok is None and r.fixed_ok and not r.front
+
+
+def test_runs_still_being_written_are_left_out():
+    from mjx_mips.experiment.results import finished_only
+
+    rows = [{"task": "t", "label": "a", "seed": s, "iteration": i, "iterations": 5} for s, n in ((0, 5), (1, 3)) for i in range(n)]
+    kept = finished_only(pd.DataFrame(rows))
+    assert sorted(set(kept.seed)) == [0] and len(kept) == 5

@@ -185,6 +185,15 @@ def load_runs(root, strict: bool = False) -> "pandas.DataFrame":
     return df[first + [c for c in df.columns if c not in first]]
 
 
+def finished_only(df) -> "pandas.DataFrame":
+    """The rows of the runs that ran all their iterations (a run still being written, or one
+    stopped early, left out: its last rows would count as the end). -> df's rows of those runs."""
+    if df.empty:
+        return df
+    last = df.groupby(["task", "label", "seed"]).iteration.transform("max")
+    return df[last + 1 == df.iterations]
+
+
 def mean_ci(values) -> tuple[float, float]:
     """Mean and half-width of the 95% Student-t confidence interval. n = 1 gives a NaN width."""
     from scipy import stats  # its t quantiles are exact
