@@ -8,6 +8,9 @@
 #   bash sweeps/gpu_session.sh all "ARGS" ...      # bench (BENCH_SECONDS), then the sweep in the time left
 #   bash sweeps/gpu_session.sh speed               # sweeps/bench.py alone (BENCH_ARGS), into $OUT/bench
 #   bash sweeps/gpu_session.sh tests               # the CPU test suite under this host's JAX
+#   bash sweeps/gpu_session.sh suite               # the GPU-platform test, then the CPU suite (TIER=fast|full) with
+#                                                  # its 15 slowest tests, into $OUT/tests_<tier>.log
+#   bash sweeps/gpu_session.sh install             # the wheels alone (before a mode started in the background)
 #   bash sweeps/gpu_session.sh study NAME "ARGS" ...   # one `python sweeps/mi_study.py ARGS --out $RUNS/NAME` per
 #                                                  # argument, packed into $OUT/NAME.tgz (resuming .gpu_runs/NAME.tgz)
 # WITH_TESTS=1 also runs the CPU test suite in the background of a sweep (the host's spare cores).
@@ -41,6 +44,16 @@ speed() {
 tests() {
   JAX_PLATFORMS=cpu timeout "${TEST_SECONDS:-540}" python3 -m pytest -q -p no:cacheprovider tests > "$OUT/tests_cpu.log" 2>&1
   echo "tests exit $?" >> "$OUT/tests_cpu.log"
+}
+
+suite() {
+  JAX_PLATFORMS=cuda python3 -m pytest -q -p no:cacheprovider tests/test_backend.py > "$OUT/tests_gpu_platform.log" 2>&1
+  echo "exit $?" >> "$OUT/tests_gpu_platform.log"
+  local tier=${TIER:-fast} flags=""
+  [ "$tier" = full ] && flags="--full"
+  JAX_PLATFORMS=cpu timeout "${TEST_SECONDS:-540}" python3 -m pytest -q -p no:cacheprovider tests $flags \
+    --durations=15 ${TEST_ARGS:-} > "$OUT/tests_$tier.log" 2>&1
+  echo "exit $?" >> "$OUT/tests_$tier.log"
 }
 
 sweep() {
@@ -79,5 +92,7 @@ case "$what" in
   speed) speed ;;
   tests) tests; cat "$OUT/tests_cpu.log" ;;
   study) study "$@" ;;
-  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | study NAME ARGS..." >&2; exit 2 ;;
+  suite) suite ;;
+  install) ;;
+  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | study NAME ARGS..." >&2; exit 2 ;;
 esac
