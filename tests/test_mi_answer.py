@@ -88,6 +88,18 @@ def test_a_label_without_a_switch_run_is_not_judged_on_it():
     assert r.switch_ok is None and r.fixed_ok and not r.front
 
 
+def test_every_control_value_is_judged_and_one_failing_part_is_a_no():
+    switch, fixed = _study({"reward_em": ([5] * 10, [8] * 5, [1.0] * 5),
+                            "reward_em-min_std0.3": ([5] * 10, [8] * 5, [0.5] * 5)})
+    del switch["reward_em-min_std0.3"]  # a value screened out on a fixed task, never run on the switch
+    del fixed["reward_em"]["reach7"]
+    rows = {r.label: r for r in mw.verdicts(switch, fixed, tasks=("viapoint", "reach7"))}
+    assert rows["reward_em-min_std0.3"].switch_ok is None and rows["reward_em-min_std0.3"].fixed_ok is False
+    assert rows["reward_em"].fixed_ok is None  # what was run passes, reach7 was not run
+    table = mw.answer_table(list(rows.values()), {})
+    assert "| reward_em-min_std0.3 | - | - | 50% (" in table
+
+
 def test_runs_still_being_written_are_left_out():
     from mjx_mips.experiment.results import finished_only
 

@@ -123,17 +123,28 @@ def fixed_cost(df, reference: str = "reward_em") -> dict:
     return out
 
 
-def verdicts(switch: dict, fixed: dict, switches=(100, 200), tasks=FIXED_TASKS) -> list[Verdict]:
-    """One Verdict per label with a late-switch run: the target of results/mi_weighting.md, part
-    by part (None where a part was not run)."""
+def _all_known(oks: list[bool], complete: bool) -> bool | None:
+    """False as soon as one part fails; True only if every part was run and passes; else None."""
+    if not all(oks):
+        return False
+    return True if complete else None
+
+
+def verdicts(switch: dict, fixed: dict, switches=(100, 200), tasks=FIXED_TASKS,
+             families: dict = CONTROL_FAMILIES) -> list[Verdict]:
+    """One Verdict per label with a late-switch run, and per value of a control family with any
+    run (the rules show every value): the target of results/mi_weighting.md, part by part. A part
+    is no as soon as one of its runs fails it, None ("not run") where what was run passes but
+    some of it was not run."""
     tasks = list(tasks)
+    labels = set(switch) | {label for label in fixed if label.startswith(tuple(families.values()))}
     out = []
-    for label in sorted(switch):
+    for label in sorted(labels):
         s, f = switch.get(label, {}), fixed.get(label, {})
-        switch_ok = None if any(S not in s for S in switches) else all(
-            s[S].within >= SEEDS_NEEDED * s[S].n / 10 for S in switches)
-        fixed_ok = None if any(t not in f for t in tasks) else all(
-            f[t].success[0] >= SAMPLE_SUCCESS and f[t].ratio <= COST_RATIO for t in tasks)
+        switch_ok = _all_known([s[S].within >= SEEDS_NEEDED * s[S].n / 10 for S in switches if S in s],
+                               all(S in s for S in switches))
+        fixed_ok = _all_known([f[t].success[0] >= SAMPLE_SUCCESS and f[t].ratio <= COST_RATIO for t in tasks if t in f],
+                              all(t in f for t in tasks))
         out.append(Verdict(label, switch_ok, fixed_ok, s, f))
     return out
 
@@ -299,9 +310,12 @@ def self_update_kept(method, state) -> float:
 def switch_self_updates(root, task_name: str, label: str) -> np.ndarray | None:
     """self_update_kept of each seed's distribution at the switch (the run's kept checkpoint
     it<S>.npz), for the runs <root>/<task>/<label>/seed*. None if a seed kept no such checkpoint."""
-    from mjx_mips.experiment.results import load_run
+    import yaml
+
+    from mjx_mips.experiment.config import experiment_from_saved
     from mjx_mips.experiment.store import KEPT_CHECKPOINTS, kept_checkpoint_name, read_checkpoint, restore_state
     from mjx_mips.methods import get_method
+    from mjx_mips.tasks import get_task
 
     root = pathlib.Path(root)
     S = switch_of(task_name)
@@ -310,8 +324,9 @@ def switch_self_updates(root, task_name: str, label: str) -> np.ndarray | None:
         path = folder / KEPT_CHECKPOINTS / kept_checkpoint_name(S)
         if not path.exists():
             return None
-        run = load_run(folder)
-        method = get_method(run.experiment.method)(run.experiment.params, run.experiment.run.batch, run.task.n_weights)
-        state = restore_state(read_checkpoint(path), method.init(run.task.init_promp()), path)
+        exp = experiment_from_saved(yaml.safe_load((folder / "config.yaml").read_text()))  # its final checkpoint may be dropped
+        task = get_task(exp.run.task)
+        method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
+        state = restore_state(read_checkpoint(path), method.init(task.init_promp()), path)
         out.append(self_update_kept(method, state))
     return np.asarray(out) if out else None
