@@ -63,9 +63,15 @@ def open_run(folder, physics: bool = False):
         raise Refused(str(e).splitlines()[0], DAMAGED) from None
     except (RunError, ConfigError) as e:
         raise Refused(str(e).splitlines()[0]) from None
-    if physics and run.task.load_model() is None:
-        raise Refused(f"{folder}: task {run.task.name!r} has no physics model")
+    if physics:
+        require_physics(run, folder)
     return run
+
+
+def require_physics(run, folder) -> None:
+    """Refuse a run whose task has no physics model (this imports mujoco). Raises Refused."""
+    if run.task.load_model() is None:
+        raise Refused(f"{folder}: task {run.task.name!r} has no physics model")
 
 
 def run_name(run) -> str:

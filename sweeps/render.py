@@ -8,8 +8,11 @@ start of the search and at its end (the run's checkpoint), or every N iterations
 Each frame draws the mean trajectory's arm (opaque) and `--samples` sampled ones (translucent),
 simulated with the search's own MJX rollout, the targets as red spheres and the mean's end-effector
 path so far. The GIF shows the start distribution, then the final one; the filmstrip has both
-as rows of `--frames` stills. Rendering is MuJoCo's offscreen `mujoco.Renderer`: set MUJOCO_GL to
-egl on a GPU machine; without a display this script defaults it to osmesa (Debian: libosmesa6).
+as rows of `--frames` stills. Rendering is MuJoCo's offscreen `mujoco.Renderer`, on the OpenGL
+backend mjx_mips.gl finds (MUJOCO_GL if set, else a display's, else EGL, then OSMesa; none: exit
+status 7 and one line naming what to install). With --out the files are named
+<task>-<label>-seed<k>.*, so runs rendered into one folder keep theirs; every file is renamed
+into place whole once all are made.
 
 --mp4 also writes <stem>.mp4 (H.264, yuv420p, at the control rate / --every) through
 imageio-ffmpeg (`pip install -e ".[video]"`), whose wheel carries its own ffmpeg binary, so no
@@ -28,13 +31,19 @@ re-running the iterations (about as long as the run took).
 """
 from __future__ import annotations
 
+import io
 import os
 import pathlib
 import sys
 
 import numpy as np
 
-from mjx_mips.sweeps._runargs import CANNOT_WRITE, Parser, Refused, fail, non_negative, open_run, positive, run_name
+from mjx_mips import gl
+from mjx_mips.sweeps._runargs import (CANNOT_WRITE, Parser, Refused, fail, non_negative, open_run, positive, require_physics,
+                                      run_name)
+
+MAX_SIZE = 4096  # pixels per side: MuJoCo's offscreen buffer is sized to the frame, up to what GL drivers commonly allow
+NO_GL = 7  # exit status: no OpenGL backend works here (the line names what to install)
 
 
 def rerun(run, iterations: list[int]):
@@ -122,6 +131,7 @@ def render_frames(task, qs: np.ndarray, every: int = 2, size=(360, 480)) -> list
     import mujoco
 
     m = task.load_model()
+    m.vis.global_.offheight, m.vis.global_.offwidth = max(m.vis.global_.offheight, size[0]), max(m.vis.global_.offwidth, size[1])
     m.vis.headlight.ambient[:] = 0.45
     m.vis.headlight.diffuse[:] = 0.55
     data = [mujoco.MjData(m) for _ in qs]
@@ -166,11 +176,45 @@ def filmstrip(rows: list[list[np.ndarray]], n: int) -> np.ndarray:
     return np.concatenate([np.concatenate(p, axis=1) for p in picked], axis=0)
 
 
-def save_gif(frames: list[np.ndarray], path: pathlib.Path, ms: int) -> None:
+def gif_bytes(frames: list[np.ndarray], ms: int) -> bytes:
+    """An endless GIF of frames [H, W, 3] uint8, ms per frame."""
     from PIL import Image
 
+    buf = io.BytesIO()
     images = [Image.fromarray(f) for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=ms, loop=0)
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=ms, loop=0)
+    return buf.getvalue()
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(image).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def write_outputs(out: pathlib.Path, stem: str, frames, strip: np.ndarray, ms: int, mp4_fps: float | None) -> None:
+    """<stem>.gif, <stem>.png and (mp4_fps given) <stem>.mp4 in out, each renamed into place whole
+    once all are made: a failure or a kill leaves the previous outputs, never a partial one, and
+    the temporary files of a killed earlier call are removed first. Raises OSError."""
+    from mjx_mips.experiment.store import atomic_write
+
+    for old in out.glob(f".{stem}.*.tmp*"):
+        old.unlink(missing_ok=True)
+    gif, png = gif_bytes(frames, ms), png_bytes(strip)
+    video = out / f".{stem}.mp4.tmp{os.getpid()}"
+    try:
+        if mp4_fps is not None:
+            save_mp4(frames, video, mp4_fps)
+            with open(video, "rb") as f:
+                os.fsync(f.fileno())
+        atomic_write(out / f"{stem}.gif", gif)
+        atomic_write(out / f"{stem}.png", png)
+        if mp4_fps is not None:
+            os.replace(video, out / f"{stem}.mp4")
+    finally:
+        video.unlink(missing_ok=True)
 
 
 def checkpoints(last: int, step: int | None) -> list[int]:
@@ -198,11 +242,15 @@ def main(argv=None) -> int:
                 import imageio_ffmpeg  # noqa: F401
             except ImportError:
                 raise Refused("--mp4 needs imageio-ffmpeg: pip install -e '.[video]' (or pip install imageio-ffmpeg)") from None
-        run = open_run(a.run, physics=True)
+        if max(a.size) > MAX_SIZE:
+            raise Refused(f"argument --size: need H and W <= {MAX_SIZE} (got {a.size[0]} {a.size[1]})")
+        run = open_run(a.run)  # imports no mujoco: its GL backend is still open
+        gl.choose()  # before mujoco is imported (MuJoCo reads MUJOCO_GL then)
+        require_physics(run, a.run)
+    except gl.NoGL as e:
+        return fail(Refused(str(e), NO_GL))
     except Refused as e:
         return fail(e)
-    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-        os.environ["MUJOCO_GL"] = "osmesa"
     folder, task = pathlib.Path(a.run), run.task
     wanted = checkpoints(run.iteration, a.iterations)
     if a.iterations is None:
@@ -215,16 +263,12 @@ def main(argv=None) -> int:
               f"mean-trajectory rewards {'equal' if same_rewards else 'differ from'} metrics.jsonl's", file=sys.stderr)
     rows = [render_frames(task.at_iteration(i), trajectories(task, promps[i], a.samples), a.every, tuple(a.size)) for i in wanted]
     out = pathlib.Path(a.out) if a.out else folder
-    stem = f"{task.name}-{folder.parent.name}" if a.out else "render"
+    stem = run_name(run).replace("/", "-") if a.out else "render"  # <task>-<label>-seed<k>: one name per run
     frames = [f for row in rows for f in row]
     try:
         out.mkdir(parents=True, exist_ok=True)
-        save_gif(frames, out / f"{stem}.gif", ms=int(1000 * task.control_dt * a.every))
-        if a.mp4:
-            save_mp4(frames, out / f"{stem}.mp4", fps=1.0 / (task.control_dt * a.every))
-        from PIL import Image
-
-        Image.fromarray(filmstrip(rows, a.frames)).save(out / f"{stem}.png")
+        write_outputs(out, stem, frames, filmstrip(rows, a.frames), ms=int(1000 * task.control_dt * a.every),
+                      mp4_fps=1.0 / (task.control_dt * a.every) if a.mp4 else None)
     except OSError as e:
         print(f"error: cannot write into {out}: {e.strerror or e}", file=sys.stderr)
         return CANNOT_WRITE
@@ -234,4 +278,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # the outputs are renamed into place whole, so none is half-written
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -1,5 +1,10 @@
-"""sweeps/render.py without a GL context: the filmstrip layout, the camera choice, bad input.
-(The rendering itself needs OpenGL; results/render/ holds what it made.)"""
+"""sweeps/render.py: the filmstrip layout, the camera choice, bad input, the choice of the OpenGL
+backend, whole outputs, and (where a GL backend exists, as Mesa's EGL on a stock Debian image) one
+real frame against a stored picture."""
+import pathlib
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -85,3 +90,96 @@ def test_rerun_of_a_seed_run_with_others_vmapped(tmp_path):
     assert run.summary["n_seeds_together"] == 2
     _, diff, same = render.rerun(run, [3])
     assert diff == 0.0 and same
+
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def test_the_gl_backend_is_the_first_that_opens_a_context():
+    from mjx_mips import gl
+
+    tried = []
+
+    def fake(works):
+        def try_backend(b):
+            tried.append(b)
+            return None if b in works else f"{b} is missing"
+        return try_backend
+
+    env = {}  # no display, no MUJOCO_GL: EGL first (a stock Debian image has it), then OSMesa
+    if "mujoco" in sys.modules:  # the choice is fixed once mujoco is imported: test the order alone
+        assert gl.candidates(env) == ("egl", "osmesa")
+        assert gl.candidates({"DISPLAY": ":0"}) == ("glfw", "egl", "osmesa")
+        assert gl.candidates({"MUJOCO_GL": "OSMesa "}) == ("osmesa",)
+        return
+    assert gl.choose(env, fake({"osmesa"})) == "osmesa" and env["MUJOCO_GL"] == "osmesa" and tried == ["egl", "osmesa"]
+
+
+def test_no_gl_backend_is_one_line_naming_each_failure_and_what_to_install(monkeypatch):
+    from mjx_mips import gl
+
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)  # choose() tries only before mujoco is imported
+    with pytest.raises(gl.NoGL) as e:
+        gl.choose({}, lambda b: f"lib{b} not found")
+    text = str(e.value)
+    assert "\n" not in text and "egl: libegl not found; osmesa: libosmesa not found" in text and "apt install libegl1" in text
+    with pytest.raises(gl.NoGL, match=r"\(osmesa: no\)"):  # a backend the user set is the only one tried
+        gl.choose({"MUJOCO_GL": "osmesa"}, lambda b: "no")
+
+
+def test_outputs_are_renamed_into_place_whole(tmp_path, monkeypatch):
+    """A failure while making the mp4 leaves the previous GIF and PNG as they were; leftovers of a
+    killed earlier call are removed; a success replaces all three."""
+    frames = [np.full((8, 10, 3), c, np.uint8) for c in (0, 120, 240)]
+    render.write_outputs(tmp_path, "a", frames, frames[0], ms=40, mp4_fps=None)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert sorted(before) == ["a.gif", "a.png"]
+    (tmp_path / ".a.gif.tmp123").write_bytes(b"left by a kill")
+
+    def broken(frames, path, fps):
+        path.write_bytes(b"half an mp4")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(render, "save_mp4", broken)
+    with pytest.raises(OSError):
+        render.write_outputs(tmp_path, "a", frames[::-1], frames[2], ms=40, mp4_fps=25.0)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # nothing half-made, leftovers gone
+    from PIL import Image
+
+    render.write_outputs(tmp_path, "a", frames[::-1], frames[2], ms=40, mp4_fps=None)
+    assert np.asarray(Image.open(tmp_path / "a.png"))[0, 0, 0] == 240
+
+
+def test_a_size_beyond_the_limit_is_one_line(tmp_path, capsys):
+    assert render.main([str(tmp_path), "--size", "5000", "100"]) == 2
+    assert capsys.readouterr().err.strip() == f"error: argument --size: need H and W <= {render.MAX_SIZE} (got 5000 100)"
+
+
+@pytest.mark.slow  # a process of its own (MuJoCo reads MUJOCO_GL when imported)
+def test_a_frame_really_renders_and_matches_the_stored_picture(tmp_path):
+    """tests/_render_frame.py renders viapoint's arm at fixed joint angles (no multisampling, no
+    shadows) on the backend mjx_mips.gl chooses; skipped where none works. The bound: OpenGL leaves
+    a pixel open only where its centre lies on an edge (the coverage rule's ties; an edge moved
+    by rounding moves one pixel) and to the rounding of 8-bit colour (1 level per operation: 3
+    allowed); so every pixel of the stored picture farther than one pixel from an edge (its 3 x 3
+    neighbourhood within 8 levels) must match within 3 levels. 144 of the arm's pixels are such,
+    so a missing or moved arm fails."""
+    out = tmp_path / "frame.npy"
+    r = subprocess.run([sys.executable, str(HERE / "_render_frame.py"), str(out)], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode == 77:
+        pytest.skip(r.stderr.strip())
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    got = np.load(out).astype(int)
+    want = np.asarray(Image.open(HERE / "data" / "render-viapoint.png")).astype(int)
+    assert got.shape == want.shape
+    H, W = want.shape[:2]
+    pad = np.pad(want, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    windows = np.stack([pad[i:i + H, j:j + W] for i in range(3) for j in range(3)])
+    flat = (windows.max(0) - windows.min(0)).max(-1) <= 8
+    arm = want.mean(-1) < 160
+    assert (arm & flat).sum() > 100  # the comparison covers the arm itself, not only the background
+    worst = np.abs(got - want).max(-1)[flat]
+    assert worst.max() <= 3, f"{(worst > 3).sum()} pixels away from edges differ by up to {worst.max()} levels"
