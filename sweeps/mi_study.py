@@ -33,6 +33,9 @@ CONFIGS = {
     ],
     "controls": [(f"reward_em-min_std{v}", ["method=reward_em", f"method.min_std={v}"]) for v in (0.03, 0.1, 0.3)]
     + [(f"mi_em_mix-const{v}", ["method=mi_em_mix", "method.relevance=constant", f"method.e_const={v}"]) for v in (0.25, 0.5, 0.75)],
+    # the threshold chosen after the study (results/mi_weighting.md, "The confirmation"): run on
+    # fresh seeds (--first-seed 100) before it counts
+    "confirm": [("mi_em_cond-threshold0.25", ["method=mi_em_cond", "method.threshold=0.25"])],
 }
 # (task, iterations, seeds) per part
 PARTS = {
@@ -44,10 +47,11 @@ PARTS = {
 
 def command_lines(part: str, out: str, batch: int, configs: list[str], only: list[str] | None = None,
                   iterations: int | None = None, seeds: int | None = None, task: str | None = None,
-                  apart: bool = False) -> list[list[str]]:
+                  apart: bool = False, first_seed: int = 0) -> list[list[str]]:
     """The sweeps/run.py argument lists of one part (iterations, seeds: instead of the part's, for a
     quick try; task: that one of the part's tasks alone; apart: each seed a program of its own,
-    seed=0,...,S-1 n_seeds=1, instead of the S seeds as one program)."""
+    seed=0,...,S-1 n_seeds=1, instead of the S seeds as one program; first_seed: seeds
+    first_seed .. first_seed + S - 1 instead of 0 .. S - 1, fresh ones for a confirmation)."""
     lines = []
     for tasks, its, n in PARTS[part]:
         if task is not None and task != tasks:
@@ -58,7 +62,9 @@ def command_lines(part: str, out: str, batch: int, configs: list[str], only: lis
                 if only and label not in only:
                     continue
                 switch = part.startswith("switch")
-                seeding = [f"seed={','.join(map(str, range(seeds_)))}", "n_seeds=1"] if apart else [f"n_seeds={seeds_}"]
+                seeds_here = range(first_seed, first_seed + seeds_)
+                seeding = ([f"seed={','.join(map(str, seeds_here))}", "n_seeds=1"] if apart
+                           else [f"seed={first_seed}", f"n_seeds={seeds_}"])
                 line = ["-m", f"task={tasks}", *overrides, f"label={label}", *seeding, f"batch={batch}",
                         f"iterations={iterations_}", f"out={out}", "progress=false"]
                 lines.append(line + (["keep_checkpoints=true"] if switch else []))
@@ -95,6 +101,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, help="instead of the part's (a quick try, not the study)")
     p.add_argument("--seeds-apart", action="store_true", help="each seed a program of its own (n_seeds=1): on jaxlib "
                    "0.10's CPU, mi_em_cond's vmapped update deadlocked (docs/method.md)")
+    p.add_argument("--first-seed", type=int, default=0, help="seeds from this one on (fresh seeds for a confirmation)")
     p.add_argument("--dry-run", action="store_true", help="print the command lines, run nothing")
     a = p.parse_args(argv)
     groups = [g for g in a.configs.split(",") if g]
@@ -102,10 +109,14 @@ def main(argv=None) -> int:
     if bad:
         print(f"error: --configs={a.configs!r}: choose among {', '.join(CONFIGS)}", file=sys.stderr)
         return 2
+    if a.first_seed < 0:
+        print(f"error: --first-seed={a.first_seed}: need a seed >= 0", file=sys.stderr)
+        return 2
     if a.task is not None and a.task not in [t for t, _, _ in PARTS[a.part]]:
         print(f"error: --task={a.task!r}: the part {a.part} has {', '.join(t for t, _, _ in PARTS[a.part])}", file=sys.stderr)
         return 2
-    lines = command_lines(a.part, a.out, a.batch, groups, [o for o in a.only.split(",") if o], a.iterations, a.seeds, a.task, a.seeds_apart)
+    lines = command_lines(a.part, a.out, a.batch, groups, [o for o in a.only.split(",") if o], a.iterations, a.seeds, a.task, a.seeds_apart,
+                          a.first_seed)
     if a.dry_run:
         for line in lines:
             print("python sweeps/run.py " + " ".join(f"'{x}'" if "$" in x else x for x in line))
