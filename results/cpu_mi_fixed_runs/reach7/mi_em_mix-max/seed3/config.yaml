@@ -1,0 +1,32 @@
+task: reach7
+seed: 3
+n_seeds: 1
+batch: 256
+iterations: 40
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_mi_fixed_runs
+label: mi_em_mix-max
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: false
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em_mix
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+  relevance: mi
+  debias: true
+  memory: max
+  e_const: 0.5
+  per_weight: max
+run_id: 41123e5989fd40feb331246b31ff3121
