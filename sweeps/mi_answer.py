@@ -16,6 +16,12 @@ import pathlib
 import sys
 
 
+# the methods first, then each control family by value
+GLANCE_ORDER = ["mi_em_cond", "mi_em_cond-threshold0.25", "mi_em_mix-max", "mi_em_mix", "reward_em", "reward_em-min_std0.03",
+                "reward_em-min_std0.1", "reward_em-min_std0.3", "mi_em_mix-const0.75", "mi_em_mix-const0.5",
+                "mi_em_mix-const0.25", "pi2", "mi_em_blend"]
+
+
 def main(argv=None) -> int:
     from mjx_mips.analysis import mi_weighting as mw
     from mjx_mips.experiment.results import finished_only, load_runs, mean_ci
@@ -78,6 +84,8 @@ def main(argv=None) -> int:
             f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success with the mean succeeding "
             f"within {mw.COST_RATIO}x {a.reference}'s iterations.\n\n"
             + mw.conclusion(rows, chosen) + "\n\n" + mw.answer_table(rows, chosen) + "\n\n"
+            "## At a glance (results/README.md's table; bold: what fails the target)\n\n"
+            + mw.glance_table(rows, chosen, order=GLANCE_ORDER) + "\n\n"
             "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n"
             + kept_md)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -79,6 +79,13 @@ def test_verdicts_and_the_control_chosen_follow_the_written_rules():
     assert text.startswith("**The MI weighting pays**: mi_em_cond reaches the target and no control value does.")
     table = mw.answer_table(list(rows.values()), chosen)
     assert "| mi_em_cond | 9/10 (" in table and table.count("\n") == 2 + len(rows) - 1
+    glance = mw.glance_table(list(rows.values()), chosen, tasks=("viapoint", "reach7"), order=["mi_em_cond", "reward_em"])
+    lines = glance.splitlines()
+    assert lines[2].startswith("| mi_em_cond | 9/10 (") and lines[2].endswith("| **yes** |")
+    assert lines[3].startswith("| reward_em | **1/10** (") and "| no: the switch |" in lines[3]
+    # 13 iterations against the reference's 8 is 1.62x: in bold, and so is the fixed-task verdict
+    assert "100% / 13 (**1.62x**)" in glance and "| no: the fixed tasks |" in glance
+    assert "reward_em-min_std0.1 (reward_em with an exploration floor: the control compared)" in glance
 
 
 def test_a_label_without_a_switch_run_is_not_judged_on_it():

@@ -205,6 +205,37 @@ def answer_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=N
     return "\n".join(lines)
 
 
+def glance_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=FIXED_TASKS, order=None) -> str:
+    """results/README.md's table: per label, seeds re-succeeding within WITHIN (mean iterations)
+    at each switch, then per fixed task the samples' final success / the mean's iterations to
+    success (ratio to the reference), a failing number in bold, and the verdict in words.
+    order: labels first, in this order (the rest after, sorted)."""
+    picked = {label: family for family, (label, _) in chosen.items()}
+    ranked = sorted(rows, key=lambda r: (order.index(r.label) if order and r.label in order else len(order or ()), r.label))
+    head = (["method"] + [f"switch at {S}: seeds within {WITHIN} (iterations)" for S in switches]
+            + [f"{t}: samples' success / mean succeeds after" for t in tasks] + ["target"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in ranked:
+        cells = [r.label + (f" ({picked[r.label]}: the control compared)" if r.label in picked else "")]
+        for S in switches:
+            x = r.switch.get(S)
+            cells.append("-" if x is None else (f"{x.within}/{x.n}" if x.within >= SEEDS_NEEDED * x.n / 10 else f"**{x.within}/{x.n}**")
+                         + f" ({_ci(x.mean, 3)})")
+        for t in tasks:
+            c = r.fixed.get(t)
+            if c is None:
+                cells.append("-")
+                continue
+            succ = f"{c.success[0]:.0%}" if c.success[0] >= SAMPLE_SUCCESS else f"**{c.success[0]:.0%}**"
+            its = f"{c.iterations[0]:.3g}" + (f" ({c.ratio:.2f}x)" if c.ratio <= COST_RATIO else f" (**{c.ratio:.2f}x**)")
+            cells.append(f"{succ} / {its}")
+        failed = [w for w, ok in (("the switch", r.switch_ok), ("the fixed tasks", r.fixed_ok)) if ok is False]
+        untested = [w for w, ok in (("the switch", r.switch_ok), ("the fixed tasks", r.fixed_ok)) if ok is None]
+        cells.append("**yes**" if r.front else ("no: " + " and ".join(failed) if failed else "not judged: " + " and ".join(untested) + " not all run"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def fixed_table(fixed: dict, tasks=None) -> str:
     """Per label and fixed task: final sample success and iterations until the mean succeeds (mean ± CI)."""
     tasks = sorted({t for v in fixed.values() for t in v}) if tasks is None else list(tasks)
