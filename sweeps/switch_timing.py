@@ -327,15 +327,19 @@ def main(argv=None) -> int:
     p.add_argument("--reference", default="reward_em")
     p.add_argument("--header", default="", help="text put above the tables (command, machine, date)")
     p.add_argument("--also", nargs="*", default=[], help="further roots of switch runs (a task's label in one root only)")
+    p.add_argument("--tasks", default="", help="these switch tasks alone, comma-separated (default: every one found)")
     a = p.parse_args(argv)
+    only = [t for t in a.tasks.split(",") if t]
     ckpts, out = pathlib.Path(a.checkpoints), pathlib.Path(a.out)
     import pandas as pd
 
     frames, where = [], {}
     for root in map(pathlib.Path, [a.root, *a.also]):
         one = switch_runs(root)
+        if only and not one.empty:
+            one = one[one.task.isin(only)]
         if one.empty:
-            print(f"error: no runs of a switch task under {root}", file=sys.stderr)
+            print(f"error: no runs of a switch task{' among ' + a.tasks if only else ''} under {root}", file=sys.stderr)
             return 2
         for key in one.groupby(["task", "label"]).groups:
             if key in where:
