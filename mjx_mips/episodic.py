@@ -85,8 +85,27 @@ def _evaluator(task: TaskSpec) -> Callable:
     return make_evaluate(task)
 
 
+def check_inputs(task, W) -> None:
+    """What evaluate needs of its inputs, from their types and shapes alone (so also under jit and
+    vmap): a task object, and W [K, M] of real floating numbers with M = task.n_weights. Raises
+    TypeError / ValueError in one line naming the value and what is allowed."""
+    if isinstance(task, str):
+        raise TypeError(f"task={task!r}: evaluate takes a task object, not its name: get_task({task!r}) makes one")
+    if not hasattr(task, "n_weights") or not hasattr(task, "basis"):
+        raise TypeError(f"task of type {type(task).__name__}: need a task object (mjx_mips.tasks.get_task, the TaskSpec protocol)")
+    dtype = getattr(W, "dtype", None)
+    if dtype is None or not jnp.issubdtype(dtype, jnp.floating):
+        raise TypeError(f"W of dtype {dtype}: need real floating weights (float32; complex, integer and object arrays are refused)")
+    if len(W.shape) != 2 or W.shape[1] != task.n_weights:
+        raise ValueError(f"W of shape {tuple(W.shape)}: need [K, M] with M = {task.name}'s n_weights = {task.n_weights}")
+
+
 def evaluate(task: TaskSpec, W: Array, key: Array | None = None) -> tuple[Array, Rollout]:
-    """Episode returns of K weight vectors on `task`. W [K, M], key: a PRNG key (unused by the
-    deterministic tasks here) -> (returns [K], info: the Rollout: rewards [K, T], success [K],
-    target_error [K, J], ee [K, T, 3], q_des / q_joints [K, T, D], finite [K], ...)."""
+    """Episode returns of K weight vectors on `task`. W [K, M] real floating, key: a PRNG key
+    (unused by the deterministic tasks here) -> (returns [K], info: the Rollout: rewards [K, T],
+    success [K], target_error [K, J], ee [K, T, 3], q_des / q_joints [K, T, D], finite [K], ...).
+    Raises TypeError / ValueError (check_inputs) on a task name, complex or integer W, or a
+    shape that is not [K, M]."""
+    W = W if hasattr(W, "dtype") else jnp.asarray(W)  # nested lists as arrays, then checked like them
+    check_inputs(task, W)
     return _evaluator(task)(W, key)

@@ -95,3 +95,22 @@ def test_the_readme_random_search_runs_and_improves(capsys):
     lines = capsys.readouterr().out.strip().splitlines()
     best = [float(line.split()[1]) for line in lines]
     assert len(best) == 4 and all(np.isfinite(best))
+
+
+def test_bad_inputs_are_one_line_errors_naming_the_value():
+    """A task name, complex or integer weights and a wrong width are refused before anything is
+    simulated (complex weights used to run, the imaginary part dropped silently)."""
+    task = get_task("synthetic")
+    M = task.n_weights
+    cases = [
+        (lambda: evaluate("synthetic", jnp.zeros((2, M))), TypeError, r"task='synthetic': evaluate takes a task object, not its name: get_task\('synthetic'\)"),
+        (lambda: evaluate(task, jnp.zeros((2, M), jnp.complex64)), TypeError, r"W of dtype complex64: need real floating weights"),
+        (lambda: evaluate(task, np.zeros((2, M), np.int32)), TypeError, r"W of dtype int32: need real floating weights"),
+        (lambda: evaluate(task, jnp.zeros((2, M + 1))), ValueError, rf"W of shape \(2, {M + 1}\): need \[K, M\] with M = synthetic's n_weights = {M}"),
+        (lambda: evaluate(task, jnp.zeros((M,))), ValueError, r"W of shape"),
+        (lambda: evaluate(task, [[1j] * M]), TypeError, r"W of dtype complex64"),  # a nested list, as an array
+    ]
+    for call, kind, message in cases:
+        with pytest.raises(kind, match=message) as e:
+            call()
+        assert "\n" not in str(e.value)
