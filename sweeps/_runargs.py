@@ -43,6 +43,17 @@ def non_negative(text: str) -> int:
     return n
 
 
+def prng_seed(text: str) -> int:
+    """A seed for jax.random.PRNGKey: 0 <= seed < 2**32 (it keeps 32 bits, so a larger one would
+    draw another seed's samples)."""
+    from mjx_mips.experiment.config import SEED_LIMIT
+
+    n = non_negative(text)
+    if n >= SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"{n} must be < 2**32 = {SEED_LIMIT} (PRNGKey keeps 32 bits: it would repeat seed {n % SEED_LIMIT})")
+    return n
+
+
 def positive(text: str) -> int:
     n = non_negative(text)
     if n < 1:

@@ -33,7 +33,7 @@ import sys
 
 import numpy as np
 
-from mjx_mips.sweeps._runargs import Parser, Refused, fail, non_negative, open_run, run_name
+from mjx_mips.sweeps._runargs import Parser, Refused, fail, non_negative, open_run, prng_seed, run_name
 
 FORMATS = ("npz", "csv")
 
@@ -116,7 +116,7 @@ def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
     p.add_argument("--samples", type=non_negative, default=0, help="weight vectors drawn besides the mean (default 0)")
-    p.add_argument("--seed", type=non_negative, default=0, help="the samples' key: PRNGKey(seed) (default 0)")
+    p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")
     p.add_argument("--format", choices=FORMATS, default="npz", help="npz (named arrays) or csv (a tidy table + .json)")
     p.add_argument("--out", default=None, help="the file to write (default: <run>/export.<format>)")
     try:

@@ -75,6 +75,8 @@ def test_bad_input_is_one_line(run_folder, tmp_path, capsys):
         ([str(empty)], f"error: {empty} has no checkpoint.npz yet"),
         ([str(run_folder), "--samples", "-3"], "error: argument --samples: -3 must be >= 0"),
         ([str(run_folder), "--format", "mat"], "error: argument --format: invalid choice: 'mat' (choose from"),
+        # PRNGKey keeps 32 bits: 2**32 drew seed 0's samples
+        ([str(run_folder), "--seed", str(2**32)], "error: argument --seed: 4294967296 must be < 2**32 = 4294967296 (PRNGKey keeps 32 bits: it would repeat seed 0)"),
     ]:
         assert export.main(argv) == 2, argv
         err = capsys.readouterr().err.strip()
