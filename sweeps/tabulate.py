@@ -20,6 +20,7 @@ import sys
 import numpy as np
 
 from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci, value_at
+from mjx_mips.sweeps._runargs import CANNOT_WRITE
 
 
 def fmt_mean_ci(mean: float, half: float, digits: int = 3) -> str:
@@ -110,8 +111,14 @@ def plot_task(task: str, df, path: pathlib.Path, metrics=("mean_reward", "mean_t
     np.atleast_1d(axes)[0].legend(fontsize=8)
     fig.suptitle(f"{task}: mean and 95% CI over seeds")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    import io
+
+    from mjx_mips.experiment.store import atomic_write
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
+    atomic_write(pathlib.Path(path), buf.getvalue())  # a kill leaves the old picture or the new one
 
 
 def _switch_of(task: str):
@@ -161,7 +168,21 @@ def main(argv=None) -> int:
     at = parse_at(a.at)
     if at is None or not known_metric(df, a.metric):
         return 2
-    out.mkdir(parents=True, exist_ok=True)
+    if not 0.0 < a.threshold <= 1.0:  # NaN fails this too
+        print(f"error: --threshold={a.threshold}: a success rate in (0, 1]", file=sys.stderr)
+        return 2
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        return write_tables(df, out, a, at)
+    except OSError as e:
+        print(f"error: cannot write into --out={out}: {e.strerror or e}", file=sys.stderr)
+        return CANNOT_WRITE
+
+
+def write_tables(df, out: pathlib.Path, a, at) -> int:
+    """Each task's <task>.md and <task>.png in out, each renamed into place whole. Raises OSError."""
+    from mjx_mips.experiment.store import atomic_write
+
     for task, g in sorted(df.groupby("task")):
         table = task_table(g, a.metric, at, threshold=a.threshold)
         switch = _switch_of(task)
@@ -170,11 +191,15 @@ def main(argv=None) -> int:
             extra = (f"\n## After the targets change (iteration {switch})\n\nIterations counted from the first "
                      f"iteration scored with the new targets; 100% means every sample of a batch succeeds.\n\n"
                      + switch_table(g, switch))
-        (out / f"{task}.md").write_text(f"# {task}\n\n{a.header}\n\n{table}{extra}")
+        atomic_write(out / f"{task}.md", f"# {task}\n\n{a.header}\n\n{table}{extra}".encode())
         plot_task(task, g, out / f"{task}.png", switch=switch)
         print(f"## {task}\n{table}{extra}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # every file is renamed into place whole: none is half-written
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

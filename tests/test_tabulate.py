@@ -104,6 +104,31 @@ def test_main_writes_tables_and_plots(tmp_path):
     assert tabulate.main(["--root", str(tmp_path / "empty"), "--out", str(tmp_path / "o2")]) == 2
 
 
+def test_bad_threshold_and_unwritable_out_are_one_line(tmp_path, capsys):
+    import os
+
+    _fixture(tmp_path / "runs")
+    root = ["--root", str(tmp_path / "runs"), "--at", "2"]
+    for value in ("0", "1.5", "-0.2", "nan"):
+        assert tabulate.main(root + ["--out", str(tmp_path / "o"), "--threshold", value]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"error: --threshold={float(value)}: a success rate in (0, 1]") and "\n" not in err
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    assert tabulate.main(root + ["--out", str(a_file)]) == 6
+    assert capsys.readouterr().err.strip().startswith(f"error: cannot write into --out={a_file}: ")
+    if os.geteuid() != 0:  # root writes into read-only folders
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        try:
+            assert tabulate.main(root + ["--out", str(ro)]) == 6
+            assert capsys.readouterr().err.strip().startswith(f"error: cannot write into --out={ro}: Permission denied")
+        finally:
+            ro.chmod(0o700)
+    assert a_file.read_text() == "x"
+
+
 def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
     from mjx_mips.sweeps import compare_k
 
