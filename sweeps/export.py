@@ -14,11 +14,29 @@ t = 0 .. T-1 (time t * control_dt):
     ee_sim [S, T, 3]          the end-effector site (m)
     W [S, M]                  the weight vectors; returns [S], success [S]: the task's score in MJX
 
+and what a replay elsewhere needs besides the task's MJCF (`mjcf`, `mjcf_sha1`: the file under
+tasks/assets/ and the digest of the compiled model), so that no other source has to be read:
+
+    ctrl [S, T, nu]           the position servos' command, as the rollout gave it: ctrl = q_des +
+                              (kv / kp) qd_des with velocity feed-forward (else q_des), per
+                              actuator (`actuators` [nu], in the model's order)
+    kp, kv [nu]               the servos' gains (force = kp (ctrl - q) - kv qd)
+    qpos0 [S, nq]             the initial state: the model's qpos0, the controlled joints at
+                              q_des[:, 0]; velocities zero
+    substeps, physics_dt      physics steps per record, and the MJCF's timestep (s)
+    hold                      the convention, in words: record 0 is the initial state; for t >= 1,
+                              ctrl[:, t] is applied and held for `substeps` mj_step calls, after
+                              which the state is record t (ctrl[:, 0] is never applied)
+
+so that `mj_resetData; qpos = qpos0; for t in 1..T-1: ctrl = ctrl[t], mj_step x substeps`
+reproduces q_sim to float32 rounding (tests/test_export.py does exactly that).
+
 npz: those arrays by name, plus joints [D] (str), time [T] (s), dt (control_dt, s), task, run
 (<task>/<label>/seed<k>), iteration (of the checkpoint), sample_seed, n_samples.
 csv: one tidy table, a row per (sample, t): sample (0 = the mean), t, time, then per joint j
-q_des_<j>, qd_des_<j>, q_sim_<j>, qd_sim_<j>, then ee_x, ee_y, ee_z; the scalars of the npz (and
-joints, returns, success) go into a JSON file beside it (same name, .json).
+q_des_<j>, qd_des_<j>, q_sim_<j>, qd_sim_<j>, then ee_x, ee_y, ee_z, then per actuator a
+ctrl_<a>; the scalars of the npz (and joints, returns, success, actuators, kp, kv, qpos0,
+substeps, physics_dt, hold, mjcf) go into a JSON file beside it (same name, .json).
 
 A task without physics exports q_sim = q_des, qd_sim = qd_des and ee_sim = its first three
 dimensions, as its rollout defines them. Bad input (a folder that is not a run, a run without a
@@ -62,13 +80,40 @@ def mjx_paths(task, W: np.ndarray) -> dict:
     return out
 
 
+HOLD = ("record 0 is the initial state (qpos0, at rest); for t >= 1, ctrl[:, t] is applied and held for "
+        "substeps mj_step calls, after which the state is record t; ctrl[:, 0] is never applied")
+
+
+def servo_law(task, q_des: np.ndarray, qd_des: np.ndarray) -> dict:
+    """What drives the task's servos, for a replay from the export alone: ctrl [S, T, nu] as the
+    rollout computes it (`mjx_mips.rollout.controls`), the actuators' names, kp, kv, qpos0 [S, nq],
+    substeps, physics_dt, hold, mjcf and its digest. Empty for a task without physics."""
+    import mujoco
+
+    from mjx_mips.rollout import check_model, controls, model_fingerprint
+
+    m = task.load_model()
+    if m is None:
+        return {}
+    lay = check_model(task, m)
+    qpos0 = np.tile(np.asarray(m.qpos0, np.float64), (q_des.shape[0], 1))
+    qpos0[:, list(lay.qpos_adr)] = q_des[:, 0]
+    return {
+        "ctrl": np.asarray(controls(q_des, qd_des, lay)),
+        "actuators": np.array([mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(m.nu)]),
+        "kp": np.asarray(m.actuator_gainprm[:, 0], np.float64), "kv": -np.asarray(m.actuator_biasprm[:, 2], np.float64),
+        "qpos0": qpos0, "substeps": int(task.substeps), "physics_dt": float(m.opt.timestep), "hold": HOLD,
+        "mjcf": pathlib.Path(getattr(task, "xml_path", "")).name, "mjcf_sha1": model_fingerprint(m),
+    }
+
+
 def export_arrays(run, n_samples: int, seed: int = 0) -> dict:
     """Everything the export holds (see the module docstring), as named arrays and scalars."""
     task = run.task.at_iteration(run.iteration)  # the targets in effect at the checkpoint
     W = weights(run.promp, n_samples, seed)
     sim = mjx_paths(task, W)
     T = sim["q_des"].shape[1]
-    return {
+    return servo_law(task, sim["q_des"], sim["qd_des"]) | {
         "q_des": sim["q_des"], "qd_des": sim["qd_des"], "q_sim": sim["q_joints"], "qd_sim": sim["qd_joints"],
         "ee_sim": sim["ee"], "W": W, "returns": sim["returns"], "success": sim["success"],
         "joints": np.array(task.joints), "time": np.arange(T) * task.control_dt, "dt": float(task.control_dt),
@@ -92,12 +137,15 @@ def csv_table(arrays: dict):
             cols[f"{field}_{joint}"] = arrays[field][:, :, d].reshape(-1)
     for a, axis in enumerate("xyz"):
         cols[f"ee_{axis}"] = arrays["ee_sim"][:, :, a].reshape(-1)
+    for a, name in enumerate(arrays.get("actuators", ())):
+        cols[f"ctrl_{name}"] = arrays["ctrl"][:, :, a].reshape(-1)
     return pd.DataFrame(cols)
 
 
 def csv_sidecar(arrays: dict) -> dict:
-    keys = ("task", "run", "iteration", "dt", "sample_seed", "n_samples")
-    return {k: arrays[k] for k in keys} | {
+    keys = ("task", "run", "iteration", "dt", "sample_seed", "n_samples", "substeps", "physics_dt", "hold", "mjcf", "mjcf_sha1")
+    listed = {k: np.asarray(arrays[k]).tolist() for k in ("actuators", "kp", "kv", "qpos0") if k in arrays}
+    return {k: arrays[k] for k in keys if k in arrays} | listed | {
         "joints": [str(j) for j in arrays["joints"]],
         "returns": [float(r) for r in arrays["returns"]], "success": [bool(s) for s in arrays["success"]],
         "units": "rad, rad/s, m, s; sample 0 is the mean trajectory, 1..n_samples draws with PRNGKey(sample_seed)",

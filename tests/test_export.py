@@ -56,7 +56,7 @@ def test_csv_is_one_tidy_table_with_its_json(run_folder, npz, tmp_path):
     assert len(df) == (1 + N) * T
     joints = list(npz["joints"])
     assert list(df.columns) == (["sample", "t", "time"] + [f"{f}_{j}" for f in ("q_des", "qd_des", "q_sim", "qd_sim") for j in joints]
-                                + ["ee_x", "ee_y", "ee_z"])
+                                + ["ee_x", "ee_y", "ee_z"] + [f"ctrl_{a}" for a in npz["actuators"]])
     one = df[(df["sample"] == 2) & (df["t"] == 17)].iloc[0]
     assert one["time"] == pytest.approx(17 * float(npz["dt"]))
     assert one[f"q_des_{joints[1]}"] == pytest.approx(float(npz["q_des"][2, 17, 1]), rel=1e-8)
@@ -81,3 +81,66 @@ def test_bad_input_is_one_line(run_folder, tmp_path, capsys):
         assert export.main(argv) == 2, argv
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and err.startswith(message), err
+
+
+def _replay_from_the_file(npz, shift: int = 0) -> np.ndarray:
+    """q of the controlled joints [S, T, D], simulated in MuJoCo C from the export alone and the
+    MJCF it names, by the hold convention it states (shift = 1: each command one record late)."""
+    import pathlib
+
+    import mujoco
+
+    import mjx_mips.tasks
+
+    m = mujoco.MjModel.from_xml_path(str(pathlib.Path(mjx_mips.tasks.__file__).parent / "assets" / str(npz["mjcf"])))
+    d = mujoco.MjData(m)
+    jq = [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, str(j))] for j in npz["joints"]]
+    S, T = npz["ctrl"].shape[:2]
+    out = np.zeros((S, T, len(jq)))
+    for k in range(S):
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = npz["qpos0"][k]
+        out[k, 0] = d.qpos[jq]
+        for t in range(1, T):
+            d.ctrl[:] = npz["ctrl"][k, t - shift]
+            for _ in range(int(npz["substeps"])):
+                mujoco.mj_step(m, d)
+            out[k, t] = d.qpos[jq]
+    return out
+
+
+def test_the_export_alone_replays_in_mujoco_c_to_the_float32_bound(npz):
+    """The servo command, gains, initial state and hold convention the export states are all a
+    replay needs: MuJoCo C (float64) driven from the file reproduces MJX's q_sim within the
+    first-order float32 rounding bound of each sample's path (mjx_mips.analysis.replay_bound,
+    derived term by term there; viapoint has no contacts), and the same replay with each command
+    held one record late leaves the bound by far, so the convention is what is tested."""
+    import mujoco
+
+    from mjx_mips.analysis.replay_bound import rounding_bound
+    from mjx_mips.rollout import model_fingerprint
+
+    task = get_task("viapoint")
+    m = task.load_model()
+    assert str(npz["mjcf"]) == "planar5.xml" and str(npz["mjcf_sha1"]) == model_fingerprint(m)
+    assert [str(a) for a in npz["actuators"]] == [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(m.nu)]
+    np.testing.assert_array_equal(npz["kp"], m.actuator_gainprm[:, 0])
+    np.testing.assert_array_equal(npz["kv"], -m.actuator_biasprm[:, 2])
+    assert int(npz["substeps"]) * float(npz["physics_dt"]) == pytest.approx(float(npz["dt"]))
+    q = _replay_from_the_file(npz)
+    late = _replay_from_the_file(npz, shift=1)
+    for k in range(q.shape[0]):
+        bound = rounding_bound(task, npz["W"][k])["q"]
+        assert np.all(np.isfinite(bound))
+        dev = np.abs(q[k] - npz["q_sim"][k]).max(axis=1)
+        assert np.all(dev <= bound), (k, float((dev / bound).max()))
+        assert np.abs(late[k] - npz["q_sim"][k]).max(axis=1).max() > 10 * bound.max()
+
+
+def test_the_csv_sidecar_states_the_servo_law(run_folder, tmp_path):
+    path = tmp_path / "motion.csv"
+    assert export.main([str(run_folder), "--format", "csv", "--out", str(path)]) == 0
+    side = json.loads(path.with_suffix(".json").read_text())
+    assert side["hold"] == export.HOLD and side["mjcf"] == "planar5.xml" and len(side["kp"]) == len(side["actuators"])
+    df = pd.read_csv(path)
+    assert [c for c in df.columns if c.startswith("ctrl_")] == [f"ctrl_{a}" for a in side["actuators"]]
