@@ -40,8 +40,10 @@ substeps, physics_dt, hold, mjcf) go into a JSON file beside it (same name, .jso
 
 A task without physics exports q_sim = q_des, qd_sim = qd_des and ee_sim = its first three
 dimensions, as its rollout defines them. Bad input (a folder that is not a run, a run without a
-checkpoint, a negative --samples, an unknown --format) is one line on stderr and exit status 2;
-a damaged run folder 5; a file that could not be written 6.
+checkpoint, a negative --samples, an unknown --format, an --out inside a run folder other than
+its export.<format>) is one line on stderr and exit status 2; a damaged run folder 5; a file that could
+not be written 6; Ctrl-C 130. Every file is renamed into place whole, so a kill leaves the
+previous export or the new one.
 """
 from __future__ import annotations
 
@@ -123,7 +125,38 @@ def export_arrays(run, n_samples: int, seed: int = 0) -> dict:
 
 
 def write_npz(arrays: dict, path: pathlib.Path) -> None:
-    np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+    """The arrays as one npz, renamed into place whole (a kill leaves the previous file)."""
+    import io
+
+    from mjx_mips.experiment.store import atomic_write
+
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    atomic_write(path, buf.getvalue())
+
+
+def output_path(out: str | None, run_folder: pathlib.Path, stem: str, fmt: str) -> pathlib.Path:
+    """Where the export goes: --out (the format's suffix added if missing; an existing folder gets
+    <stem>.<fmt> inside it), by default <run>/export.<fmt>. Raises Refused for a path inside a run
+    folder other than its export.<fmt> (and the csv's export.json): the run's own files (its
+    checkpoint, summary, config, metrics, kept checkpoints) are never replaced, nor anything
+    else written among them."""
+    if out is None:
+        path = run_folder / f"export.{fmt}"
+    elif pathlib.Path(out).is_dir():
+        path = pathlib.Path(out) / f"{stem}.{fmt}"
+    else:
+        path = pathlib.Path(out)
+        if path.suffix != f".{fmt}":
+            path = path.with_name(path.name + f".{fmt}")
+    for target in [path] + ([path.with_suffix(".json")] if fmt == "csv" else []):
+        here = target.resolve().parent
+        in_run = (here / "config.yaml").exists() and not target.name.startswith("export.")
+        kept = here.name == "checkpoints" and (here.parent / "config.yaml").exists()
+        if in_run or kept or here.name.endswith((".partial", ".old")):
+            raise Refused(f"--out={out}: {target} is inside a run folder, whose files are the run's; export writes "
+                          f"beside runs (or <run>/export.{fmt}, the default)")
+    return path
 
 
 def csv_table(arrays: dict):
@@ -153,10 +186,12 @@ def csv_sidecar(arrays: dict) -> dict:
 
 
 def write_csv(arrays: dict, path: pathlib.Path) -> pathlib.Path:
-    """path (.csv) and its sidecar (.json). -> the sidecar's path."""
-    csv_table(arrays).to_csv(path, index=False, float_format="%.9g")
+    """path (.csv) and its sidecar (.json), each renamed into place whole. -> the sidecar's path."""
+    from mjx_mips.experiment.store import atomic_write
+
+    atomic_write(path, csv_table(arrays).to_csv(index=False, float_format="%.9g").encode())
     side = path.with_suffix(".json")
-    side.write_text(json.dumps(csv_sidecar(arrays), indent=1) + "\n")
+    atomic_write(side, (json.dumps(csv_sidecar(arrays), indent=1) + "\n").encode())
     return side
 
 
@@ -170,11 +205,9 @@ def main(argv=None) -> int:
     try:
         a = p.parse(argv)
         run = open_run(a.run)
+        path = output_path(a.out, pathlib.Path(a.run), run_name(run).replace("/", "-"), a.format)
     except Refused as e:
         return fail(e)
-    path = pathlib.Path(a.out) if a.out else pathlib.Path(a.run) / f"export.{a.format}"
-    if path.suffix != f".{a.format}":
-        path = path.with_name(path.name + f".{a.format}")
     arrays = export_arrays(run, a.samples, a.seed)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -189,4 +222,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # each file is renamed into place whole: none is half-written
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -83,6 +83,24 @@ def test_bad_input_is_one_line(run_folder, tmp_path, capsys):
         assert len(err.splitlines()) == 1 and err.startswith(message), err
 
 
+def test_an_export_never_replaces_a_run_file(run_folder, tmp_path, capsys):
+    """--out naming the run's checkpoint, its summary through the csv's sidecar, or any other
+    file inside the run folder but its export.<format> is refused in one line and the run is
+    left as it was; an --out that is a folder gets a file named by run inside it."""
+    before = {p.name: p.read_bytes() for p in run_folder.iterdir() if p.is_file()}
+    for argv in ([str(run_folder / "checkpoint")], [str(run_folder / "checkpoint.npz")],
+                 [str(run_folder / "summary"), "--format", "csv"], [str(run_folder / "config.yaml"), "--format", "csv"],
+                 [str(run_folder / "checkpoints" / "it1")]):
+        assert export.main([str(run_folder), "--out", *argv]) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert "is inside a run folder, whose files are the run's; export writes beside runs" in err and "\n" not in err, err
+    assert {p.name: p.read_bytes() for p in run_folder.iterdir() if p.is_file()} == before
+    folder = tmp_path / "exports"
+    folder.mkdir()
+    assert export.main([str(run_folder), "--out", str(folder)]) == 0
+    assert [p.name for p in folder.iterdir()] == ["viapoint-mi_em-seed0.npz"]
+
+
 def _replay_from_the_file(npz, shift: int = 0) -> np.ndarray:
     """q of the controlled joints [S, T, D], simulated in MuJoCo C from the export alone and the
     MJCF it names, by the hold convention it states (shift = 1: each command one record late)."""
