@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mjx_mips.analysis.replay_bound import rounding_bound
-from mjx_mips.sweeps._runargs import Parser, Refused, fail, non_negative, open_run, run_name
+from mjx_mips.sweeps._runargs import Parser, Refused, fail, non_negative, open_run, prng_seed, run_name
 
 
 class Paths(NamedTuple):
@@ -185,7 +185,7 @@ def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="run folders <out>/<task>/<label>/seed<k> with a checkpoint")
     p.add_argument("--samples", type=non_negative, default=0, help="weight vectors drawn besides the mean (default 0)")
-    p.add_argument("--seed", type=non_negative, default=0, help="the samples' key: PRNGKey(seed) (default 0)")
+    p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")
     p.add_argument("--out", default=None, help="also write the table to this Markdown file")
     try:
         a = p.parse(argv)
@@ -220,4 +220,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # the report is renamed into place whole: none is half-written
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -292,6 +292,25 @@ def test_write_failures_are_one_line_and_leave_no_temp_file(tmp_path, monkeypatc
     assert status == 6 and message.startswith("[synthetic/mi_em/seed0] cannot write") and "No space left on device" in message
 
 
+def test_a_temporary_file_left_by_a_killed_write_is_removed_by_the_next(tmp_path):
+    """A process killed between atomic_write's temporary file and its rename leaves
+    .<name>.tmp<pid>; the next write of the same file removes it if that pid is gone, and leaves
+    a live writer's alone."""
+    import subprocess
+    import sys
+
+    from mjx_mips.experiment import store
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_pid = int(dead.stdout)  # exited: no process has this pid now (unless reused, vanishingly unlikely)
+    target = tmp_path / "table.md"
+    stale, live = tmp_path / f".table.md.tmp{dead_pid}", tmp_path / f".table.md.tmp{os.getppid()}"
+    stale.write_bytes(b"half")
+    live.write_bytes(b"being written")
+    store.atomic_write(target, b"whole")
+    assert target.read_bytes() == b"whole" and not stale.exists() and live.exists()
+
+
 def test_device_out_of_memory_and_unexpected_errors_are_one_line():
     from mjx_mips.experiment.cli import failure
 

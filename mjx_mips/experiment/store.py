@@ -42,6 +42,7 @@ as older runs wrote them, still load.
 from __future__ import annotations
 
 import errno
+import glob
 import hashlib
 import io
 import json
@@ -106,8 +107,30 @@ def _why(e: BaseException) -> str:
     return f"is damaged ({type(e).__name__}: {first})" if first else f"is damaged ({type(e).__name__})"
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: pathlib.Path) -> None:
+    """Delete the temporary files atomic_write left beside path when a process was killed before
+    its rename (.<name>.tmp<pid> of a pid no longer alive); a live writer's is left alone."""
+    for old in path.parent.glob(f".{glob.escape(path.name)}.tmp*"):
+        pid = old.name.rsplit(".tmp", 1)[-1]
+        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            old.unlink(missing_ok=True)
+
+
 def atomic_write(path: pathlib.Path, data: bytes) -> None:
-    """Write data to path so that readers see the old or the new file, never a partial one."""
+    """Write data to path so that readers see the old or the new file, never a partial one (a
+    temporary file in the same folder, fsync, rename); what a killed earlier write left is removed."""
+    if path.parent.is_dir():
+        remove_stale_temporaries(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
