@@ -47,6 +47,11 @@ previous export or the new one.
 """
 from __future__ import annotations
 
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
+
 import json
 import pathlib
 import sys
@@ -209,6 +214,7 @@ def main(argv=None) -> int:
     except Refused as e:
         return fail(e)
     arrays = export_arrays(run, a.samples, a.seed)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         extra = write_csv(arrays, path) if a.format == "csv" else (write_npz(arrays, path) or None)
@@ -222,8 +228,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:  # each file is renamed into place whole: none is half-written
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
+    interrupts.run_main(main)  # each file is renamed into place whole

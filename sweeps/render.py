@@ -31,6 +31,11 @@ re-running the iterations (about as long as the run took).
 """
 from __future__ import annotations
 
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
+
 import io
 import os
 import pathlib
@@ -265,6 +270,7 @@ def main(argv=None) -> int:
     out = pathlib.Path(a.out) if a.out else folder
     stem = run_name(run).replace("/", "-") if a.out else "render"  # <task>-<label>-seed<k>: one name per run
     frames = [f for row in rows for f in row]
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_outputs(out, stem, frames, filmstrip(rows, a.frames), ms=int(1000 * task.control_dt * a.every),
@@ -278,8 +284,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:  # the outputs are renamed into place whole, so none is half-written
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
+    interrupts.run_main(main)  # the outputs are renamed into place whole, so none is half-written

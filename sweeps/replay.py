@@ -27,6 +27,11 @@ negative --samples) is one line on stderr and exit status 2; a damaged run folde
 """
 from __future__ import annotations
 
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
+
 import pathlib
 import sys
 from typing import NamedTuple
@@ -194,6 +199,7 @@ def main(argv=None) -> int:
         return fail(e)
     results = [(run, replay(run, a.samples, a.seed)) for run in runs]
     text = table(results, a.samples)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     sys.stdout.write(text)
     if a.out:
         import time
@@ -220,8 +226,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:  # the report is renamed into place whole: none is half-written
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
+    interrupts.run_main(main)  # the report is renamed into place whole

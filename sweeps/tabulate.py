@@ -12,6 +12,11 @@ notebook can use too.
 """
 from __future__ import annotations
 
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
+
 import argparse
 import math
 import pathlib
@@ -171,6 +176,7 @@ def main(argv=None) -> int:
     if not 0.0 < a.threshold <= 1.0:  # NaN fails this too
         print(f"error: --threshold={a.threshold}: a success rate in (0, 1]", file=sys.stderr)
         return 2
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:
         out.mkdir(parents=True, exist_ok=True)
         return write_tables(df, out, a, at)
@@ -198,8 +204,4 @@ def write_tables(df, out: pathlib.Path, a, at) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:  # every file is renamed into place whole: none is half-written
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
+    interrupts.run_main(main)  # every file is renamed into place whole

@@ -170,3 +170,25 @@ def test_a_joblib_parents_signal_or_death_stops_its_workers(tmp_path, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script, sig, delay", [("export", "INT", 0.3), ("export", "TERM", 3.0), ("replay", "TERM", 1.0),
+                                                ("replay", "INT", 5.0)])
+def test_the_user_commands_stop_in_one_line_with_status_130(tmp_path, startup, script, sig, delay):
+    """export and replay (render and tabulate share the same two lines: interrupts.install at
+    their top, interrupts.run_main at their end), a signal during their imports or their MJX
+    work: one line, status 130, and no output file."""
+    from test_replay import fabricate_run
+
+    run = fabricate_run(tmp_path / "runs", "viapoint")
+    out = tmp_path / "out" / ("motion.npz" if script == "export" else "replay.md")
+    proc = subprocess.Popen([sys.executable, str(HERE.parent / "sweeps" / f"{script}.py"), str(run), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=tmp_path)
+    time.sleep(2 * startup + delay)
+    proc.send_signal(getattr(signal, "SIG" + sig))
+    _, err = proc.communicate(timeout=300)
+    if proc.returncode == 0:
+        pytest.skip(f"{script} finished before the signal ({delay} s): nothing to interrupt on this machine")
+    assert proc.returncode == 130 and _lines(err) == ["interrupted"], (proc.returncode, _lines(err))
+    assert not out.exists() and not (out.parent.exists() and any(out.parent.glob(".*.tmp*")))

@@ -97,3 +97,22 @@ def leave(status: int) -> NoReturn:
         except (OSError, ValueError):  # a closed or broken stream: nothing more can reach it
             pass
     os._exit(status)
+
+
+def run_main(main, message: str = "interrupted") -> NoReturn:
+    """sys.exit(main()) for a command that called install() first: a Ctrl-C or SIGTERM at any
+    instant (its imports included: recorded there, noticed here) ends it with `message` on one
+    line and status 130, any error after an interrupt counting as the interrupt."""
+    try:
+        check()
+        status = main()
+        check()
+    except SystemExit:
+        raise
+    except BaseException as e:
+        if not (isinstance(e, KeyboardInterrupt) or interrupted()):
+            raise
+        print(message, file=sys.stderr)
+        leave(130)
+    sys.exit(status)
+
