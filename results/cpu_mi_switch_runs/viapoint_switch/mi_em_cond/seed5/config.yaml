@@ -1,0 +1,32 @@
+task: viapoint_switch
+seed: 5
+n_seeds: 1
+batch: 256
+iterations: 60
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_mi_switch_runs
+label: mi_em_cond
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: true
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em_cond
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+  relevance: mi
+  debias: true
+  memory: max
+  threshold: 0.5
+  tol: 0.01
+run_id: f802b1aef16c4ef6996a97721a1f80f3

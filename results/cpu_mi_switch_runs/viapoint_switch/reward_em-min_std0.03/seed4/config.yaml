@@ -1,0 +1,28 @@
+task: viapoint_switch
+seed: 4
+n_seeds: 1
+batch: 256
+iterations: 60
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_mi_switch_runs
+label: reward_em-min_std0.03
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: true
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: reward_em
+  min_std: 0.03
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+  weights: reps
+run_id: 6e12367e787c4bd1b9d49f46e1eeb7ee
