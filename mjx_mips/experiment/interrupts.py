@@ -115,4 +115,3 @@ def run_main(main, message: str = "interrupted") -> NoReturn:
         print(message, file=sys.stderr)
         leave(130)
     sys.exit(status)
-
