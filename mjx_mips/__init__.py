@@ -4,7 +4,8 @@ Numerics: promp (the ProMP pytree), mi (equal-frequency MI), reps (episodic REPS
 EM, paper and reference variants), oracles (the printed equations in float64). Search: task (what
 the core needs of a task), rollout (MJX engine), methods (one module per policy-search method),
 search (one iteration). Experiments: experiment (settings, run folders, the command line).
-Plumbing: backend (compiler options, quiet MJX import, versions), validation (settings), masking.
+Plumbing: backend (compiler options, quiet MJX import, versions), validation (settings), masking,
+gl (the OpenGL backend MuJoCo's renderer gets).
 docs/architecture.md draws the layers.
 
 Importing the package has no side effects: no environment variable or XLA flag is set.

@@ -29,8 +29,7 @@ class NoGL(RuntimeError):
 def probe(backend: str, timeout: float = 60.0) -> str | None:
     """None if a child Python opens an offscreen context with MUJOCO_GL=backend, else why not
     (the exception's line of its error output)."""
-    env = dict(os.environ, MUJOCO_GL=backend)
-    env.pop("PYOPENGL_PLATFORM", None)  # mujoco.egl / mujoco.osmesa set the one they need
+    env = dict(os.environ, MUJOCO_GL=backend)  # everything else as the command will have it
     try:
         r = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
