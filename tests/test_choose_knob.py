@@ -19,7 +19,7 @@ def _write_run(root, task, label, seed, final_reward):
     rows = [{"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": r, "success_rate": 0.5}
             for i, r in enumerate([-1.0, final_reward])]
     (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    (folder / "config.yaml").write_text(yaml.safe_dump({"task": task, "batch": 8, "method": {"name": "pi2"}}))
+    (folder / "config.yaml").write_text(yaml.safe_dump({"task": task, "seed": seed, "batch": 8, "method": {"name": "pi2"}}))
 
 
 def _half_width(a, b):

@@ -22,7 +22,7 @@ def _write_run(root, task, label, seed, rewards, success):
         for i, (r, s) in enumerate(zip(rewards, success))
     ]
     (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    (folder / "config.yaml").write_text(yaml.safe_dump({"task": task, "batch": 8, "method": {"name": label, "epsilon": 0.5}}))
+    (folder / "config.yaml").write_text(yaml.safe_dump({"task": task, "seed": seed, "batch": 8, "method": {"name": label, "epsilon": 0.5}}))
 
 
 def _fixture(tmp_path):
@@ -41,6 +41,28 @@ def test_load_runs_is_one_row_per_run_and_iteration(tmp_path):
     assert list(df.columns[:5]) == ["task", "label", "seed", "method", "iteration"]
     assert (df["method.epsilon"] == 0.5).all() and (df.batch == 8).all()  # the settings, flattened
     assert df[(df.label == "a") & (df.seed == 2) & (df.iteration == 1)].mean_traj_reward.item() == 3.0
+
+
+def test_a_run_folder_whose_config_is_another_run_is_skipped_by_name(tmp_path):
+    """Identity comes from config.yaml: a seed folder copied to another seed's place (or a task's
+    folder renamed) is not counted as that seed, but named in a warning (strict: Damaged)."""
+    import shutil
+    import warnings
+
+    import pytest
+
+    from mjx_mips.experiment.store import Damaged
+
+    _fixture(tmp_path)
+    shutil.copytree(tmp_path / "toy" / "a" / "seed2", tmp_path / "toy" / "a" / "seed7")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        df = load_runs(tmp_path)
+    assert sorted(df[df.label == "a"].seed.unique()) == [0, 1, 2]
+    (msg,) = [str(x.message) for x in w]
+    assert msg == f"load_runs: skipped {tmp_path / 'toy' / 'a' / 'seed7'}: its config.yaml is the run toy/a/seed2 (its seed not the folder's: copied or renamed)"
+    with pytest.raises(Damaged, match="seed7 is not a loadable run: its config.yaml is the run toy/a/seed2"):
+        load_runs(tmp_path, strict=True)
 
 
 def test_mean_ci_matches_student_t():

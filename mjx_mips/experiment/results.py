@@ -136,6 +136,20 @@ def load_run(folder) -> Run:
     return Run(folder, exp, config, metrics, _read_summary(folder), state.promp, ckpt.iteration, initial, task)
 
 
+def _identity(config: dict, folder: pathlib.Path) -> dict:
+    """{task, label, seed} as the run's config.yaml says (the label: its `label`, else the folder's,
+    which the runner named from the method and its variant); a folder that is not
+    <task>/<label>/seed<k> of its own configuration (copied or renamed into another's place)
+    raises Damaged."""
+    here = {"task": folder.parent.parent.name, "label": folder.parent.name, "seed": folder.name[len("seed"):]}
+    said = {"task": config.get("task"), "label": config.get("label") or here["label"], "seed": config.get("seed", 0)}
+    wrong = [k for k in ("task", "label", "seed") if str(said[k]) != here[k]]
+    if wrong:
+        name = f"{said['task']}/{said['label']}/seed{said['seed']}"
+        raise Damaged(f"its config.yaml is the run {name} (its {' and '.join(wrong)} not the folder's: copied or renamed)")
+    return {"task": said["task"], "label": said["label"], "seed": int(said["seed"])}
+
+
 def _run_frames(root: pathlib.Path, strict: bool):
     """(DataFrame of one run's rows) for every run folder <root>/<task>/<label>/seed<k>."""
     import pandas as pd
@@ -153,6 +167,7 @@ def _run_frames(root: pathlib.Path, strict: bool):
             continue
         try:
             config = _read_config(folder)
+            ident = _identity(config, folder)
             finished = (folder / "summary.json").exists()
             # a finished run's rows are whole: one per iteration, none torn
             rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"), torn_tail_ok=not finished)
@@ -160,11 +175,10 @@ def _run_frames(root: pathlib.Path, strict: bool):
                 raise Damaged(f"{folder / 'metrics.jsonl'} holds {len(rows)} rows for the {config.get('iterations')} "
                               "iterations of a finished run")
         except RunError as e:
-            skip(folder, str(e))
+            skip(folder, str(e).splitlines()[0])
             continue
         if not rows:
             continue
-        ident = {"task": folder.parent.parent.name, "label": folder.parent.name, "seed": int(m.group(1))}
         df = pd.DataFrame(rows)
         for k, v in ({k: v for k, v in _flatten(config).items() if k not in _FOLDER} | ident).items():
             df[k] = v
