@@ -22,7 +22,6 @@ debiasing, n_bins, Miller-Madow).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import pathlib
 import sys
 import time

@@ -378,8 +378,6 @@ class RunFolder:
         off), Damaged when its files contradict each other."""
         from mjx_mips.validation import ConfigError
 
-        from mjx_mips.validation import ConfigError
-
         for p in (self.path, self.old, self.partial):
             if os.path.lexists(p) and not p.is_dir():
                 raise ConfigError("out", self.out, f"{p} is a file (or a broken link) where a run folder goes: move it away")
