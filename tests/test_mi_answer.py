@@ -107,6 +107,18 @@ def test_every_control_value_is_judged_and_one_failing_part_is_a_no():
     assert "| reward_em-min_std0.3 | - | - | 50% (" in table
 
 
+def test_a_family_run_at_one_switch_only_is_compared_there():
+    """Values failing the fixed tasks need not run at both switches: the rule's pick then compares
+    the re-successes at the switch they were run at."""
+    switch, fixed = _study({"reward_em": ([5] * 10, [8] * 5, [1.0] * 5),
+                            "mi_em_mix-const0.5": ([5] * 3 + [None] * 7, [13] * 5, [1.0] * 5),
+                            "mi_em_mix-const0.75": ([5] * 6 + [None] * 4, [13] * 5, [1.0] * 5)})
+    for label in ("mi_em_mix-const0.5", "mi_em_mix-const0.75"):
+        del switch[label][200]
+    rows = mw.verdicts(switch, fixed, tasks=("viapoint", "reach7"))
+    assert mw.chosen_controls(rows)["the mixing without MI"] == ("mi_em_mix-const0.75", False)
+
+
 def test_runs_still_being_written_are_left_out():
     from mjx_mips.experiment.results import finished_only
 

@@ -155,12 +155,15 @@ def chosen_controls(rows: list[Verdict], families: dict = CONTROL_FAMILIES, swit
     fewer mean iterations (summed); if none meets them, the most re-successes alone."""
     out = {}
     for family, prefix in families.items():
-        members = [r for r in rows if r.label.startswith(prefix) and all(S in r.switch for S in switches)]
+        # values run at every switch; failing that (values that fail the fixed tasks need not run
+        # at both), those run at any, compared over the switches each was run at
+        members = ([r for r in rows if r.label.startswith(prefix) and all(S in r.switch for S in switches)]
+                   or [r for r in rows if r.label.startswith(prefix) and r.switch])
         if not members:
             continue
         ok = [r for r in members if r.fixed_ok]
         pool = ok or members
-        key = lambda r: (-sum(r.switch[S].within for S in switches), sum(r.switch[S].mean[0] for S in switches))  # noqa: E731
+        key = lambda r: (-sum(x.within for x in r.switch.values()), sum(x.mean[0] for x in r.switch.values()))  # noqa: E731
         best = min(pool, key=key)
         out[family] = (best.label, bool(ok))
     return out
