@@ -1,0 +1,32 @@
+task: viapoint_switch50
+seed: 4
+n_seeds: 1
+batch: 256
+iterations: 80
+fit_to: desired
+chunk: null
+shard: false
+out: results/cpu_mi_switch_runs
+label: mi_em_mix-const0.75
+overwrite: false
+checkpoint_every: 10
+keep_checkpoints: true
+progress: false
+log: none
+debug: false
+mi:
+  n_bins: auto
+  miller_madow: false
+method:
+  name: mi_em_mix
+  min_std: 0.01
+  epsilon: 0.5
+  estep: trajectory
+  em_iters: 1
+  min_obs_std: 0.001
+  relevance: constant
+  debias: true
+  memory: max
+  e_const: 0.75
+  per_weight: mean
+run_id: 68710363bfc141feb4dbf00036f65da7
