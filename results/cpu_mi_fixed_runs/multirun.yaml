@@ -83,9 +83,9 @@ hydra:
     - hydra.mode=MULTIRUN
     task:
     - task=hole_insert
-    - method=mi_em_cond
-    - label=mi_em_cond
-    - seed=0,1,2,3,4
+    - method=reward_em
+    - label=reward_em
+    - seed=100,101,102,103,104
     - n_seeds=1
     - batch=256
     - iterations=40
@@ -94,7 +94,7 @@ hydra:
   job:
     name: cli
     chdir: false
-    override_dirname: batch=256,iterations=40,label=mi_em_cond,method=mi_em_cond,n_seeds=1,out=results/cpu_mi_fixed_runs,progress=false,seed=0,1,2,3,4,task=hole_insert
+    override_dirname: batch=256,iterations=40,label=reward_em,method=reward_em,n_seeds=1,out=results/cpu_mi_fixed_runs,progress=false,seed=100,101,102,103,104,task=hole_insert
     id: ???
     num: ???
     config_name: config
@@ -121,7 +121,7 @@ hydra:
       provider: schema
     output_dir: ???
     choices:
-      method: mi_em_cond
+      method: reward_em
       hydra/env: default
       hydra/callbacks: null
       hydra/job_logging: none
@@ -141,7 +141,7 @@ fit_to: desired
 chunk: null
 shard: false
 out: results/cpu_mi_fixed_runs
-label: mi_em_cond
+label: reward_em
 overwrite: false
 checkpoint_every: 10
 keep_checkpoints: false
@@ -157,8 +157,4 @@ method:
   estep: trajectory
   em_iters: 1
   min_obs_std: 0.001
-  relevance: mi
-  debias: true
-  memory: max
-  threshold: 0.5
-  tol: 0.01
+  weights: reps

@@ -82,21 +82,22 @@ hydra:
     hydra:
     - hydra.mode=MULTIRUN
     task:
-    - task=viapoint_switch100
+    - task=viapoint_switch50
     - method=mi_em_mix
-    - method.per_weight=max
-    - label=mi_em_mix-max
+    - method.relevance=constant
+    - method.e_const=0.75
+    - label=mi_em_mix-const0.75
     - seed=0,1,2,3,4,5,6,7,8,9
     - n_seeds=1
     - batch=256
-    - iterations=200
+    - iterations=80
     - out=results/cpu_mi_switch_runs
     - progress=false
     - keep_checkpoints=true
   job:
     name: cli
     chdir: false
-    override_dirname: batch=256,iterations=200,keep_checkpoints=true,label=mi_em_mix-max,method.per_weight=max,method=mi_em_mix,n_seeds=1,out=results/cpu_mi_switch_runs,progress=false,seed=0,1,2,3,4,5,6,7,8,9,task=viapoint_switch100
+    override_dirname: batch=256,iterations=80,keep_checkpoints=true,label=mi_em_mix-const0.75,method.e_const=0.75,method.relevance=constant,method=mi_em_mix,n_seeds=1,out=results/cpu_mi_switch_runs,progress=false,seed=0,1,2,3,4,5,6,7,8,9,task=viapoint_switch50
     id: ???
     num: ???
     config_name: config
@@ -134,16 +135,16 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-task: viapoint_switch100
+task: viapoint_switch50
 seed: 0
 n_seeds: 1
 batch: 256
-iterations: 200
+iterations: 80
 fit_to: desired
 chunk: null
 shard: false
 out: results/cpu_mi_switch_runs
-label: mi_em_mix-max
+label: mi_em_mix-const0.75
 overwrite: false
 checkpoint_every: 10
 keep_checkpoints: true
@@ -159,8 +160,8 @@ method:
   estep: trajectory
   em_iters: 1
   min_obs_std: 0.001
-  relevance: mi
+  relevance: constant
   debias: true
   memory: max
-  e_const: 0.5
-  per_weight: max
+  e_const: 0.75
+  per_weight: mean
