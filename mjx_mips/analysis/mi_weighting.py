@@ -286,14 +286,17 @@ def front_plot(rows: list[Verdict], path, switches=(100, 200)) -> None:
     fig, ax = plt.subplots(figsize=(8, 5.5))
     ax.axvspan(0, COST_RATIO, ymin=0, ymax=1, color="0.93")
     ax.axhspan(SEEDS_NEEDED / 10, 1.05, color="0.85")
+    shown = 0
     for r in rows:
         if not r.fixed or any(S not in r.switch for S in switches):
             continue
+        shown += 1
         x = max(c.ratio for c in r.fixed.values())
         y = min(r.switch[S].within / r.switch[S].n for S in switches)
         low = min(c.success[0] for c in r.fixed.values())
         ax.scatter([x], [y], s=40 + 160 * low, marker="*" if r.front else "o", zorder=3)
-        ax.annotate(f"{r.label} ({low:.0%})", (x, y), textcoords="offset points", xytext=(5, 4), fontsize=7)
+        # labels staggered: points of equal cost and share (the reference and its floor) overlap
+        ax.annotate(f"{r.label} ({low:.0%})", (x, y), textcoords="offset points", xytext=(5, 4 + 11 * (shown % 3)), fontsize=7)
     ax.set_xlabel("highest cost on the fixed tasks: mean iterations until the mean succeeds / reward_em's")
     ax.set_ylabel(f"lowest share of seeds re-succeeding within {WITHIN} iterations (S = {', '.join(map(str, switches))})")
     ax.set_title("the target: the dark band (late switch) left of 1.5 (fixed-task cost); marker size and (%): the lowest "
