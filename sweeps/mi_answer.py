@@ -11,6 +11,11 @@ table) and <out>.png (every method's late-switch re-success against its fixed-ta
 """
 from __future__ import annotations
 
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
+
 import argparse
 import pathlib
 import sys
@@ -88,6 +93,7 @@ def main(argv=None) -> int:
             + mw.glance_table(rows, chosen, order=GLANCE_ORDER) + "\n\n"
             "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n"
             + kept_md)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out.with_suffix(".md"), text.encode())
     mw.front_plot(rows, out.with_suffix(".png"))
@@ -96,8 +102,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
+    interrupts.run_main(main)

@@ -30,6 +30,11 @@ Writes <out>.md (tables) and <out>.png (the gain against S, 95% CIs; the end spr
 """
 from __future__ import annotations
 
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
+
 import argparse
 import math
 import pathlib
@@ -38,6 +43,7 @@ import sys
 import numpy as np
 
 from mjx_mips.experiment.results import finished_only, iterations_to, load_runs, mean_ci
+from mjx_mips.experiment.store import atomic_savefig, atomic_write
 
 MEAN_SUCCESS = ("mean_traj_success", 1.0)
 SAMPLE_SUCCESS = ("success_rate", 0.5)
@@ -316,7 +322,7 @@ def plot(data: dict, reference: str, path: pathlib.Path) -> None:
     ax.legend(fontsize=8)
     fig.suptitle("viapoint_switch: gain over the reference against the switch time (mean, 95% CI over seeds)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_savefig(fig, path)  # a kill leaves the old picture or the new one
     plt.close(fig)
 
 
@@ -365,11 +371,12 @@ def main(argv=None) -> int:
             "faster), ± the 95% Welch CI; a seed that never re-succeeded counts as the horizon + 1 (a lower bound: "
             "such gains are marked censored). Iterations are counted from the first batch scored with the goal "
             "(1 = that batch already succeeds); rollouts = iterations x K.\n\n" + md)
-    out.with_suffix(".md").write_text(text)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    atomic_write(out.with_suffix(".md"), text.encode())
     plot(data, a.reference, out.with_suffix(".png"))
     print(text)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)

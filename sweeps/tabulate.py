@@ -116,14 +116,10 @@ def plot_task(task: str, df, path: pathlib.Path, metrics=("mean_reward", "mean_t
     np.atleast_1d(axes)[0].legend(fontsize=8)
     fig.suptitle(f"{task}: mean and 95% CI over seeds")
     fig.tight_layout()
-    import io
+    from mjx_mips.experiment.store import atomic_savefig
 
-    from mjx_mips.experiment.store import atomic_write
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    atomic_savefig(fig, path)  # a kill leaves the old picture or the new one
     plt.close(fig)
-    atomic_write(pathlib.Path(path), buf.getvalue())  # a kill leaves the old picture or the new one
 
 
 def _switch_of(task: str):

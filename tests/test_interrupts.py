@@ -183,12 +183,14 @@ def test_the_user_commands_stop_in_one_line_with_status_130(tmp_path, startup, s
 
     run = fabricate_run(tmp_path / "runs", "viapoint")
     out = tmp_path / "out" / ("motion.npz" if script == "export" else "replay.md")
-    proc = subprocess.Popen([sys.executable, str(HERE.parent / "sweeps" / f"{script}.py"), str(run), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=tmp_path)
+    # work that outlasts every delay: 20000 samples through MJX (28 s on 2 cores), 64 replayed
+    # in MuJoCo C (15 s), each after an MJX compile
+    samples = "20000" if script == "export" else "64"
+    proc = subprocess.Popen([sys.executable, str(HERE.parent / "sweeps" / f"{script}.py"), str(run), "--samples", samples,
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=tmp_path)
     time.sleep(2 * startup + delay)
     proc.send_signal(getattr(signal, "SIG" + sig))
     _, err = proc.communicate(timeout=300)
-    if proc.returncode == 0:
-        pytest.skip(f"{script} finished before the signal ({delay} s): nothing to interrupt on this machine")
+    assert proc.returncode != 0, f"{script} finished before the signal at {delay} s: give it more work"
     assert proc.returncode == 130 and _lines(err) == ["interrupted"], (proc.returncode, _lines(err))
     assert not out.exists() and not (out.parent.exists() and any(out.parent.glob(".*.tmp*")))

@@ -168,6 +168,13 @@ def test_a_frame_really_renders_and_matches_the_stored_picture(tmp_path):
     r = subprocess.run([sys.executable, str(HERE / "_render_frame.py"), str(out)], cwd=tmp_path,
                        capture_output=True, text=True, timeout=600)
     if r.returncode == 77:
+        import ctypes.util
+        import os
+
+        # a machine with a GL library (CI: Mesa's EGL) or a display must render: only where there
+        # is none at all is there nothing to test
+        has_gl = ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa") or os.environ.get("DISPLAY")
+        assert not has_gl, f"a GL backend is installed but none opened a context: {r.stderr.strip()}"
         pytest.skip(r.stderr.strip())
     assert r.returncode == 0, r.stderr
     from PIL import Image

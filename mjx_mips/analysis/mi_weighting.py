@@ -13,7 +13,6 @@ and the iterations until the mean trajectory first succeeds (never: iterations +
 """
 from __future__ import annotations
 
-import io
 import math
 import pathlib
 from typing import NamedTuple
@@ -21,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mjx_mips.experiment.results import iterations_to, mean_ci
-from mjx_mips.experiment.store import atomic_write
+from mjx_mips.experiment.store import atomic_savefig
 
 WITHIN = 15  # iterations after the switch
 SEEDS_NEEDED = 9  # of 10
@@ -304,10 +303,8 @@ def front_plot(rows: list[Verdict], path, switches=(100, 200)) -> None:
     ax.set_ylim(-0.05, 1.05)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    atomic_savefig(fig, path)  # a kill leaves the old picture or the new one
     plt.close(fig)
-    atomic_write(pathlib.Path(path), buf.getvalue())  # a kill leaves the old picture or the new one
 
 
 # ---- what a self-update keeps ------------------------------------------------------------------

@@ -106,12 +106,15 @@ def run_main(main, message: str = "interrupted") -> NoReturn:
     try:
         check()
         status = main()
-        check()
     except SystemExit:
         raise
     except BaseException as e:
         if not (isinstance(e, KeyboardInterrupt) or interrupted()):
             raise
         print(message, file=sys.stderr)
+        leave(130)
+    if interrupted():  # recorded during a lazy import, or reported by main itself (status 130)
+        if status != 130:
+            print(message, file=sys.stderr)
         leave(130)
     sys.exit(status)

@@ -143,6 +143,13 @@ def atomic_write(path: pathlib.Path, data: bytes) -> None:
         raise
 
 
+def atomic_savefig(fig, path, dpi: int = 110) -> None:
+    """A matplotlib figure as a PNG at path, renamed into place whole (atomic_write)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    atomic_write(pathlib.Path(path), buf.getvalue())
+
+
 def _flat(d: dict, prefix: str = "") -> dict:
     """{"method": {"epsilon": 1}} -> {"method.epsilon": 1}, for naming the values that differ."""
     out = {}
