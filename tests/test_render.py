@@ -134,7 +134,11 @@ def test_outputs_are_renamed_into_place_whole(tmp_path, monkeypatch):
     render.write_outputs(tmp_path, "a", frames, frames[0], ms=40, mp4_fps=None)
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert sorted(before) == ["a.gif", "a.png"]
-    (tmp_path / ".a.gif.tmp123").write_bytes(b"left by a kill")
+    import subprocess
+
+    gone = int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout)
+    (tmp_path / f".a.gif.tmp{gone}").write_bytes(b"left by a kill")  # a pid no longer alive
+    (tmp_path / f".a.mp4.tmp{gone}").write_bytes(b"left by a kill")
 
     def broken(frames, path, fps):
         path.write_bytes(b"half an mp4")
