@@ -150,6 +150,12 @@ def contact_penetration(d) -> Array:
     return jnp.sum(jnp.maximum(-contact.dist, 0.0))
 
 
+def servo_gains(m) -> tuple[np.ndarray, np.ndarray]:
+    """kp, kv [nu] of the position servos check_model accepts (force = kp (ctrl - q) - kv qd), in
+    the model's actuator order, float64."""
+    return np.asarray(m.actuator_gainprm[:, 0], np.float64), -np.asarray(m.actuator_biasprm[:, 2], np.float64)
+
+
 def controls(q_des: Array, qd_des: Array, layout: ModelLayout) -> Array:
     """Actuator controls of desired positions/velocities. [..., T, D] -> ctrl [..., T, nu]."""
     u = q_des + jnp.asarray(layout.ff_gain, q_des.dtype) * qd_des

@@ -97,18 +97,19 @@ def servo_law(task, q_des: np.ndarray, qd_des: np.ndarray) -> dict:
     substeps, physics_dt, hold, mjcf and its digest. Empty for a task without physics."""
     import mujoco
 
-    from mjx_mips.rollout import check_model, controls, model_fingerprint
+    from mjx_mips.rollout import check_model, controls, model_fingerprint, servo_gains
 
     m = task.load_model()
     if m is None:
         return {}
     lay = check_model(task, m)
+    kp, kv = servo_gains(m)
     qpos0 = np.tile(np.asarray(m.qpos0, np.float64), (q_des.shape[0], 1))
     qpos0[:, list(lay.qpos_adr)] = q_des[:, 0]
     return {
         "ctrl": np.asarray(controls(q_des, qd_des, lay)),
         "actuators": np.array([mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(m.nu)]),
-        "kp": np.asarray(m.actuator_gainprm[:, 0], np.float64), "kv": -np.asarray(m.actuator_biasprm[:, 2], np.float64),
+        "kp": kp, "kv": kv,
         "qpos0": qpos0, "substeps": int(task.substeps), "physics_dt": float(m.opt.timestep), "hold": HOLD,
         "mjcf": pathlib.Path(getattr(task, "xml_path", "")).name, "mjcf_sha1": model_fingerprint(m),
     }

@@ -36,7 +36,7 @@ def rounding_bound(task, w: np.ndarray) -> dict:
     """
     import mujoco
 
-    from mjx_mips.rollout import check_model
+    from mjx_mips.rollout import check_model, servo_gains
 
     m = task.load_model()
     lay = check_model(task, m)
@@ -50,7 +50,7 @@ def rounding_bound(task, w: np.ndarray) -> dict:
     u = ((wd @ phi.T) + ff * (wd @ dphi.T))[act].T  # [T, nu]
     du = ((F + 1) * U32 * (np.abs(wd) @ np.abs(phi).T + ff * (np.abs(wd) @ np.abs(dphi).T)))[act].T
     nv, nu, nb, h = m.nv, m.nu, m.nbody, m.opt.timestep
-    kp, kv = m.actuator_gainprm[:, 0], -m.actuator_biasprm[:, 2]
+    kp, kv = servo_gains(m)
     dof = [int(m.jnt_dofadr[m.actuator_trnid[a, 0]]) for a in range(nu)]
     g_solve, g_bias, g_kin = (4 * nb + 2 * nv) * U32, 4 * nb * U32, 4 * nb * U32
     d = mujoco.MjData(m)
