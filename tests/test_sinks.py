@@ -57,6 +57,34 @@ def test_a_resumed_run_without_tb_writes_its_earlier_rows_first(tmp_path):
     assert sorted(read_scalars(tmp_path / TB_FOLDER)["mean_reward"]) == [0, 1, 2, 3]
 
 
+def test_rows_kept_by_a_resume_but_never_written_are_written_first(tmp_path):
+    """A kill after checkpoint 4 was written but before the sink wrote rows 2-3 (the runner calls
+    the sink after the checkpoint), or a stretch resumed with log=none: the resumed run keeps rows
+    0-3, tb/ holds 0-1; the resumed sink writes 2-3 with its first checkpoint, and nothing twice."""
+    sink = TensorBoardSink(tmp_path, [])
+    sink(row(0), False)
+    sink(row(1), True)
+    sink(row(2), False)  # row 3 and its checkpoint: written to the run, then the kill
+    resumed = TensorBoardSink(tmp_path, [row(0), row(1), row(2), row(3)])
+    resumed(row(4), False)
+    resumed(row(5), True)
+    resumed.close()
+    got = read_scalars(tmp_path / TB_FOLDER)["mean_reward"]
+    assert got == pytest.approx({i: -1 / (i + 1) for i in range(6)})
+    # no step twice: count the events per step across the event files
+    from tensorboardX.proto import event_pb2
+
+    steps = []
+    for path in sorted((tmp_path / TB_FOLDER).glob("events.out.tfevents.*")):
+        data, at = path.read_bytes(), 0
+        while at < len(data):
+            (n,) = struct.unpack("<Q", data[at:at + 8])
+            event = event_pb2.Event.FromString(data[at + 12:at + 12 + n])
+            at += 12 + n + 4
+            steps += [event.step for v in event.summary.value if v.tag == "mean_reward"]
+    assert sorted(steps) == list(range(6))
+
+
 def test_non_finite_values_are_skipped_and_none_sink_writes_nothing(tmp_path):
     sink = TensorBoardSink(tmp_path / "a", [])
     sink(row(0, kl=float("nan")), True)

@@ -1,25 +1,30 @@
 """Where a run's metrics rows go besides metrics.jsonl (the `log=` run setting).
 
     log=none          metrics.jsonl only (the default)
-    log=tensorboard   also <run>/tb/: a TensorBoard event file (tensorboardX), one scalar per metric
-                      of every row, at step = iteration (0-based); `tensorboard --logdir runs` shows
-                      every run under a root, each named by its folder
+    log=tensorboard   also <run>/tb/: TensorBoard event files (tensorboardX; one per checkpoint),
+                      one scalar per metric of every row, at step = iteration (0-based);
+                      `tensorboard --logdir runs` shows every run under a root, each named by its folder
 
-The runner calls the sink once per row, saying whether that iteration's checkpoint was written. The
-sink writes rows when their checkpoint is: the event file then holds exactly the rows a resumed run
-keeps (rows after the last checkpoint are redone on resume, and are not written twice), and a fresh
-run writes nothing before its first checkpoint has put its folder in place (it is staged in
-<run>.partial until then). A run resumed with log=tensorboard whose folder has no tb/ yet (it ran
-with log=none so far) first writes the rows it already has. TensorBoard therefore lags the progress
-bar by up to checkpoint_every iterations.
+The runner calls the sink once per row, after the row's checkpoint (if any) is written, saying
+whether it was. The sink writes rows when their checkpoint is, then records in tb/written.json the
+last iteration its event files hold: the event files then hold the rows a resumed run keeps (rows
+after the last checkpoint are redone on resume, and are not written twice), and a fresh run writes
+nothing before its first checkpoint has put its folder in place (it is staged in <run>.partial
+until then). A resumed run first writes the rows it keeps beyond that record: those of a kill
+between a checkpoint and the sink's write, or of a stretch run with log=none. Only a kill between
+an event file's flush and the record's update writes rows twice, with identical values (a resumed
+run repeats the interrupted one bitwise). TensorBoard lags the progress bar by up to
+checkpoint_every iterations.
 """
 from __future__ import annotations
 
+import json
 import math
 import pathlib
 
 SINKS = ("none", "tensorboard")
 TB_FOLDER = "tb"
+WRITTEN = "written.json"  # in tb/: {"through": the last iteration the event files hold}
 
 
 class NoSink:
@@ -35,9 +40,9 @@ class TensorBoardSink:
     into <folder>/tb/ once the row's checkpoint is written (see the module docstring)."""
 
     def __init__(self, folder: pathlib.Path, rows_so_far: list[dict]):
-        self.folder, self.pending, self.writer = pathlib.Path(folder), [], None
-        if rows_so_far and not (self.folder / TB_FOLDER).exists():
-            self.pending = list(rows_so_far)  # resumed from a run that logged no TensorBoard yet
+        self.folder = pathlib.Path(folder)
+        through = written_through(self.folder / TB_FOLDER)
+        self.pending = [r for r in rows_so_far if int(r["iteration"]) > through]  # kept rows not in tb/ yet
 
     def __call__(self, row: dict, checkpointed: bool) -> None:
         self.pending.append(row)
@@ -45,27 +50,45 @@ class TensorBoardSink:
             self._write()
 
     def _write(self) -> None:
-        if self.writer is None:
-            import uuid
+        """The pending rows into a new event file, closed before the record says they are there.
+        SummaryWriter.flush does not wait for the writer's queue (its thread may not have written
+        the events yet: a kill then loses rows the record counts), close does."""
+        import uuid
 
-            from tensorboardX import SummaryWriter
+        from tensorboardX import SummaryWriter
 
-            # its own file per writer (tensorboardX names files by the second: a resume within
-            # the same second would overwrite the earlier one's)
-            self.writer = SummaryWriter(logdir=str(self.folder / TB_FOLDER), flush_secs=3600, filename_suffix=f".{uuid.uuid4().hex[:8]}")
-        for row in self.pending:
-            step = int(row["iteration"])
-            for key, value in row.items():
-                if key != "iteration" and isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-                    self.writer.add_scalar(key, value, step)
-        self.writer.flush()
+        if not self.pending:
+            return
+        # its own file per write (tensorboardX names files by the second: a later writer within
+        # the same second would overwrite the earlier one's)
+        writer = SummaryWriter(logdir=str(self.folder / TB_FOLDER), flush_secs=3600, filename_suffix=f".{uuid.uuid4().hex[:8]}")
+        try:
+            for row in self.pending:
+                step = int(row["iteration"])
+                for key, value in row.items():
+                    if key != "iteration" and isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+                        writer.add_scalar(key, value, step)
+        finally:
+            writer.close()
+        from mjx_mips.experiment.store import atomic_write
+
+        through = {"through": int(self.pending[-1]["iteration"])}
+        atomic_write(self.folder / TB_FOLDER / WRITTEN, (json.dumps(through) + "\n").encode())
         self.pending = []
 
     def close(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
-            self.writer = None
         self.pending = []  # rows after the last checkpoint: a resumed run redoes them
+
+
+def written_through(tb: pathlib.Path) -> int:
+    """The last iteration the event files under tb/ hold, by its record; -1 without one (no tb/,
+    a tb/ of a writer killed before its first record, or a damaged record): the kept rows are then
+    written again, identical to what may be there, rather than lost."""
+    try:
+        through = json.loads((tb / WRITTEN).read_text())["through"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return -1
+    return through if isinstance(through, int) and not isinstance(through, bool) else -1
 
 
 def check_sink(name: str, value) -> str:
