@@ -140,7 +140,7 @@ def fabricate_run(out, task_name, method="mi_em", iterations=1):
         for i in range(iterations):
             f.append({"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": 0.0})
         f.checkpoint(state, iterations)
-        f.finish({"task": task_name})
+        f.finish({"task": task_name, "final": {}})
     finally:
         f.close()
         f.release()

@@ -27,7 +27,7 @@ def test_a_run_loads_as_settings_metrics_and_its_learned_promp(tmp_path, capsys)
     assert list(run.metrics.iteration) == [0, 1, 2, 3] and "mean_traj_reward" in run.metrics
     # The checkpoint stores the state by name, with its format version.
     with np.load(folder / "checkpoint.npz") as z:
-        assert int(z["format"]) == 2 and "state.promp.mu_w" in z.files and "state.floor_var" in z.files
+        assert int(z["format"]) == 3 and "state.promp.mu_w" in z.files and "state.floor_var" in z.files
     # The loaded mean is the run's final one: its reward, computed here in float64 from the basis
     # (synthetic's episode is y = phi @ w, R = -|y(t_via) - 1.2|), is the summary's, which MJX-free
     # float32 arithmetic of F = 20 terms gets to ~1e-5.

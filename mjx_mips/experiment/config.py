@@ -209,6 +209,9 @@ def experiment_from_saved(config: dict) -> Experiment:
     """The Experiment a run folder's config.yaml (`Experiment.to_dict`, plus its run_id) was
     written from. Raises ConfigError where a value is no longer allowed."""
     config = {k: v for k, v in config.items() if k != "run_id"}
+    for section in ("mi", "method"):
+        if not isinstance(config.get(section) or {}, dict):
+            raise ConfigError(section, config[section], "must be a mapping of its settings")
     method = dict(config.get("method") or {})
     name = method.pop("name", None)
     if name is None:

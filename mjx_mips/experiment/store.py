@@ -70,7 +70,8 @@ def kept_checkpoint_name(iteration: int) -> str:
     return f"it{iteration:05d}.npz"
 
 
-CHECKPOINT_FORMAT = 2  # 2: arrays by name ("state.promp.mu_w"), run id, digest; 1: leaf0, leaf1, ...
+CHECKPOINT_FORMAT = 3  # 3: format 2 + the digest of the metrics rows before it; 2: arrays by name
+                       # ("state.promp.mu_w"), run id, digest; 1: leaf0, leaf1, ...
 _TEMP = re.compile(r"^\..+\.tmp\d+$")  # what atomic_write leaves behind when killed
 
 
@@ -171,15 +172,32 @@ def differences(saved: dict, mine: dict) -> list[str]:
 
 
 class Checkpoint(NamedTuple):
-    """A checkpoint file's contents. arrays: name -> array (format 2) or "leaf<i>" -> array (format 1);
-    run_id None for format 1, identity None for a format-1 file stripped of its configuration (as
-    the checkpoints kept in results/ are)."""
+    """A checkpoint file's contents. arrays: name -> array (formats 2, 3) or "leaf<i>" -> array
+    (format 1); run_id None for format 1, identity None for a format-1 file stripped of its
+    configuration (as the checkpoints kept in results/ are); rows_digest (format 3) the
+    `rows_digest` of the metrics rows of the iterations before it, None before format 3."""
 
     format: int
     iteration: int
     identity: dict | None
     run_id: str | None
     arrays: dict
+    rows_digest: str | None = None
+
+
+def _row_bytes(row: dict) -> bytes:
+    """A metrics row in one canonical spelling (its JSON, keys sorted): a row and the same row
+    parsed back from metrics.jsonl spell the same (Python's floats print as they parse)."""
+    return (json.dumps(row, sort_keys=True) + "\n").encode()
+
+
+def rows_digest(rows: list[dict]) -> str:
+    """sha256 of metrics rows (in `_row_bytes`): what a checkpoint holds of the rows before it,
+    so that a row edited after it was written is caught."""
+    h = hashlib.sha256()
+    for row in rows:
+        h.update(_row_bytes(row))
+    return h.hexdigest()
 
 
 def state_arrays(state) -> dict[str, np.ndarray]:
@@ -189,9 +207,11 @@ def state_arrays(state) -> dict[str, np.ndarray]:
     return {"state" + jax.tree_util.keystr(p): np.asarray(x) for p, x in jax.tree_util.tree_flatten_with_path(state)[0]}
 
 
-def _digest(iteration: int, identity_json: str, run_id: str, arrays: dict[str, np.ndarray]) -> str:
+def _digest(fmt: int, iteration: int, identity_json: str, run_id: str, arrays: dict[str, np.ndarray],
+            rows: str = "") -> str:
     """sha256 of everything a checkpoint holds: an edit of any part of it is caught on loading."""
-    h = hashlib.sha256(f"{CHECKPOINT_FORMAT}|{iteration}|{identity_json}|{run_id}".encode())
+    head = f"{fmt}|{iteration}|{identity_json}|{run_id}" + (f"|{rows}" if fmt >= 3 else "")
+    h = hashlib.sha256(head.encode())
     for name in sorted(arrays):
         a = np.ascontiguousarray(arrays[name])
         h.update(f"|{name}|{a.dtype.str}|{a.shape}|".encode())
@@ -199,15 +219,17 @@ def _digest(iteration: int, identity_json: str, run_id: str, arrays: dict[str, n
     return h.hexdigest()
 
 
-def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str | None) -> bytes:
-    """The checkpoint file of a state (a pytree of host or device arrays) at `iteration`. run_id
-    None (a run begun before run ids, resumed) is stored as ""."""
+def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str | None, rows: str) -> bytes:
+    """The checkpoint file of a state (a pytree of host or device arrays) at `iteration`; rows:
+    the `rows_digest` of the metrics rows of iterations 0 .. iteration - 1. run_id None (a run
+    begun before run ids, resumed) is stored as ""."""
     run_id = run_id or ""
     arrays = state_arrays(state)
     identity_json = json.dumps(identity, sort_keys=True)
+    digest = _digest(CHECKPOINT_FORMAT, iteration, identity_json, run_id, arrays, rows)
     buf = io.BytesIO()
     np.savez(buf, format=np.asarray(CHECKPOINT_FORMAT), iteration=np.asarray(iteration), config=np.asarray(identity_json),
-             run_id=np.asarray(run_id), digest=np.asarray(_digest(iteration, identity_json, run_id, arrays)), **arrays)
+             run_id=np.asarray(run_id), rows_digest=np.asarray(rows), digest=np.asarray(digest), **arrays)
     return buf.getvalue()
 
 
@@ -230,14 +252,15 @@ def read_checkpoint(path: pathlib.Path) -> Checkpoint:
         iteration = int(it)
         if fmt == 1:
             return Checkpoint(1, iteration, identity, None, files)
-        if fmt != CHECKPOINT_FORMAT:
-            raise ValueError(f"format {fmt}, this version reads 1 and {CHECKPOINT_FORMAT}")
+        if fmt not in (2, CHECKPOINT_FORMAT):
+            raise ValueError(f"format {fmt}, this version reads 1 to {CHECKPOINT_FORMAT}")
         run_id, digest = str(files.pop("run_id")), str(files.pop("digest"))
+        rows = str(files.pop("rows_digest")) if fmt >= 3 else ""
     except (KeyError, ValueError, TypeError) as e:
         raise _damaged(path, _why(e)) from None
-    if _digest(iteration, identity_json, run_id, files) != digest:
+    if _digest(fmt, iteration, identity_json, run_id, files, rows) != digest:
         raise _damaged(path, "is damaged (its digest does not match its contents)")
-    return Checkpoint(fmt, iteration, identity, run_id or None, files)
+    return Checkpoint(fmt, iteration, identity, run_id or None, files, rows or None)
 
 
 def restore_state(ckpt: Checkpoint, like_state, path: pathlib.Path):
@@ -297,6 +320,146 @@ def _parse_summary(data: bytes) -> dict:
     return summary
 
 
+# --------------------------------------------------------------------------- the checks
+
+SEED_FOLDER = re.compile(r"^seed(\d+)$")  # a run's folder; seed<k>.partial and seed<k>.old are its staging ones
+
+
+class NotARun(RunError):
+    """A folder that is not a run folder, or lacks what was asked of it; the message names it."""
+
+    exit_status = 2
+
+
+def check_checkpoint(ckpt: Checkpoint, config: dict, path: pathlib.Path, need_identity: bool = True) -> Checkpoint:
+    """The checkpoint against its folder's config.yaml: written by this configuration (a
+    config.yaml edited since, or one of another run, differs from what the checkpoint digested)
+    and this run (run id), at an iteration in 1..iterations. need_identity=False accepts a
+    format-1 file without a configuration (the runs committed in results/), which the runner
+    does not resume. Raises Damaged."""
+    saved = identity_of(config)
+    if ckpt.identity is None and need_identity:
+        raise _damaged(path, "holds no configuration to check it against")
+    if ckpt.identity is not None and ckpt.identity != saved:
+        raise _damaged(path, f"was written by another configuration ({', '.join(differences(ckpt.identity, saved))}; "
+                       "config.yaml, written with it, says otherwise: one of the two was edited or replaced)")
+    if ckpt.run_id != config.get("run_id"):
+        raise _damaged(path, f"belongs to another run (run_id {ckpt.run_id!r}, config.yaml's {config.get('run_id')!r})")
+    total = config.get("iterations")
+    if not (isinstance(total, int) and 0 < ckpt.iteration <= total):
+        raise _damaged(path, f"is at iteration {ckpt.iteration}, outside 1..{total}")
+    return ckpt
+
+
+def check_rows(rows: list[dict], ckpt: Checkpoint, path: pathlib.Path) -> list[dict]:
+    """metrics.jsonl's rows against the checkpoint: they cover every iteration before it, and
+    (format 3) those rows are the ones it was written after, unedited. Raises Damaged."""
+    if len(rows) < ckpt.iteration:
+        raise _damaged(path, f"covers iterations 0..{len(rows) - 1} but the checkpoint is at iteration {ckpt.iteration}")
+    if ckpt.rows_digest is not None and rows_digest(rows[: ckpt.iteration]) != ckpt.rows_digest:
+        raise _damaged(path, f"rows 0..{ckpt.iteration - 1} are not those the checkpoint was written after (edited?)")
+    return rows
+
+
+def check_finished(folder: pathlib.Path, config: dict, summary: dict, ckpt: Checkpoint | None, rows: list[dict]) -> None:
+    """A finished run is whole: its summary of this run, its checkpoint at the last iteration and
+    exactly one row per iteration, those the summary was written after (summaries with a
+    rows_digest). ckpt None: a finished run whose checkpoint was removed (most runs committed in
+    results/ keep only their rows), which a reader accepts and the runner does not. Raises Damaged."""
+    n = config.get("iterations")
+    if summary.get("run_id") != config.get("run_id"):
+        raise _damaged(folder / "summary.json", f"belongs to another run (run_id {summary.get('run_id')!r}, "
+                       f"config.yaml's {config.get('run_id')!r})")
+    if ckpt is not None and ckpt.iteration != n:
+        raise _damaged(folder / "checkpoint.npz", f"is at iteration {ckpt.iteration}, not at the last one ({n}) of a finished run")
+    if len(rows) != n:
+        raise _damaged(folder / "metrics.jsonl", f"holds {len(rows)} rows for the {n} iterations of a finished run")
+    if "rows_digest" in summary and rows_digest(rows) != summary["rows_digest"]:
+        raise _damaged(folder / "metrics.jsonl", "holds other rows than those its summary.json was written after (edited?)")
+
+
+def run_identity(config: dict, folder: pathlib.Path, in_place: bool = True) -> dict:
+    """{task, label, seed} as the run's config.yaml says (the label: its `label`, else the
+    folder's, which the runner named from the method and its variant). in_place: the folder must
+    be <task>/<label>/seed<k> of its own configuration, else Damaged (copied or renamed into
+    another's place, where a table of runs would count it as that run)."""
+    here = {"task": folder.parent.parent.name, "label": folder.parent.name, "seed": folder.name[len("seed"):]}
+    said = {"task": config.get("task"), "label": config.get("label") or here["label"], "seed": config.get("seed", 0)}
+    wrong = [k for k in ("task", "label", "seed") if str(said[k]) != here[k]]
+    if wrong and in_place:
+        name = f"{said['task']}/{said['label']}/seed{said['seed']}"
+        raise Damaged(f"{folder}: its config.yaml is the run {name} (its {' and '.join(wrong)} not the folder's: "
+                      "copied or renamed)")
+    return {"task": said["task"], "label": said["label"], "seed": int(said["seed"])}
+
+
+class RunFiles(NamedTuple):
+    """A run folder's files, read and checked against each other (`read_run`).
+
+    folder: its path. config: config.yaml as written. identity: task, label, seed (config.yaml's).
+    rows: metrics.jsonl's rows (an unfinished run's torn last line dropped). checkpoint: None
+    before the first (and in a finished run whose checkpoint was removed). summary:
+    summary.json, None while unfinished."""
+
+    folder: pathlib.Path
+    config: dict
+    identity: dict
+    rows: list[dict]
+    checkpoint: Checkpoint | None
+    summary: dict | None
+
+
+def read_run(folder, in_place: bool = True) -> RunFiles:
+    """Read a run folder <out>/<task>/<label>/seed<k> and check it as the runner does before it
+    resumes or skips a run, without its lock and writing nothing (a run being written may be
+    read): config.yaml parses and (in_place) names this folder's run (`run_identity`; a run
+    copied elsewhere on its own is read with in_place=False); the checkpoint's digest holds, and it was written by this configuration and run; the
+    metrics rows are this run's, in order, unedited, and cover the iterations before the
+    checkpoint; a finished run is whole (`check_finished`). Raises NotARun (no folder, no
+    config.yaml) or Damaged, one line naming the file and why."""
+    folder = pathlib.Path(folder)
+    if not folder.is_dir():
+        raise NotARun(f"{folder} is not a run folder (not a directory)")
+    path = folder / "config.yaml"
+    if not path.is_file():
+        raise NotARun(f"{folder} is not a run folder (no config.yaml)")
+    try:
+        config = _parse_yaml_mapping(path.read_bytes())
+    except (OSError, ValueError, yaml.YAMLError, UnicodeDecodeError) as e:
+        raise _damaged(path, _why(e)) from None
+    identity = run_identity(config, folder, in_place)
+    summary = None
+    if (folder / "summary.json").exists():
+        try:
+            summary = _parse_summary((folder / "summary.json").read_bytes())
+        except (OSError, ValueError, UnicodeDecodeError) as e:
+            raise _damaged(folder / "summary.json", _why(e)) from None
+    ckpt = None
+    if (folder / "checkpoint.npz").exists():
+        ckpt = check_checkpoint(read_checkpoint(folder / "checkpoint.npz"), config, folder / "checkpoint.npz", need_identity=False)
+    rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"), torn_tail_ok=summary is None)
+    if ckpt is not None:
+        check_rows(rows, ckpt, folder / "metrics.jsonl")
+    if summary is not None:
+        check_finished(folder, config, summary, ckpt, rows)
+    return RunFiles(folder, config, identity, rows, ckpt, summary)
+
+
+def experiment_of(files: RunFiles) -> Experiment:
+    """The Experiment a run's config.yaml describes (out= the folder's root). Raises Damaged,
+    naming the value, where a setting is of the wrong type or not one this version accepts."""
+    import dataclasses
+
+    from mjx_mips.experiment.config import experiment_from_saved
+    from mjx_mips.validation import ConfigError
+
+    try:
+        exp = experiment_from_saved(files.config)
+    except ConfigError as e:
+        raise Damaged(f"{files.folder / 'config.yaml'} holds a setting this version does not accept: {e}") from None
+    return dataclasses.replace(exp, run=dataclasses.replace(exp.run, out=str(files.folder.parent.parent.parent)))
+
+
 # --------------------------------------------------------------------------- the folder
 
 
@@ -325,6 +488,7 @@ class RunFolder:
         self._lock = None
         self._writing: pathlib.Path | None = None  # where this process writes: the run, or its staging folder
         self.run_id: str | None = None
+        self._rows_hash = hashlib.sha256()  # of the rows written so far (`rows_digest`), for the next checkpoint
 
     # ---- what is there (no lock needed) --------------------------------------------------------
     def _current(self) -> pathlib.Path:
@@ -411,8 +575,7 @@ class RunFolder:
             self._check_finished(config)
             return "skip"
         if (here / "checkpoint.npz").exists():
-            ckpt = self._checked_checkpoint(config)
-            self._checked_rows(here, config, ckpt.iteration)
+            self._checked_rows(here, config, self._checked_checkpoint(config))
             return "resume"
         raise _damaged(here, "has a config.yaml but no checkpoint.npz")
 
@@ -422,40 +585,17 @@ class RunFolder:
         path = self._current() / "checkpoint.npz"
         if not path.exists():
             raise _damaged(path.parent, "has a config.yaml but no checkpoint.npz")
-        ckpt = read_checkpoint(path)
-        saved = identity_of(config)
-        if ckpt.identity is None:
-            raise _damaged(path, "holds no configuration to check it against")
-        if ckpt.identity != saved:
-            raise _damaged(path, f"was written by another configuration ({', '.join(differences(ckpt.identity, saved))}; "
-                           "config.yaml, written with it, says otherwise: one of the two was edited or replaced)")
-        if ckpt.run_id != config.get("run_id"):
-            raise _damaged(path, f"belongs to another run (run_id {ckpt.run_id!r}, config.yaml's {config.get('run_id')!r})")
-        total = config.get("iterations")
-        if not (isinstance(total, int) and 0 < ckpt.iteration <= total):
-            raise _damaged(path, f"is at iteration {ckpt.iteration}, outside 1..{total}")
-        return ckpt
+        return check_checkpoint(read_checkpoint(path), config, path)
 
-    def _checked_rows(self, here: pathlib.Path, config: dict, iteration: int) -> list[dict]:
-        """The metrics rows of a resumable run: they cover every iteration before the checkpoint's."""
-        rows = parse_metrics(here / "metrics.jsonl", config.get("run_id"))
-        if len(rows) < iteration:
-            raise _damaged(here / "metrics.jsonl", f"covers iterations 0..{len(rows) - 1} but the checkpoint is "
-                           f"at iteration {iteration}")
-        return rows
+    def _checked_rows(self, here: pathlib.Path, config: dict, ckpt: Checkpoint) -> list[dict]:
+        """The metrics rows of a resumable run: they cover every iteration before the checkpoint's, unedited."""
+        return check_rows(parse_metrics(here / "metrics.jsonl", config.get("run_id")), ckpt, here / "metrics.jsonl")
 
     def _check_finished(self, config: dict) -> None:
-        """A finished run is whole: its summary, its checkpoint at the last iteration and exactly
-        one row per iteration, all of this run. Raises Damaged."""
-        here, n = self._current(), self.iterations
-        summary = self.summary()
-        if summary.get("run_id") != config.get("run_id"):
-            raise _damaged(here / "summary.json", "belongs to another run")
-        if self._checked_checkpoint(config).iteration != n:
-            raise _damaged(here / "checkpoint.npz", f"is not at the last iteration ({n})")
+        """A finished run is whole (`check_finished`). Raises Damaged."""
+        here = self._current()
         rows = parse_metrics(here / "metrics.jsonl", config.get("run_id"), torn_tail_ok=False)
-        if len(rows) != n:
-            raise _damaged(here / "metrics.jsonl", f"holds {len(rows)} rows for the {n} iterations of a finished run")
+        check_finished(here, config, self.summary(), self._checked_checkpoint(config), rows)
 
     # ---- the lock ------------------------------------------------------------------------------
     def acquire(self) -> None:
@@ -543,13 +683,15 @@ class RunFolder:
             ckpt = self._checked_checkpoint(config)
             state = restore_state(ckpt, like_state, self.path / "checkpoint.npz")
             self.run_id = config.get("run_id")
-            rows = self._checked_rows(self.path, config, ckpt.iteration)[: ckpt.iteration]  # rows after the last checkpoint are redone
+            rows = self._checked_rows(self.path, config, ckpt)[: ckpt.iteration]  # rows after the last checkpoint are redone
             atomic_write(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows).encode())
+            self._rows_hash = hashlib.sha256(b"".join(_row_bytes(r) for r in rows))
             self._writing = self.path
             return state, ckpt.iteration, rows
         shutil.rmtree(self.partial, ignore_errors=True)  # leftovers of an earlier attempt
         self.partial.mkdir(parents=True)
         self._writing, self.run_id = self.partial, uuid.uuid4().hex
+        self._rows_hash = hashlib.sha256()
         return None, 0, []
 
     @property
@@ -562,12 +704,13 @@ class RunFolder:
         row = row | {"run_id": self.run_id}
         with open(self._writing / "metrics.jsonl", "a") as log:
             log.write(json.dumps(row) + "\n")
+        self._rows_hash.update(_row_bytes(row))
         return row
 
     def checkpoint(self, state, iteration: int) -> None:
         """Save the state after `iteration` iterations. A fresh run's first checkpoint also writes
         its config.yaml and swaps the run into place (replacing what was there)."""
-        data = checkpoint_bytes(state, iteration, self.identity, self.run_id)
+        data = checkpoint_bytes(state, iteration, self.identity, self.run_id, self._rows_hash.hexdigest())
         if self.keep_checkpoints:  # first, so that checkpoint.npz is never newer than the kept ones
             kept = self._writing / KEPT_CHECKPOINTS
             kept.mkdir(exist_ok=True)
@@ -583,8 +726,9 @@ class RunFolder:
             self._writing = self.path
 
     def finish(self, summary: dict) -> None:
-        """Write summary.json (the run's id added): the run is finished."""
-        atomic_write(self.path / "summary.json", (json.dumps(summary | {"run_id": self.run_id}, indent=1) + "\n").encode())
+        """Write summary.json (the run's id and its rows' digest added): the run is finished."""
+        summary = summary | {"run_id": self.run_id, "rows_digest": self._rows_hash.hexdigest()}
+        atomic_write(self.path / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
 
     def close(self) -> None:
         """Stop writing; a fresh run that never reached its first checkpoint leaves nothing behind,
