@@ -223,6 +223,93 @@ def test_a_checkpoint_is_tied_to_its_iteration_state_and_run(tmp_path, capsys, m
     assert files(tmp_path / "a") == before and fake == []
 
 
+# --------------------------------------------------------------------------- the loaders check as the runner does
+
+
+def _edit_config(folder, old, new):
+    config = folder / "config.yaml"
+    assert old in config.read_text()
+    config.write_text(config.read_text().replace(old, new))
+
+
+def _edit_row_value(folder):
+    lines = (folder / "metrics.jsonl").read_text().splitlines()
+    row = json.loads(lines[1])
+    lines[1] = json.dumps(row | {"mean_reward": row["mean_reward"] + 1.0})
+    (folder / "metrics.jsonl").write_text("\n".join(lines) + "\n")
+
+
+def _truncate_rows(folder, n):
+    (folder / "metrics.jsonl").write_text("".join((folder / "metrics.jsonl").read_text().splitlines(True)[:n]))
+
+
+@pytest.mark.parametrize("case, needle", [
+    ("epsilon_edited", "checkpoint.npz was written by another configuration (method.epsilon=0.5->0.7"),
+    ("batch_deleted", "checkpoint.npz was written by another configuration (batch=8->None"),
+    ("summary_of_another_run", "summary.json belongs to another run"),
+    ("checkpoint_of_another_seed", "checkpoint.npz was written by another configuration (seed=1->0"),
+    ("rows_short_of_the_checkpoint", "metrics.jsonl covers iterations 0..0 but the checkpoint is at iteration 2"),
+    ("a_row_value_edited", "metrics.jsonl rows 0..3 are not those the checkpoint was written after (edited?)"),
+    ("a_row_value_edited_unfinished", "metrics.jsonl rows 0..1 are not those the checkpoint was written after (edited?)"),
+])
+def test_the_loaders_refuse_what_the_runner_refuses(tmp_path, capsys, monkeypatch, fake, case, needle):
+    """load_run raises Damaged and load_runs skips the folder with one warning naming it, with the
+    runner's own words (exit 5), for each inconsistency a hand or a copy makes; nothing is written."""
+    from mjx_mips.experiment.results import load_run
+
+    out = tmp_path / "a"
+    unfinished = case in ("rows_short_of_the_checkpoint", "a_row_value_edited_unfinished")
+    folder = killed_run(capsys, monkeypatch, out) if unfinished else finished_run(capsys, out)
+    if case == "epsilon_edited":
+        _edit_config(folder, "epsilon: 0.5", "epsilon: 0.7")
+    elif case == "batch_deleted":
+        _edit_config(folder, "batch: 8\n", "")
+    elif case == "summary_of_another_run":
+        other = finished_run(capsys, tmp_path / "b")
+        (folder / "summary.json").write_bytes((other / "summary.json").read_bytes())
+    elif case == "checkpoint_of_another_seed":
+        other = finished_run(capsys, tmp_path / "b", "seed=1")
+        other = other.parent / "seed1"
+        (folder / "checkpoint.npz").write_bytes((other / "checkpoint.npz").read_bytes())
+    elif case == "rows_short_of_the_checkpoint":
+        _truncate_rows(folder, 1)
+    else:
+        _edit_row_value(folder)
+    before = files(tmp_path)
+    with pytest.raises(Damaged) as e:
+        load_run(folder)
+    assert needle in str(e.value) and "\n" not in str(e.value)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert load_runs(out).empty
+    assert [str(w.message) for w in caught] == [f"load_runs: skipped {folder}: {e.value}"]
+    fake.clear()
+    one_line(cli_run(capsys, *ARGS, f"out={out}"), 5, needle)
+    assert files(tmp_path) == before and fake == []
+
+
+def test_a_committed_run_with_a_wrong_typed_setting_is_one_line(tmp_path):
+    """A format-1 checkpoint holds no configuration to compare config.yaml with (the runs committed
+    in results/): a setting of the wrong type is then named by load_run, in one line."""
+    import shutil
+
+    from mjx_mips.experiment.results import load_run
+
+    folder = tmp_path / "viapoint" / "mi_em_blend" / "seed0"
+    shutil.copytree(HERE.parent / "results" / "cpu_runs" / "viapoint" / "mi_em_blend" / "seed0", folder)
+    assert load_run(folder).iteration == 40
+    text = (folder / "config.yaml").read_text()
+    for old, new, needle in [("mi:\n  n_bins: auto\n  miller_madow: false\n", "mi: x\n", "mi='x': must be a mapping of its settings"),
+                             ("batch: 256", "batch: many", "batch='many': must be an integer")]:
+        assert old in text
+        (folder / "config.yaml").write_text(text.replace(old, new))
+        with pytest.raises(Damaged) as e:
+            load_run(folder)
+        assert f"config.yaml holds a setting this version does not accept: {needle}" in str(e.value), str(e.value)
+        assert "\n" not in str(e.value)
+        (folder / "config.yaml").write_text(text)
+
+
 # --------------------------------------------------------------------------- items 8 and 10: kills during the swap
 
 
@@ -321,3 +408,20 @@ def test_kept_checkpoints_are_the_states_of_shorter_runs_and_survive_a_resume(tm
     status, lines = cli_run(capsys, *ARGS, f"out={tmp_path / 'kept'}")  # keep_checkpoints is not identity
     assert status == 0 and "finished already" in lines[-1], lines
     assert not (short / "checkpoints").exists()
+
+
+def test_a_seed_folder_that_is_a_link_is_overwritten_every_time(tmp_path, capsys, fake):
+    """seed0 a symbolic link to a run kept elsewhere: overwrite=true puts the new run in a folder
+    of its own in place of the link, removes the link (never what it points at), and does so
+    again the second time (the link left as seed0.old used to stop every later start, exit 6)."""
+    kept = finished_run(capsys, tmp_path / "elsewhere")
+    before = files(kept)
+    link = tmp_path / "runs" / "synthetic" / "mi_em" / "seed0"
+    link.parent.mkdir(parents=True)
+    link.symlink_to(kept, target_is_directory=True)
+    assert cli_run(capsys, *ARGS, f"out={tmp_path / 'runs'}")[0] == 0  # finished: skipped, through the link
+    for _ in range(2):
+        assert cli_run(capsys, *ARGS, "overwrite=true", f"out={tmp_path / 'runs'}")[0] == 0
+        assert not link.is_symlink() and link.is_dir() and [r["iteration"] for r in rows(link)] == [0, 1, 2, 3]
+        assert sorted(p.name for p in link.parent.iterdir()) == ["seed0", "seed0.lock"]
+    assert files(kept) == before

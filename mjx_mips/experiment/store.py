@@ -374,6 +374,8 @@ def check_finished(folder: pathlib.Path, config: dict, summary: dict, ckpt: Chec
         raise _damaged(folder / "checkpoint.npz", f"is at iteration {ckpt.iteration}, not at the last one ({n}) of a finished run")
     if len(rows) != n:
         raise _damaged(folder / "metrics.jsonl", f"holds {len(rows)} rows for the {n} iterations of a finished run")
+    if ckpt is not None:
+        check_rows(rows, ckpt, folder / "metrics.jsonl")
     if "rows_digest" in summary and rows_digest(rows) != summary["rows_digest"]:
         raise _damaged(folder / "metrics.jsonl", "holds other rows than those its summary.json was written after (edited?)")
 
@@ -438,10 +440,10 @@ def read_run(folder, in_place: bool = True) -> RunFiles:
     if (folder / "checkpoint.npz").exists():
         ckpt = check_checkpoint(read_checkpoint(folder / "checkpoint.npz"), config, folder / "checkpoint.npz", need_identity=False)
     rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"), torn_tail_ok=summary is None)
-    if ckpt is not None:
-        check_rows(rows, ckpt, folder / "metrics.jsonl")
     if summary is not None:
         check_finished(folder, config, summary, ckpt, rows)
+    elif ckpt is not None:
+        check_rows(rows, ckpt, folder / "metrics.jsonl")
     return RunFiles(folder, config, identity, rows, ckpt, summary)
 
 
@@ -461,6 +463,16 @@ def experiment_of(files: RunFiles) -> Experiment:
 
 
 # --------------------------------------------------------------------------- the folder
+
+
+def _remove_folder(path: pathlib.Path) -> None:
+    """Delete a staging or swapped-out run folder. A symbolic link in its place (a seed folder the
+    user linked elsewhere, swapped out by overwrite=true) is removed, never followed: what it
+    points at is the user's (rmtree refuses links, and the swap used to stall on one)."""
+    if path.is_symlink():
+        path.unlink()
+    elif path.is_dir():
+        shutil.rmtree(path)
 
 
 def _staged(partial: pathlib.Path) -> bool:
@@ -635,11 +647,11 @@ class RunFolder:
                 os.replace(self.path, self.old)
             if not self.path.exists():
                 os.replace(self.partial, self.path)
-        if self.partial.is_dir():
-            shutil.rmtree(self.partial)  # a fresh run killed before its first checkpoint: nothing to keep
-        if self.old.is_dir():
+        if self.partial.is_dir() or self.partial.is_symlink():
+            _remove_folder(self.partial)  # a fresh run killed before its first checkpoint: nothing to keep
+        if self.old.is_dir() or self.old.is_symlink():
             if self.path.exists():
-                shutil.rmtree(self.old)  # the new run is in place: the old one was being deleted
+                _remove_folder(self.old)  # the new run is in place: the old one was being deleted
             else:
                 os.replace(self.old, self.path)  # no new run to put in place: the old run back
         for f in self._temp_files():
@@ -722,7 +734,10 @@ class RunFolder:
             if self.path.exists():
                 os.replace(self.path, self.old)
             os.replace(self.partial, self.path)
-            shutil.rmtree(self.old, ignore_errors=True)
+            try:
+                _remove_folder(self.old)
+            except OSError:
+                pass  # left for the next start's _repair: the new run is in place
             self._writing = self.path
 
     def finish(self, summary: dict) -> None:
