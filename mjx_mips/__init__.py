@@ -10,3 +10,12 @@ docs/architecture.md draws the layers.
 
 Importing the package has no side effects: no environment variable or XLA flag is set.
 """
+
+
+def __getattr__(name: str):
+    """`mjx_mips.train`: a whole search from Python (experiment/train.py), imported on first use."""
+    if name == "train":
+        from mjx_mips.experiment.train import train
+
+        return train
+    raise AttributeError(f"module 'mjx_mips' has no attribute {name!r}")

@@ -62,24 +62,21 @@ def rerun(run, iterations: list[int]):
     equal metrics.jsonl's)."""
     import jax
 
-    from mjx_mips.methods import get_method
-    from mjx_mips.search import iteration_keys, make_search, seed_keys
+    from mjx_mips.experiment.train import search_of, steps
+    from mjx_mips.search import seed_keys
 
     exp, task = run.experiment, run.task
     S = int((run.summary or {}).get("n_seeds_together", 1))
-    method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
-    search = make_search(task, method, exp.mi, exp.run.fit_to, exp.run.chunk, False, S)
+    search = search_of(exp, task, n_seeds=S, shard=False)
     keys = seed_keys(exp.run.seed if S == 1 else list(range(exp.run.seed, exp.run.seed + S)))
     mine = (lambda tree: tree) if S == 1 else (lambda tree: jax.tree.map(lambda x: x[0], tree))
     state, wanted, out, rewards = search.init(), set(iterations), {}, []
     if 0 in wanted:
         out[0] = mine(jax.device_get(state.promp))
-    for i in range(max(wanted)):
-        sampled = search.rollout_phase(state, iteration_keys(keys, i), i)
-        state, _ = search.update_phase(sampled.state, sampled.W, sampled.rollout)
-        rewards.append(float(mine(jax.device_get(sampled.evaluation["mean_traj_reward"]))))
-        if i + 1 in wanted:
-            out[i + 1] = mine(jax.device_get(state.promp))
+    for step in steps(search, state, keys, 0, max(wanted)):
+        rewards.append(float(mine(jax.device_get(step.metrics["mean_traj_reward"]))))
+        if step.iteration + 1 in wanted:
+            out[step.iteration + 1] = mine(jax.device_get(step.state.promp))
     diff = None
     if run.iteration in out:
         diff = float(np.max(np.abs(np.asarray(out[run.iteration].mu_w) - np.asarray(run.promp.mu_w))))

@@ -148,32 +148,28 @@ def resimulate_switch(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_nam
     import jax
     import jax.numpy as jnp
 
-    from mjx_mips.experiment.config import experiment_from_saved
-    import yaml
-
-    from mjx_mips.experiment.store import read_checkpoint, restore_state
-    from mjx_mips.methods import get_method
-    from mjx_mips.search import iteration_keys, make_search, seed_keys
+    from mjx_mips.experiment.store import SEED_FOLDER, experiment_of, read_checkpoint, read_run, restore_state
+    from mjx_mips.experiment.train import search_of
+    from mjx_mips.search import iteration_keys, seed_keys
     from mjx_mips.tasks import get_task
 
-    seeds = sorted(int(p.name[4:]) for p in (runs_root / task_name / label).glob("seed*") if p.name[4:].isdigit())
+    seeds = sorted(int(m.group(1)) for p in (runs_root / task_name / label).glob("seed*") if (m := SEED_FOLDER.match(p.name)))
     task = get_task(task_name)
     S = task.switch_iteration
     paths = [switch_checkpoint(runs_root / task_name / label / f"seed{s}", ckpt_root / task_name / label / f"seed{s}.npz", S)
              for s in seeds]
     if not seeds or None in paths:
         return None
-    exp = experiment_from_saved(yaml.safe_load((runs_root / task_name / label / f"seed{seeds[0]}" / "config.yaml").read_text()))
-    method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
-    like = method.init(task.init_promp())
+    exp = experiment_of(read_run(runs_root / task_name / label / f"seed{seeds[0]}"))
+    n = len(seeds)
+    search = search_of(exp, task, n_seeds=n, shard=False)
+    like = search.method.init(task.init_promp())
     states = []
     for p in paths:
         ck = read_checkpoint(p)
         if ck.iteration != S:
             raise ValueError(f"{p} holds iteration {ck.iteration}, not the switch ({S})")
         states.append(restore_state(ck, like, p))
-    n = len(seeds)
-    search = make_search(task, method, exp.mi, exp.run.fit_to, exp.run.chunk, False, n)
     state = search.place(jax.tree.map(lambda *x: jnp.stack(x), *states) if n > 1 else states[0])
     keys = seed_keys(seeds if n > 1 else seeds[0])
     sampled = search.rollout_phase(state, iteration_keys(keys, S), S)
@@ -182,7 +178,7 @@ def resimulate_switch(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_nam
     want = np.array([float(logged[(logged.seed == s) & (logged.iteration == S)].mean_traj_reward.iloc[0]) for s in seeds])
     if not np.allclose(got, want, rtol=1e-5, atol=1e-7):
         raise ValueError(f"{task_name}/{label}: re-simulated mean-trajectory rewards {got} differ from the logged {want}")
-    return task, exp, method, search, state, sampled, seeds
+    return task, exp, search.method, search, state, sampled, seeds
 
 
 def endpoint_stats(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_name: str, label: str, logged) -> dict | None:

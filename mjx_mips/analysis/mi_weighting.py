@@ -344,23 +344,21 @@ def self_update_kept(method, state) -> float:
 def switch_self_updates(root, task_name: str, label: str) -> np.ndarray | None:
     """self_update_kept of each seed's distribution at the switch (the run's kept checkpoint
     it<S>.npz), for the runs <root>/<task>/<label>/seed*. None if a seed kept no such checkpoint."""
-    import yaml
-
-    from mjx_mips.experiment.config import experiment_from_saved
-    from mjx_mips.experiment.store import KEPT_CHECKPOINTS, kept_checkpoint_name, read_checkpoint, restore_state
-    from mjx_mips.methods import get_method
+    from mjx_mips.experiment.store import (KEPT_CHECKPOINTS, SEED_FOLDER, experiment_of, kept_checkpoint_name, read_checkpoint,
+                                           read_run, restore_state)
+    from mjx_mips.experiment.train import method_of
     from mjx_mips.tasks import get_task
 
     root = pathlib.Path(root)
     S = switch_of(task_name)
     out = []
-    for folder in sorted(f for f in (root / task_name / label).glob("seed*") if f.is_dir() and f.name[4:].isdigit()):
+    for folder in sorted(f for f in (root / task_name / label).glob("seed*") if f.is_dir() and SEED_FOLDER.match(f.name)):
         path = folder / KEPT_CHECKPOINTS / kept_checkpoint_name(S)
         if not path.exists():
             return None
-        exp = experiment_from_saved(yaml.safe_load((folder / "config.yaml").read_text()))  # its final checkpoint may be dropped
+        exp = experiment_of(read_run(folder))  # checked whole (its final checkpoint may be dropped)
         task = get_task(exp.run.task)
-        method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
+        method = method_of(exp, task)
         state = restore_state(read_checkpoint(path), method.init(task.init_promp()), path)
         out.append(self_update_kept(method, state))
     return np.asarray(out) if out else None

@@ -3,16 +3,16 @@ mi_em_mix): read off the run's kept checkpoints (keep_checkpoints=true), whose `
 the running maximum of the debiased MI score; e_t is that over its peak (methods/_relevance.py).
 
     its, e = relevance_history(run_folder)    # its [N] (the iteration each checkpoint follows), e [N, T]
-    heat_map(its, e, path, title, switch=S, targets=[t1, ...])
+    heat_map(its, e, path, title, switch=S, targets=[t1, ...])    # the PNG renamed into place whole
 """
 from __future__ import annotations
 
-import io
 import pathlib
 
 import numpy as np
 
-from mjx_mips.experiment.store import KEPT_CHECKPOINTS, atomic_write, read_checkpoint
+from mjx_mips.experiment import store
+from mjx_mips.experiment.store import KEPT_CHECKPOINTS, read_checkpoint
 
 
 def relevance_history(run: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
@@ -58,7 +58,7 @@ def heat_map(its, e, path, title: str, switch: int | None = None, targets=(), th
     ax.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, label="e_t (remembered relevance)")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write(pathlib.Path(path), buf.getvalue())
+    try:
+        store.atomic_savefig(fig, pathlib.Path(path), dpi=110)  # a kill leaves the old picture or the new one
+    finally:
+        plt.close(fig)

@@ -26,7 +26,6 @@ import errno
 import itertools
 import os
 import pathlib
-import re
 import shutil
 import sys
 import tempfile
@@ -35,7 +34,7 @@ from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
                                         register_hydra_configs)
 from mjx_mips.experiment.runner import RunError, check_folders, execute
-from mjx_mips.experiment.store import RUN_FILES, RunFolder, Unwritable
+from mjx_mips.experiment.store import RUN_FILES, SEED_FOLDER, STAGING_SUFFIXES, RunFolder, Unwritable
 from mjx_mips.validation import ConfigError
 
 # Exit statuses of sweeps/run.py (a multirun exits with the largest of its runs').
@@ -200,7 +199,6 @@ def check_keys(parsed, multirun: bool) -> None:
         check_key(key, _shown(o), methods)
 
 
-_SEED_FOLDER = re.compile(r"^seed\d+(\.partial|\.old)?$")
 
 
 def _existing(path: pathlib.Path, out: str) -> pathlib.Path:
@@ -223,7 +221,8 @@ def _existing(path: pathlib.Path, out: str) -> pathlib.Path:
 
 def is_run_folder(path: pathlib.Path) -> bool:
     """A run's folder (or its staging or swapped-out folder): seed<k> holding a run's file."""
-    return bool(_SEED_FOLDER.match(path.name)) and path.is_dir() and any((path / f).exists() for f in RUN_FILES)
+    name = next((path.name.removesuffix(x) for x in STAGING_SUFFIXES if path.name.endswith(x)), path.name)
+    return bool(SEED_FOLDER.match(name)) and path.is_dir() and any((path / f).exists() for f in RUN_FILES)
 
 
 def check_out(out: str) -> None:
@@ -365,15 +364,13 @@ def _wants_debug(argv: list[str]) -> bool:
 
 def run_experiment(exp: Experiment) -> list[dict]:
     """Build the task, method and search of exp and run it. -> the seeds' summaries."""
-    from mjx_mips.methods import get_method
-    from mjx_mips.search import make_search
+    from mjx_mips.experiment.train import search_of
     from mjx_mips.tasks import get_task
 
     try:
         task = get_task(exp.run.task)
-        method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
         # Built now, so that an MJCF error is a one-line ConfigError before any folder is touched
-        make = lambda n: make_search(task, method, exp.mi, exp.run.fit_to, exp.run.chunk, exp.run.shard, n)  # noqa: E731
+        make = lambda n: search_of(exp, task, n_seeds=n)  # noqa: E731
         make(1)
     except ConfigError:
         raise

@@ -73,7 +73,7 @@ def load_run(folder) -> Run:
     Damaged for damaged or inconsistent files; each message is one line naming the folder."""
     import pandas as pd
 
-    from mjx_mips.methods import get_method
+    from mjx_mips.experiment.train import method_of
     from mjx_mips.tasks import get_task
 
     files = read_run(folder, in_place=False)  # one run, wherever it was copied: its files say what it is
@@ -85,8 +85,7 @@ def load_run(folder) -> Run:
     exp, ckpt = experiment_of(files), files.checkpoint
     task = get_task(exp.run.task)
     initial = task.init_promp()
-    method = get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
-    state = restore_state(ckpt, method.init(initial), files.folder / "checkpoint.npz")
+    state = restore_state(ckpt, method_of(exp, task).init(initial), files.folder / "checkpoint.npz")
     rows = files.rows[: ckpt.iteration]
     metrics = pd.DataFrame(rows) if rows else pd.DataFrame(columns=["iteration"])
     return Run(files.folder, exp, files.config, metrics, files.summary, state.promp, ckpt.iteration, initial, task)

@@ -24,7 +24,8 @@ from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import Experiment
 from mjx_mips.experiment.sinks import open_sink
 from mjx_mips.experiment.store import Damaged, RunError, RunFolder, differences
-from mjx_mips.search import Search, iteration_keys, seed_keys, seed_of
+from mjx_mips.experiment.train import compile_phases, final_evaluation, steps
+from mjx_mips.search import Search, seed_keys, seed_of
 from mjx_mips.validation import ConfigError
 
 __all__ = ["RunError", "execute", "check_folders"]
@@ -182,32 +183,23 @@ def _check_row(folder: RunFolder, row: dict, promp, i: int) -> None:
 
 
 def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, rows: list[list[dict]], progress):
-    """Iterations start .. end of the group: compile, then per iteration the two phases, one
+    """Iterations start .. end of the group: compile, then per iteration (`train.steps`) one
     transfer to the host, each seed's row checked and appended, its checkpoint saved.
     -> (the last state, compile seconds, the loop's start time)."""
     S, run = len(folders), folders[0].exp.run
-    # Compile by a first call of each phase (results discarded: it costs one batch and keeps
-    # every iteration's timing free of compilation).
-    t0 = time.perf_counter()
-    first = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start), start))
-    jax.block_until_ready(search.update_phase(state, first.W, first.rollout))
-    compile_s = time.perf_counter() - t0
-
+    compile_s = compile_phases(search, state, keys, start)
     sinks = [open_sink(run.log, f.path, r) for f, r in zip(folders, rows)]  # log=: rows besides metrics.jsonl
     run_t0 = time.perf_counter()
-    for i in range(start, run.iterations):
-        interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was dropped (raised in a gc callback) stops here
-        ta = time.perf_counter()
-        sampled = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, i), i))
-        tb = time.perf_counter()
-        state, metrics = jax.block_until_ready(search.update_phase(sampled.state, sampled.W, sampled.rollout))
-        tc = time.perf_counter()
-        timing = {"t_rollout_ms": 1e3 * (tb - ta), "t_update_ms": 1e3 * (tc - tb), "t_iter_ms": 1e3 * (tc - ta)}
+    interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was dropped (raised in a gc callback) stops here
+    for step in steps(search, state, keys, start, run.iterations):
+        i, state = step.iteration, step.state
+        timing = {"t_rollout_ms": 1e3 * step.rollout_s, "t_update_ms": 1e3 * step.update_s,
+                  "t_iter_ms": 1e3 * (step.rollout_s + step.update_s)}
         checkpoint = (i + 1) % run.checkpoint_every == 0 or i + 1 == run.iterations
         # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
         # a device slice per seed and leaf costs ~0.2 ms on the CPU, and the GPU sweep spent
         # ~45 ms an iteration outside the two phases when it sliced that way.
-        host_metrics, host_state = jax.device_get((metrics | sampled.evaluation, state if checkpoint else state.promp))
+        host_metrics, host_state = jax.device_get((step.metrics, state if checkpoint else state.promp))
         host_promp = host_state.promp if checkpoint else host_state
         for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host_metrics, S))):
             row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
@@ -217,6 +209,7 @@ def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, 
                 f.checkpoint(seed_of(host_state, s, S), i + 1)
             sinks[s](rows[s][-1], checkpoint)
         progress.update(rows[0][-1])
+        interrupts.check()  # ... and here, before the next iteration is computed
     for sink in sinks:
         sink.close()
     return state, compile_s, run_t0
@@ -239,10 +232,7 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
             f.close()  # a fresh run without a checkpoint leaves nothing
 
     wall = time.perf_counter() - run_t0
-    # The last update's mean: one more rollout phase (its samples unused) reuses the compiled
-    # programs, where evaluate_phase alone (other shapes) would compile the simulation again.
-    last = search.rollout_phase(state, iteration_keys(keys, run.iterations), run.iterations)
-    final = _to_python_seeds(last.evaluation, S)
+    final = _to_python_seeds(final_evaluation(search, state, keys, run.iterations), S)
     summaries = []
     for s, (f, r) in enumerate(zip(folders, rows)):
         summary = _summary(f, r[-1], compile_s, wall) | {"n_seeds_together": S, "final_distribution": final[s]}

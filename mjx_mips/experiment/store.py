@@ -322,7 +322,8 @@ def _parse_summary(data: bytes) -> dict:
 
 # --------------------------------------------------------------------------- the checks
 
-SEED_FOLDER = re.compile(r"^seed(\d+)$")  # a run's folder; seed<k>.partial and seed<k>.old are its staging ones
+SEED_FOLDER = re.compile(r"^seed(\d+)$")  # a run's folder name
+STAGING_SUFFIXES = (".partial", ".old")  # seed<k>.partial: a fresh run before its first checkpoint; .old: swapped out
 
 
 class NotARun(RunError):
@@ -493,8 +494,7 @@ class RunFolder:
         self.out, self.iterations, self.overwrite = exp.run.out, exp.run.iterations, exp.run.overwrite
         self.keep_checkpoints = exp.run.keep_checkpoints
         self.name, self.path = exp.name, exp.folder
-        self.partial = self.path.with_name(self.path.name + ".partial")
-        self.old = self.path.with_name(self.path.name + ".old")
+        self.partial, self.old = (self.path.with_name(self.path.name + suffix) for suffix in STAGING_SUFFIXES)
         self.lock_path = self.path.with_name(self.path.name + ".lock")
         self.owner_path = self.path.with_name(self.path.name + ".owner")
         self._lock = None

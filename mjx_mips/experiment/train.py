@@ -1,0 +1,144 @@
+"""A whole policy search from Python, writing nothing: `train` runs one and returns its final state
+and per-iteration metrics (as brax's `train` and purejaxrl's `make_train` do); `steps` is the loop
+itself, one `Step` per iteration, for callers that record, render or stop between iterations.
+
+    from mjx_mips import train
+    result = train("viapoint", "mi_em", iterations=40, batch=256, params={"epsilon": 0.5})
+    result.promp.mu_w                      # the learned distribution's mean weights [M]
+    result.metrics["mean_traj_reward"]     # [iterations] ([iterations, S] with n_seeds=S)
+    result.final["mean_traj_success"]      # the learned distribution's mean trajectory
+
+The command line runs the same loop (`runner` writes run folders from `steps`): the same settings
+give the same numbers as `python sweeps/run.py` with them (bitwise on the CPU). Settings are
+checked as the command line checks them, one line naming a bad value (ConfigError).
+
+The one home of "the method and the search of an Experiment" (`method_of`, `search_of`): the
+runner, `results.load_run`, render, switch timing and the studies build them here.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any, Iterator, NamedTuple
+
+import jax
+import numpy as np
+
+from mjx_mips.experiment.config import Experiment, experiment_from_config
+from mjx_mips.validation import ConfigError
+
+# Run settings about run folders and the terminal: a search from Python has none of them.
+_FOLDER_SETTINGS = ("out", "label", "overwrite", "checkpoint_every", "keep_checkpoints", "progress", "log", "debug")
+
+
+class Step(NamedTuple):
+    """One iteration done. iteration: its index i (0-based); state: the search state after it;
+    metrics: the update's metrics and the evaluation of the distribution the batch was sampled
+    from (device arrays: scalars, or [S] with n_seeds = S); rollout_s, update_s: each phase's
+    wall time (each phase is waited for)."""
+
+    iteration: int
+    state: Any
+    metrics: dict
+    rollout_s: float
+    update_s: float
+
+
+class Trained(NamedTuple):
+    """What `train` returns. experiment: the checked settings; state: the final search state;
+    metrics: name -> [iterations] array ([iterations, S] with n_seeds = S), one entry per
+    iteration as metrics.jsonl's rows; final: the mean trajectory of the final distribution
+    (mean_traj_reward, mean_traj_success: scalars, or [S])."""
+
+    experiment: Experiment
+    state: Any
+    metrics: dict
+    final: dict
+
+    @property
+    def promp(self):
+        """The learned search distribution (ProMP; leaves with a leading seed axis for n_seeds > 1)."""
+        return self.state.promp
+
+
+def experiment(task: str, method: str = "mi_em", *, params: dict | None = None, mi: dict | None = None,
+               **run) -> Experiment:
+    """The checked Experiment of a search from Python: task and method by name, the method's
+    settings (params, e.g. {"epsilon": 0.5}), the MI estimator's (mi) and the run settings
+    (iterations, batch, seed, n_seeds, fit_to, chunk, shard). Raises ConfigError naming a bad or
+    unknown value."""
+    for key in run:
+        if key in _FOLDER_SETTINGS:
+            raise ConfigError(key, run[key], "train writes no run folder: use `python sweeps/run.py` for that")
+    return experiment_from_config({"task": task, **run, "mi": dict(mi or {}), "method": dict(params or {})}, method)
+
+
+def method_of(exp: Experiment, task):
+    """The method of exp, for its batch and the task's weights."""
+    from mjx_mips.methods import get_method
+
+    return get_method(exp.method)(exp.params, exp.run.batch, task.n_weights)
+
+
+def search_of(exp: Experiment, task, n_seeds: int | None = None, shard: bool | None = None):
+    """The Search of exp on task (`search.make_search` with exp's settings); n_seeds and shard
+    default to exp's."""
+    from mjx_mips.search import make_search
+
+    return make_search(task, method_of(exp, task), exp.mi, exp.run.fit_to, exp.run.chunk,
+                       exp.run.shard if shard is None else shard, exp.run.n_seeds if n_seeds is None else n_seeds)
+
+
+def compile_phases(search, state, keys, start: int = 0) -> float:
+    """Compile both phases by a first call of each at iteration `start` (results discarded: it
+    costs one batch and keeps every iteration's timing free of compilation). -> seconds."""
+    from mjx_mips.search import iteration_keys
+
+    t0 = time.perf_counter()
+    first = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start), start))
+    jax.block_until_ready(search.update_phase(state, first.W, first.rollout))
+    return time.perf_counter() - t0
+
+
+def steps(search, state, keys, start: int, stop: int) -> Iterator[Step]:
+    """Iterations start .. stop - 1 from `state`: iteration i samples with fold_in(keys, i), so a
+    loop resumed at i continues as an uninterrupted one would. keys: `search.seed_keys` of the
+    seed(s). Each iteration is computed when the caller asks for it."""
+    from mjx_mips.search import iteration_keys
+
+    for i in range(start, stop):
+        ta = time.perf_counter()
+        sampled = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, i), i))
+        tb = time.perf_counter()
+        state, metrics = jax.block_until_ready(search.update_phase(sampled.state, sampled.W, sampled.rollout))
+        tc = time.perf_counter()
+        yield Step(i, state, metrics | sampled.evaluation, tb - ta, tc - tb)
+
+
+def final_evaluation(search, state, keys, iterations: int) -> dict:
+    """The mean trajectory of `state`'s distribution after `iterations` iterations (reward,
+    success). One more rollout phase, its samples unused, reuses the compiled programs, where
+    evaluate_phase alone (other shapes) would compile the simulation again."""
+    from mjx_mips.search import iteration_keys
+
+    return search.rollout_phase(state, iteration_keys(keys, iterations), iterations).evaluation
+
+
+def train(task: str, method: str = "mi_em", *, params: dict | None = None, mi: dict | None = None, **run) -> Trained:
+    """Run a whole search of `method` on `task` (see `experiment` for the settings; the run
+    settings' defaults are the command line's). -> Trained. Raises ConfigError on bad settings."""
+    from mjx_mips.search import seed_keys
+    from mjx_mips.tasks import get_task
+
+    exp = experiment(task, method, params=params, mi=mi, **run)
+    spec = get_task(exp.run.task)
+    S = exp.run.n_seeds
+    search = search_of(exp, spec)
+    keys = seed_keys(exp.run.seed if S == 1 else list(range(exp.run.seed, exp.run.seed + S)))
+    state = search.init()
+    rows = []
+    for step in steps(search, state, keys, 0, exp.run.iterations):
+        state = step.state
+        rows.append(jax.device_get(step.metrics))
+    metrics = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}
+    final = jax.device_get(final_evaluation(search, state, keys, exp.run.iterations))
+    return Trained(exp, state, metrics, {k: np.asarray(v) for k, v in final.items()})

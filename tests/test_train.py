@@ -1,0 +1,110 @@
+"""mjx_mips.train: a whole search from Python. Its numbers are the command line's (one loop,
+`train.steps`), its settings are checked as the command line's, and the README's example runs."""
+import json
+import pathlib
+import re
+
+import numpy as np
+import pytest
+
+from _fake_search import cli_run
+from mjx_mips import train
+from mjx_mips.validation import ConfigError
+
+README = pathlib.Path(__file__).resolve().parent.parent / "README.md"
+ARGS = {"iterations": 4, "batch": 16, "params": {"epsilon": 0.7}}
+
+
+def _rows(folder: pathlib.Path) -> list[dict]:
+    return [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.parametrize("n_seeds", [1, 2])
+def test_train_gives_the_command_lines_numbers_bitwise(tmp_path, capsys, n_seeds):
+    """The real search on synthetic, in this process: every metric of every iteration and the final
+    distribution's evaluation equal what `python sweeps/run.py` logged with the same settings
+    (both go through train.steps; float32 values written as JSON floats read back exactly)."""
+    status, lines = cli_run(capsys, "task=synthetic", "batch=16", "iterations=4", "method.epsilon=0.7", "seed=3",
+                            f"n_seeds={n_seeds}", "progress=false", f"out={tmp_path}")
+    assert status == 0, lines
+    result = train("synthetic", "mi_em", seed=3, n_seeds=n_seeds, **ARGS)
+    assert result.experiment.run.seed == 3 and result.experiment.params.epsilon == 0.7
+    for s in range(n_seeds):
+        folder = tmp_path / "synthetic" / "mi_em" / f"seed{3 + s}"
+        rows = _rows(folder)
+        summary = json.loads((folder / "summary.json").read_text())
+        assert len(rows) == 4
+        for key, values in result.metrics.items():
+            mine = values if n_seeds == 1 else values[:, s]
+            assert mine.shape == (4,), key
+            assert [float(v) if isinstance(r[key], float) else int(v) for v, r in zip(mine, rows)] == [r[key] for r in rows], key
+        final = {k: float(np.asarray(v).reshape(-1)[s]) for k, v in result.final.items()}
+        assert final == summary["final_distribution"]
+    mu = np.asarray(result.promp.mu_w)
+    from mjx_mips.tasks import get_task
+
+    assert mu.shape == ((n_seeds,) if n_seeds > 1 else ()) + (get_task("synthetic").n_weights,)
+
+
+def test_steps_resumed_at_i_continue_as_one_loop():
+    """Iteration i draws from fold_in(key, i): steps from 0 to 4 equal steps 0-2, then 2-4 from the state after 2."""
+    from mjx_mips.experiment.train import experiment, search_of, steps
+    from mjx_mips.search import seed_keys
+    from mjx_mips.tasks import get_task
+
+    exp = experiment("synthetic", "reward_em", iterations=4, batch=16)
+    search = search_of(exp, get_task("synthetic"))
+    keys, state = seed_keys(0), search.init()
+    whole = [float(s.metrics["mean_reward"]) for s in steps(search, state, keys, 0, 4)]
+    first = list(steps(search, state, keys, 0, 2))
+    rest = list(steps(search, first[-1].state, keys, 2, 4))
+    assert [s.iteration for s in first + rest] == [0, 1, 2, 3]
+    assert [float(s.metrics["mean_reward"]) for s in first + rest] == whole
+    assert all(s.rollout_s > 0 and s.update_s > 0 for s in rest)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: train("synthetic", "mi_em", iterations=0), "iterations=0: must be an integer >= 1"),
+    (lambda: train("nowhere"), "task='nowhere': choose one of"),
+    (lambda: train("synthetic", "mi_emm"), "method='mi_emm'"),
+    (lambda: train("synthetic", params={"epsilonn": 0.5}), "epsilonn"),
+    (lambda: train("synthetic", mi={"n_bins": 0}), "mi.n_bins=0"),
+    (lambda: train("synthetic", out="runs"), "out='runs': train writes no run folder"),
+    (lambda: train("synthetic", batchh=8), "batchh"),
+])
+def test_bad_settings_are_one_line_errors_before_anything_runs(call, message):
+    with pytest.raises(ConfigError) as e:
+        call()
+    assert message in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+def _readme_example() -> str:
+    m = re.search(r"<!-- train-example -->\n```python\n(.*?)```", README.read_text(), re.S)
+    assert m, "README.md lost its mjx_mips.train example"
+    return m.group(1)
+
+
+def _run_example(code: str, folder: pathlib.Path, monkeypatch, capsys) -> str:
+    monkeypatch.chdir(folder)  # it saves mu_w.npy in the working directory
+    exec(compile(code, "README.md", "exec"), {})
+    assert (folder / "mu_w.npy").exists()
+    return capsys.readouterr().out
+
+
+def test_the_readme_example_runs_small(tmp_path, monkeypatch, capsys):
+    """The README's example on synthetic with a smaller budget (its fast twin of the slow test below)."""
+    code = _readme_example()
+    assert len(code.strip().splitlines()) <= 10
+    small = code.replace('"viapoint"', '"synthetic"').replace("iterations=40", "iterations=3").replace("batch=256", "batch=16")
+    assert small != code
+    out = _run_example(small.replace("[40]", "[3]"), tmp_path, monkeypatch, capsys)
+    assert re.fullmatch(r"reward -?\d+\.\d{3} -> -?\d+\.\d{3}, success [01]\n", out), out
+
+
+@pytest.mark.slow
+def test_the_readme_example_runs_as_printed_and_learns(tmp_path, monkeypatch, capsys):
+    """The README's example exactly as printed: viapoint, 40 iterations of mi_em at K = 256, learns
+    (the mean trajectory's reward rises; the CPU sweep's mi_em reaches success by then)."""
+    out = _run_example(_readme_example(), tmp_path, monkeypatch, capsys)
+    first, last = map(float, re.match(r"reward (\S+) -> (\S+),", out).groups())
+    assert last > first, out
