@@ -49,7 +49,10 @@ def _direct(strategy, K, M):
     from evosax.core.optimizer import clipup
 
     x0, key = jnp.zeros(M), jax.random.PRNGKey(0)
-    if strategy == "sep_cma_es":
+    if strategy == "cma_es":
+        es = A.CMA_ES(population_size=K, solution=x0)
+        p = es.default_params.replace(std_min=0.01)
+    elif strategy == "sep_cma_es":
         es = A.Sep_CMA_ES(population_size=K, solution=x0)
         p = es.default_params.replace(std_min=0.01)
     elif strategy == "open_es":
@@ -87,8 +90,11 @@ def test_wiring_matches_evosax_driven_directly_and_learns_a_quadratic(strategy):
         x, st = es.ask(key, st, p)
         if strategy == "simple_ga" and i == 0:  # its first generation: N(0, I), as for the others
             x = jax.random.normal(key, x.shape)
-        st, _ = es.tell(key, x, loss(mu0 + s0 * x), st, p)
         np.testing.assert_allclose(np.asarray(W), np.asarray(mu0 + s0 * x), rtol=1e-5, atol=1e-5)
+        # evosax told what the method tells it (x mapped to w and back, as the method's tell
+        # sees it): rounding in that round trip, amplified by CMA-ES's eigendecompositions over
+        # the updates, would otherwise be all the comparison measured
+        st, _ = es.tell(key, (W - mu0) / s0, loss(W), st, p)
         mean = st.mean if strategy != "simple_ga" else jnp.mean(st.population[jnp.argsort(st.fitness)[: K // 2]], axis=0)
         np.testing.assert_allclose(np.asarray(state.promp.mu_w), np.asarray(mu0 + s0 * mean), rtol=1e-4, atol=1e-4)
         assert np.isfinite(float(info["es_std"]))
@@ -99,6 +105,8 @@ def _moments64(strategy, st, n_weights, elites=K // 2):
     """The mean and covariance, in x, of the population a strategy samples next (float64)."""
     f = lambda a: np.asarray(a, np.float64)  # noqa: E731
     eye = np.eye(n_weights)
+    if strategy == "cma_es":
+        return f(st.mean), f(st.std) ** 2 * f(st.C)
     if strategy == "sep_cma_es":
         return f(st.mean), np.diag(f(st.std) ** 2 * f(st.C))
     if strategy == "open_es":
@@ -194,20 +202,53 @@ def test_ask_and_tell_vmapped_over_seeds_match_single_seeds(strategy):
     pair = jax.tree.map(lambda x: jnp.broadcast_to(x, (2,) + jnp.shape(x)), one)
     ask, tell = jax.jit(jax.vmap(method.ask)), jax.jit(jax.vmap(method.tell))
     returns = lambda W: -jnp.sum((W - target) ** 2, axis=-1)  # noqa: E731
+    other = pair  # the same pair with another seed 0: seed 1 must not notice
     for i in range(3):
         keys = jnp.stack([jax.random.PRNGKey(10 * i), jax.random.PRNGKey(10 * i + 1)])
         W2, pair = ask(keys, pair)
         pair, _ = tell(pair, jax.vmap(_batch)(W2, jax.vmap(returns)(W2)))
+        Wo, other = ask(keys.at[0].set(jax.random.PRNGKey(99 + i)), other)
+        other, _ = tell(other, jax.vmap(_batch)(Wo, jax.vmap(returns)(Wo)))
+        np.testing.assert_array_equal(np.asarray(Wo[1]), np.asarray(W2[1]))
         W1, one = method.ask(keys[1], one)
         one, _ = method.tell(one, _batch(W1, returns(W1)))
+        if strategy == "cma_es" and i > 0:
+            # CMA-ES samples through the eigendecomposition of C, which XLA computes for a batch
+            # of matrices with other rounding than for one, and feeds the samples back into C:
+            # vmapped and single agree only to rounding that grows with the updates. The exact
+            # statement is the one above: a seed's numbers do not depend on the other seed's.
+            continue
         np.testing.assert_allclose(np.asarray(W2[1]), np.asarray(W1), rtol=1e-5, atol=1e-5)
-    np.testing.assert_allclose(np.asarray(pair.promp.mu_w[1]), np.asarray(one.promp.mu_w), rtol=1e-4, atol=1e-4)
+    if strategy != "cma_es":
+        np.testing.assert_allclose(np.asarray(pair.promp.mu_w[1]), np.asarray(one.promp.mu_w), rtol=1e-4, atol=1e-4)
+    np.testing.assert_array_equal(np.asarray(other.promp.mu_w[1]), np.asarray(pair.promp.mu_w[1]))
     assert not np.allclose(np.asarray(pair.promp.mu_w[0]), np.asarray(pair.promp.mu_w[1]))
+
+
+def test_cmaes_is_the_cma_es_row_under_its_own_name():
+    """method=cmaes and method=evosax method.strategy=cma_es are one CMA-ES: the same samples and
+    the same means, update after update; cmaes keeps the initial ProMP as given until its first
+    update (its committed runs' first rows), evosax maps CMA-ES's N(0, I) back (diagonal)."""
+    promp = _promp()
+    M = promp.mu_w.shape[0]
+    target = _target(M)
+    loss = lambda W: jnp.sum((W - target) ** 2, axis=-1)  # noqa: E731
+    a, b = make_method("cmaes", K, M), make_method("evosax", K, M, strategy="cma_es")
+    sa, sb = a.init(promp), b.init(promp)
+    assert sa.promp is promp
+    np.testing.assert_array_equal(np.asarray(sb.promp.mu_w), np.asarray(promp.mu_w))
+    for i in range(4):
+        key = jax.random.fold_in(jax.random.PRNGKey(5), i)
+        (Wa, sa), (Wb, sb) = a.ask(key, sa), b.ask(key, sb)
+        np.testing.assert_array_equal(np.asarray(Wa), np.asarray(Wb))
+        (sa, ia), (sb, ib) = a.tell(sa, _batch(Wa, -loss(Wa))), b.tell(sb, _batch(Wb, -loss(Wb)))
+        np.testing.assert_array_equal(np.asarray(sa.promp.mu_w), np.asarray(sb.promp.mu_w))
+        assert set(ia) == {"cma_step"} and set(ib) == {"es_std"}
 
 
 def test_settings_refused_in_one_line():
     P = get_method("evosax").Params
-    with pytest.raises(ConfigError, match=r"^strategy='cma': choose one of sep_cma_es, open_es, pgpe, snes, xnes, simple_ga$"):
+    with pytest.raises(ConfigError, match=r"^strategy='cma': choose one of cma_es, sep_cma_es, open_es, pgpe, snes, xnes, simple_ga$"):
         P(strategy="cma")
     with pytest.raises(ConfigError, match=r"^lr=0.1: strategy simple_ga has no learning rate; leave it auto$"):
         P(strategy="simple_ga", lr=0.1)
@@ -230,7 +271,7 @@ def test_settings_refused_in_one_line():
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["method.strategy=cma"], "error: method.strategy='cma': choose one of sep_cma_es, open_es, pgpe, snes, xnes, simple_ga"),
+        (["method.strategy=cma"], "error: method.strategy='cma': choose one of cma_es, sep_cma_es, open_es, pgpe, snes, xnes, simple_ga"),
         (["method.strategy=simple_ga", "method.lr=0.1"], "error: method.lr=0.1: strategy simple_ga has no learning rate"),
         (["method.strategy=open_es", "batch=33"],
          "error: [synthetic/evosax-open_es/seed0] batch=33: strategy open_es samples antithetic pairs: the population must be even"),

@@ -10,12 +10,12 @@
 | mi_em | mi_em.py | the paper: REPS d_k, MI eta_t, delta_kt = eta_t d_k, weighted EM |
 | reward_em | reward_em.py | the reference [6]: the same EM with delta_kt = d_k |
 | pi2 | pi2.py | PI2, per-timestep cost-to-go probabilities |
-| cmaes | cmaes.py | CMA-ES (evosax) over the weights |
+| cmaes | cmaes.py | CMA-ES (evosax) over the weights: evosax_es.py's cma_es strategy under its own name |
 | mi_em_tempered | mi_em_tempered.py | per-timestep tempered REPS weights d_k^(e_t) in the weighted E-step |
 | mi_em_blend | mi_em_blend.py | each timestep's marginal moved towards the reference's fit by e_t |
 | mi_em_cond | mi_em_cond.py | the reference's fit at the relevant timesteps (running max of MI), the current distribution's conditional given them elsewhere (Jeffrey's rule) |
 | mi_em_mix | mi_em_mix.py | each weight moved towards the reference's fit by its basis function's relevance (running max of MI), no projection |
-| evosax | evosax_es.py | an evosax strategy (`strategy`: sep_cma_es, open_es, pgpe, snes, xnes, simple_ga) over the weights |
+| evosax | evosax_es.py | an evosax strategy (`strategy`: cma_es, sep_cma_es, open_es, pgpe, snes, xnes, simple_ga; one table row each) over the weights |
 
 Adding a method: a module defining a `Method` subclass (name, Params, tell), and one line below.
 """

@@ -9,6 +9,7 @@ distribution the strategy samples its next population from, mapped back
 
 | strategy | evosax | C_x | `std_init` (prior stds) | `lr` ("auto") | population |
 |---|---|---|---|---|---|
+| cma_es | CMA_ES | sigma^2 C, full | initial step size sigma | (none) | K >= 2 |
 | sep_cma_es | Sep_CMA_ES | sigma^2 diag(c) | initial step size sigma | c_mean, the mean's learning rate (1.0) | K >= 2 |
 | open_es | Open_ES, antithetic, Adam | sigma^2 I, sigma fixed | the perturbation std sigma (constant) | Adam's learning rate (0.3) | K even |
 | pgpe | PGPE, ClipUp | diag(sigma^2), sigma adapted | initial std of every weight | ClipUp's learning rate, max speed 2 lr (0.1) | K even |
@@ -34,9 +35,16 @@ first population would have std std_init^2); B starts here at I instead, so std_
 it means for the others. Its B is updated entrywise (B * exp(...), not a matrix exponential), so
 B stays diagonal: evosax's xNES adapts a global step size and one factor per weight.
 
-`min_std` floors the adapted step size sigma (sep_cma_es: evosax's std_min; pgpe, snes: each
-weight's sigma; xnes: the global sigma), in prior stds, as for cmaes. Population constraints
-that K does not meet are refused when the method is built, before anything compiles.
+`min_std` floors the adapted step size sigma (cma_es, sep_cma_es: evosax's std_min; pgpe, snes:
+each weight's sigma; xnes: the global sigma), in prior stds. Population constraints that K does
+not meet are refused when the method is built, before anything compiles.
+
+Each strategy is one row of `_STRATEGIES` (`Strategy`: how it is built from the settings, the
+moments of its next population, its learning-rate default, its population rule); the method
+itself has no per-strategy branch. **cmaes** (methods/cmaes.py) is the cma_es row under its own
+name and settings (std_init alone, its runs' folder "cmaes"); it keeps the initial ProMP as given
+until its first update and reports its step size as `cma_step`, so its results are those it
+had as a module of its own, bitwise.
 """
 from __future__ import annotations
 
@@ -53,8 +61,6 @@ from mjx_mips.methods.base import Batch, Method, Params, SearchState, floor_vari
 from mjx_mips.promp import ProMP
 from mjx_mips.validation import ConfigError, choice, number, setting
 
-STRATEGIES = ("sep_cma_es", "open_es", "pgpe", "snes", "xnes", "simple_ga")
-_LR_DEFAULT = {"sep_cma_es": 1.0, "open_es": 0.3, "pgpe": 0.1, "snes": 1.0, "xnes": 1.0}  # simple_ga: none; open_es, pgpe: results/README.md
 _GA_DEFAULT = {"elite_ratio": 0.5, "mutation_std": 0.1}  # simple_ga's own settings
 
 
@@ -92,6 +98,95 @@ def scaled_promp(promp: ProMP, inner: ScaledState, mean: Array, cov: Array) -> P
     return promp._replace(mu_w=from_scaled(mean, inner), Sigma_w=make_spd(cov * jnp.outer(inner.s0, inner.s0)))
 
 
+# --------------------------------------------------------------------------- the strategies
+class Strategy(NamedTuple):
+    """One evosax strategy's adapter. build(p, K, x0) -> (evosax strategy, its params) for the
+    settings p (an EvosaxParams), population K and x0 = zeros [M], run eagerly once per method;
+    moments(method, es_state) -> mean [M], covariance [M, M] in x of its next population; lr: the
+    "auto" learning rate (None: it takes none); floors: min_std floors its adapted std here (the
+    CMA-ES read evosax's std_min; open_es and simple_ga keep theirs constant); even: antithetic
+    pairs need an even population."""
+
+    build: Callable
+    moments: Callable
+    lr: float | None = None
+    floors: bool = False
+    even: bool = False
+
+
+def _cma_es(p, K, x0):
+    from evosax import algorithms as A
+
+    es = A.CMA_ES(population_size=K, solution=x0)
+    return es, es.default_params.replace(std_init=p.std_init, std_min=p.min_std)
+
+
+def _sep_cma_es(p, K, x0):
+    from evosax import algorithms as A
+
+    es = A.Sep_CMA_ES(population_size=K, solution=x0)
+    return es, es.default_params.replace(std_init=p.std_init, std_min=p.min_std, c_mean=p.learning_rate)
+
+
+def _open_es(p, K, x0):
+    import optax
+    from evosax import algorithms as A
+
+    es = A.Open_ES(population_size=K, solution=x0, use_antithetic_sampling=True,
+                   optimizer=optax.adam(p.learning_rate), std_schedule=optax.constant_schedule(p.std_init))
+    return es, es.default_params
+
+
+def _pgpe(p, K, x0):
+    from evosax import algorithms as A
+    from evosax.core.optimizer import clipup
+
+    es = A.PGPE(population_size=K, solution=x0, optimizer=clipup(learning_rate=p.learning_rate, max_velocity=2 * p.learning_rate))
+    return es, es.default_params.replace(std_init=p.std_init)
+
+
+def _nes(name):
+    def build(p, K, x0):
+        import optax
+        from evosax import algorithms as A
+
+        es = getattr(A, name)(population_size=K, solution=x0, optimizer=optax.sgd(p.learning_rate))
+        return es, es.default_params.replace(std_init=jnp.asarray(p.std_init))
+    return build
+
+
+def _simple_ga(p, K, x0):
+    import optax
+    from evosax import algorithms as A
+
+    es = A.SimpleGA(population_size=K, solution=x0, std_schedule=optax.constant_schedule(p.ga("mutation_std")))
+    es.elite_ratio = p.ga("elite_ratio")
+    return es, es.default_params
+
+
+def _elites_moments(method, es_state):
+    """simple_ga: the elites' mean and scatter plus the mutation's sigma^2 I (the first generation: N(0, std_init^2 I))."""
+    es, _ = method._es
+    M = method.n_weights
+    elite = es_state.population[jnp.argsort(es_state.fitness)[: es.num_elites]]
+    d = elite - jnp.mean(elite, axis=0)
+    cov = d.T @ d / es.num_elites + es_state.std**2 * jnp.eye(M)
+    first = es_state.generation_counter == 0  # before the first tell
+    return jnp.mean(elite, axis=0), jnp.where(first, method.params.std_init**2 * jnp.eye(M), cov)
+
+
+_STRATEGIES = {
+    "cma_es": Strategy(_cma_es, lambda m, st: (st.mean, (st.std**2) * st.C)),
+    "sep_cma_es": Strategy(_sep_cma_es, lambda m, st: (st.mean, jnp.diag(st.std**2 * st.C)), lr=1.0),
+    "open_es": Strategy(_open_es, lambda m, st: (st.mean, st.std**2 * jnp.eye(m.n_weights)), lr=0.3, even=True),  # lr: results/README.md
+    "pgpe": Strategy(_pgpe, lambda m, st: (st.mean, jnp.diag(st.std**2)), lr=0.1, floors=True, even=True),  # lr: results/README.md
+    "snes": Strategy(_nes("SNES"), lambda m, st: (st.mean, jnp.diag(st.std**2)), lr=1.0, floors=True),
+    "xnes": Strategy(_nes("xNES"), lambda m, st: (st.mean, st.std**2 * (st.B.T @ st.B)), lr=1.0, floors=True),
+    "simple_ga": Strategy(_simple_ga, _elites_moments),
+}
+STRATEGIES = tuple(_STRATEGIES)  # method=evosax's choices (method=cmaes is cma_es under its own name)
+
+
 # --------------------------------------------------------------------------- settings
 def _auto_or(check: Callable) -> Callable:
     return lambda name, value: value if value == "auto" else check(name, value)
@@ -114,7 +209,7 @@ class EvosaxParams(Params):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.lr != "auto" and self.strategy not in _LR_DEFAULT:
+        if self.lr != "auto" and _STRATEGIES[self.strategy].lr is None:
             raise ConfigError("lr", self.lr, f"strategy {self.strategy} has no learning rate; leave it auto")
         for key in _GA_DEFAULT:
             if getattr(self, key) != "auto" and self.strategy != "simple_ga":
@@ -128,7 +223,7 @@ class EvosaxParams(Params):
 
     @property
     def learning_rate(self) -> float | None:
-        return _LR_DEFAULT.get(self.strategy) if self.lr == "auto" else self.lr
+        return _STRATEGIES[self.strategy].lr if self.lr == "auto" else self.lr
 
     def ga(self, key: str) -> float:
         """simple_ga's elite_ratio or mutation_std, "auto" resolved."""
@@ -140,63 +235,36 @@ class EvosaxParams(Params):
 class EvosaxES(Method):
     name: ClassVar[str] = "evosax"
     Params: ClassVar[type] = EvosaxParams
+    # As its own module had it, cmaes starts from the initial ProMP as given (not its moments
+    # mapped back, which drop Sigma_w's off-diagonal terms) and names its step size cma_step.
+    keeps_initial_promp: ClassVar[bool] = False
+    info_name: ClassVar[str] = "es_std"
+
+    @property
+    def strategy(self) -> Strategy:
+        return _STRATEGIES[self.params.strategy]
 
     def __post_init__(self):
         super().__post_init__()
         p, K = self.params, self.batch
-        if p.strategy in ("open_es", "pgpe") and K % 2:
+        if self.strategy.even and K % 2:
             raise ConfigError("batch", K, f"strategy {p.strategy} samples antithetic pairs: the population must be even")
         if p.strategy == "simple_ga" and int(p.ga("elite_ratio") * K) < 1:
             raise ConfigError("method.elite_ratio", p.elite_ratio, f"leaves 0 elites of batch={K}: elite_ratio * batch must be >= 1")
 
     @functools.cached_property
     def _es(self):
-        """The evosax strategy and its params, computed once and eagerly (as in cmaes.py)."""
-        import optax
-        from evosax import algorithms as A  # imported here: only the evosax methods need evosax
-        from evosax.core.optimizer import clipup
-
-        p, K = self.params, self.batch
-        with jax.ensure_compile_time_eval():
-            x0 = jnp.zeros(self.n_weights)
-            s, lr = p.strategy, p.learning_rate
-            if s == "sep_cma_es":
-                es = A.Sep_CMA_ES(population_size=K, solution=x0)
-                return es, es.default_params.replace(std_init=p.std_init, std_min=p.min_std, c_mean=lr)
-            if s == "open_es":
-                es = A.Open_ES(population_size=K, solution=x0, use_antithetic_sampling=True,
-                               optimizer=optax.adam(lr), std_schedule=optax.constant_schedule(p.std_init))
-                return es, es.default_params
-            if s == "pgpe":
-                es = A.PGPE(population_size=K, solution=x0, optimizer=clipup(learning_rate=lr, max_velocity=2 * lr))
-                return es, es.default_params.replace(std_init=p.std_init)
-            if s in ("snes", "xnes"):
-                es = (A.SNES if s == "snes" else A.xNES)(population_size=K, solution=x0, optimizer=optax.sgd(lr))
-                return es, es.default_params.replace(std_init=jnp.asarray(p.std_init))
-            es = A.SimpleGA(population_size=K, solution=x0, std_schedule=optax.constant_schedule(p.ga("mutation_std")))
-            es.elite_ratio = p.ga("elite_ratio")
-            return es, es.default_params
+        """The evosax strategy and its params, computed once and eagerly (also when first asked
+        for inside a trace), so that every compilation sees the same constants."""
+        with jax.ensure_compile_time_eval():  # evosax imported in the builders: only these methods need it
+            return self.strategy.build(self.params, self.batch, jnp.zeros(self.n_weights))
 
     def moments(self, es_state) -> tuple[Array, Array]:
         """The mean [M] and covariance [M, M], in x, of the strategy's next population."""
-        s = self.params.strategy
-        if s == "sep_cma_es":
-            return es_state.mean, jnp.diag(es_state.std**2 * es_state.C)
-        if s == "open_es":
-            return es_state.mean, es_state.std**2 * jnp.eye(self.n_weights)
-        if s in ("pgpe", "snes"):
-            return es_state.mean, jnp.diag(es_state.std**2)
-        if s == "xnes":
-            return es_state.mean, es_state.std**2 * (es_state.B.T @ es_state.B)
-        es, _ = self._es
-        elite = es_state.population[jnp.argsort(es_state.fitness)[: es.num_elites]]
-        d = elite - jnp.mean(elite, axis=0)
-        cov = d.T @ d / es.num_elites + es_state.std**2 * jnp.eye(self.n_weights)
-        first = es_state.generation_counter == 0  # before the first tell: the first generation's N(0, std_init^2 I)
-        return jnp.mean(elite, axis=0), jnp.where(first, self.params.std_init**2 * jnp.eye(self.n_weights), cov)
+        return self.strategy.moments(self, es_state)
 
     def _floored(self, es_state):
-        if self.params.strategy in ("pgpe", "snes", "xnes"):  # sep_cma_es: std_min; the others: constant
+        if self.strategy.floors:
             return es_state.replace(std=jnp.maximum(es_state.std, self.params.min_std))
         return es_state
 
@@ -211,7 +279,8 @@ class EvosaxES(Method):
         if self.params.strategy == "xnes":
             es_state = es_state.replace(B=jnp.eye(M))
         inner = ScaledState(es_state, mu0, s0)
-        return SearchState(scaled_promp(promp, inner, *self.moments(es_state)), floor_variance(promp, self.params.min_std), inner)
+        start = promp if self.keeps_initial_promp else scaled_promp(promp, inner, *self.moments(es_state))
+        return SearchState(start, floor_variance(promp, self.params.min_std), inner)
 
     def ask(self, key: Array, state: SearchState) -> tuple[Array, SearchState]:
         es, params = self._es
@@ -229,5 +298,9 @@ class EvosaxES(Method):
         es_state, _ = es.tell(jax.random.PRNGKey(0), to_scaled(batch.W, inner), fitness, inner.es_state, params)
         inner = inner._replace(es_state=self._floored(es_state))
         mean, cov = self.moments(inner.es_state)
-        info = {"es_std": jnp.sqrt(jnp.mean(jnp.diag(cov)))}  # RMS std of the next population, in prior stds
-        return state._replace(promp=scaled_promp(state.promp, inner, mean, cov), inner=inner), info
+        return state._replace(promp=scaled_promp(state.promp, inner, mean, cov), inner=inner), self._info(inner.es_state, cov)
+
+    def _info(self, es_state, cov) -> dict:
+        if self.info_name == "cma_step":
+            return {"cma_step": es_state.std}  # CMA-ES's global step size sigma
+        return {"es_std": jnp.sqrt(jnp.mean(jnp.diag(cov)))}  # RMS std of the next population, in prior stds
