@@ -10,8 +10,19 @@ benchmarks.json.partial, which survives a kill) and prints a table; `python swee
 turns the records into results/benchmarks.md and the log-log plot. Every record names the card,
 the date, the command and the jax, jaxlib, mujoco and mujoco-mjx versions. Times are medians over
 --repeats calls after a first call, which compiles and is reported as compile_s.
+
+benchmarks.json is renamed into place whole (a kill leaves the old list or the new one); the
+.partial log grows by one JSON line per record (a kill may tear its last line: drop it when
+reading). Exit status: 0 done, 2 bad input (an option; a benchmarks.json that is not a JSON list),
+6 --out cannot be written (a file, not a folder; read-only), 130 interrupted (Ctrl-C or SIGTERM,
+at any instant: one line; the records so far are in the .partial log).
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import json
@@ -25,6 +36,8 @@ import jax
 import numpy as np
 
 from mjx_mips import backend
+from mjx_mips.sweeps._runargs import BAD_INPUT, CANNOT_WRITE, Refused, fail
+from mjx_mips.sweeps.bench_report import add_records, read_records
 
 DEFAULT_TASKS = ("viapoint", "reach7", "hole", "hole_insert")
 
@@ -173,8 +186,19 @@ def _parse_ints(name: str, text: str) -> list[int]:
     except ValueError:
         values = []
     if not values or min(values) < 1:
-        raise SystemExit(f"error: {name}={text!r}: must be comma-separated positive integers")
+        raise Refused(f"{name}={text!r}: must be comma-separated positive integers", BAD_INPUT)
     return values
+
+
+def append_line(path: pathlib.Path, rec: dict) -> None:
+    """One record as a JSON line at the end of the .partial log. A line a kill tore (no newline
+    at the end of the file) is left as it is and this record starts a line of its own."""
+    with open(path, "a+b") as f:
+        torn = False
+        if f.seek(0, os.SEEK_END) > 0:
+            f.seek(-1, os.SEEK_END)
+            torn = f.read(1) != b"\n"
+        f.write((b"\n" if torn else b"") + (json.dumps(rec) + "\n").encode())
 
 
 def main(argv=None) -> int:
@@ -197,10 +221,29 @@ def main(argv=None) -> int:
         if n not in physics:
             print(f"error: --tasks: {n!r} is not a physics task; choose from {', '.join(physics)}", file=sys.stderr)
             return 2
-    Ks = _parse_ints("--K", a.K)
     skip = set(a.skip.split(",")) - {""}
     out = pathlib.Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        Ks = _parse_ints("--K", a.K)
+        read_records(out / "benchmarks.json")  # one that is not a list of records: said before the work
+    except Refused as e:
+        return fail(e)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    try:
+        out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
+    except OSError as e:
+        return fail(cannot_write(out, e))
+    try:
+        return measure(a, argv, names, Ks, skip, out)
+    except Refused as e:  # a file that could not be written
+        return fail(e)
+
+
+def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathlib.Path) -> int:
+    """The benchmarks main asked for, their records added to <out>/benchmarks.json, the table
+    printed. Raises Refused (a file that cannot be written: status 6)."""
+    from mjx_mips.tasks import get_task
+
     date = time.strftime("%Y-%m-%d %H:%M")
     versions = backend.versions()
     nthread = os.cpu_count() or 1
@@ -210,8 +253,11 @@ def main(argv=None) -> int:
     def emit(rec: dict) -> None:
         rec = {"device": versions["device"], "date": date, "command": command, "versions": versions} | rec
         records.append(rec)
-        with open(out / "benchmarks.json.partial", "a") as f:  # survives a kill mid-run
-            f.write(json.dumps(rec) + "\n")
+        interrupts.check()  # a signal recorded during a lazy import (mujoco's): stop before writing
+        try:
+            append_line(out / "benchmarks.json.partial", rec)  # survives a kill mid-run
+        except OSError as e:
+            raise cannot_write(out, e) from None
 
     for name in names:
         task = get_task(name)
@@ -247,12 +293,12 @@ def main(argv=None) -> int:
             table.append((name, a.iter_K, "em_step vs numpy f64", None, r["numpy_ms"] / r["jax_ms"]["trajectory"],
                           None, r["jax_ms"]["trajectory"]))
 
-    path = out / "benchmarks.json"
-    old = json.loads(path.read_text()) if path.exists() else []
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(old + records, indent=1) + "\n")
-    os.replace(tmp, path)
-    (out / "benchmarks.json.partial").unlink(missing_ok=True)
+    interrupts.check()
+    try:
+        add_records(out / "benchmarks.json", records)
+        (out / "benchmarks.json.partial").unlink(missing_ok=True)
+    except OSError as e:
+        raise cannot_write(out, e) from None
     print(f"\n{versions['device']}, {date}, {nthread} host threads, jax {versions['jax']}, mujoco-mjx {versions['mujoco_mjx']}")
     print(f"{'task':16s} {'K':>6s} {'impl':24s} {'steps/s':>10s} {'ratio':>8s} {'compile s':>9s} {'ms':>9s}")
     for name, K, impl, sps, ratio, comp, ms in table:
@@ -261,5 +307,9 @@ def main(argv=None) -> int:
     return 0
 
 
+def cannot_write(out: pathlib.Path, e: OSError) -> Refused:
+    return Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)

@@ -2,14 +2,47 @@
 log-log plot of MJX steps/s against K with the mujoco.rollout line.
 
     python sweeps/bench_report.py --json results/benchmarks.json --out results
+
+Writes <out>/benchmarks.png and <out>/benchmarks.md, each renamed into place whole, and prints
+the report. Exit status: 0 written, 2 bad input (--json missing or not a list of records, --extra
+unreadable), 6 --out cannot be written (a file, not a folder; read-only), 130 interrupted (Ctrl-C
+or SIGTERM, at any instant: one line). `read_records` and `add_records` are how sweeps/bench.py
+and sweeps/bench_default_run.py read and extend benchmarks.json.
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import json
 import pathlib
 import sys
 from collections import defaultdict
+
+from mjx_mips.sweeps._runargs import BAD_INPUT, CANNOT_WRITE, Refused, fail
+
+
+def read_records(path: pathlib.Path) -> list[dict]:
+    """The records of a benchmarks.json ([] where there is none yet). Raises Refused (one line,
+    status 2) for a file that is not a JSON list."""
+    try:
+        recs = json.loads(path.read_text()) if path.exists() else []
+    except (OSError, ValueError) as e:  # UnicodeDecodeError and json's errors are ValueErrors
+        raise Refused(f"{path} cannot be read as JSON records: {str(e).splitlines()[0] if str(e) else type(e).__name__}", BAD_INPUT) from None
+    if not isinstance(recs, list):
+        raise Refused(f"{path} is not a JSON list of records", BAD_INPUT)
+    return recs
+
+
+def add_records(path: pathlib.Path, records: list[dict]) -> None:
+    """benchmarks.json's records and then these, the file renamed into place whole (a kill leaves
+    the old list or the new one). Raises Refused (a file that is not a JSON list: 2), OSError."""
+    from mjx_mips.experiment.store import atomic_write
+
+    atomic_write(path, (json.dumps(read_records(path) + records, indent=1) + "\n").encode())
 
 
 def _g(x, fmt=".3g") -> str:
@@ -134,8 +167,12 @@ def plot(recs: list[dict], path: pathlib.Path) -> None:
     ax.grid(which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from mjx_mips.experiment.store import atomic_savefig
+
+    try:
+        atomic_savefig(fig, path, dpi=110)  # a kill leaves the old picture or the new one
+    finally:
+        plt.close(fig)
 
 
 def report(recs: list[dict], extra: str = "") -> str:
@@ -174,15 +211,35 @@ def main(argv=None) -> int:
     if not path.exists():
         print(f"error: --json {path} does not exist", file=sys.stderr)
         return 2
-    recs = json.loads(path.read_text())
+    try:
+        recs = read_records(path)
+        extra = read_extra(a.extra)
+    except Refused as e:
+        return fail(e)
+    text = report(recs, extra)
     out = pathlib.Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    plot(recs, out / "benchmarks.png")
-    extra = pathlib.Path(a.extra).read_text() if a.extra else ""
-    (out / "benchmarks.md").write_text(report(recs, extra))
-    print((out / "benchmarks.md").read_text())
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        plot(recs, out / "benchmarks.png")
+        from mjx_mips.experiment.store import atomic_write
+
+        atomic_write(out / "benchmarks.md", text.encode())
+    except OSError as e:
+        return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
+    print(text)
     return 0
 
 
+def read_extra(extra: str | None) -> str:
+    """--extra's Markdown ("" without one). Raises Refused (status 2)."""
+    if not extra:
+        return ""
+    try:
+        return pathlib.Path(extra).read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise Refused(f"--extra {extra}: {getattr(e, 'strerror', None) or e}", BAD_INPUT) from None
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)  # each file is renamed into place whole

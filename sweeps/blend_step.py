@@ -31,9 +31,16 @@ iteration's key: what the updates before the switch saw). Per seed:
 - the distance of the mean trajectory's end effector from the new goal (m): before the update,
   after the blend's, after the reference fit's.
 
-Writes the table (mean ± 95% Student-t CI over seeds) to --out and prints it.
+Writes the table (mean ± 95% Student-t CI over seeds) to --out (renamed into place whole) and
+prints it. Exit status: 0 written, 2 bad input (no such runs or checkpoints), 6 --out cannot be
+written, 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import dataclasses
@@ -43,6 +50,7 @@ import sys
 import numpy as np
 
 from mjx_mips.experiment.results import mean_ci
+from mjx_mips.sweeps._runargs import CANNOT_WRITE, Refused, fail
 from mjx_mips.sweeps.switch_timing import add_run_arguments, resimulate_switch, switch_of, switch_runs
 from mjx_mips.sweeps.tabulate import print_and_write
 
@@ -153,6 +161,10 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="results/blend_step.md")
     p.add_argument("--header", default="", help="text put above the table (command, machine, date)")
     a = p.parse_args(argv)
+    out = pathlib.Path(a.out)
+    if out.is_dir() or not out.parent.is_dir():  # said before the re-simulation, not after
+        why = "it is a folder" if out.is_dir() else f"{out.parent} is not a folder"
+        return fail(Refused(f"cannot write --out={a.out}: {why}", CANNOT_WRITE))
     root, ckpts = pathlib.Path(a.root), pathlib.Path(a.checkpoints)
     df = switch_runs(root)
     df = df[df.label == a.label] if not df.empty else df
@@ -173,9 +185,13 @@ def main(argv=None) -> int:
             f"{a.header}\n\nMean ± 95% Student-t CI over seeds. The step is the mean trajectory's at the last record "
             "(joint space); the goal distance is the mean trajectory's end effector from the new goal "
             "(`sweeps/blend_step.py` says how each is made).\n\n" + table(results) + "\n")
-    print_and_write(text, pathlib.Path(a.out))
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    try:
+        print_and_write(text, out)
+    except OSError as e:
+        return fail(Refused(f"cannot write --out={a.out}: {e.strerror or e}", CANNOT_WRITE))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)  # the table is renamed into place whole

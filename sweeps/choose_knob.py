@@ -9,8 +9,17 @@ best; a value whose 95% Student-t CI overlaps the best's is tied with it; if the
 best or tied with it, the incumbent is chosen, else the best. Across tasks: if one value is the
 best or tied on every task, the suite takes it (the incumbent first, then the best mean rank),
 else each task keeps its own choice. Success and iterations to 50% are shown, and do not decide.
+
+Prints the Markdown and, with --out, writes it there too (renamed into place whole). Exit status:
+0 done, 2 bad input (an option, no such runs, a diverged seed), 6 --out cannot be written, 130
+interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import sys
@@ -18,6 +27,7 @@ import sys
 import numpy as np
 
 from mjx_mips.experiment.results import load_runs, mean_ci, value_at
+from mjx_mips.sweeps._runargs import CANNOT_WRITE, Refused, fail
 from mjx_mips.sweeps.tabulate import _reached, fmt_mean_ci, print_and_write
 
 
@@ -139,9 +149,13 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     text = f"# {a.title}\n\n{a.header}\n\n" + "\n".join(parts)
-    print_and_write(text, a.out)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    try:
+        print_and_write(text, a.out)
+    except OSError as e:
+        return fail(Refused(f"cannot write --out={a.out}: {e.strerror or e}", CANNOT_WRITE))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)  # --out is renamed into place whole

@@ -8,8 +8,17 @@ the methods, at each root's iterations in --at (and each root's last), and which
 the best (95% CIs overlapping). Then the noise of the MI profile at iteration 0, where every seed samples
 the same prior, so that the spread over seeds of the profile's summaries is the estimator's and
 the sampling's alone.
+
+Prints the Markdown and, with --out, writes it there too (renamed into place whole). Exit status:
+0 done, 2 bad input (an option, a root without runs), 6 --out cannot be written, 130 interrupted
+(Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import math
@@ -19,6 +28,7 @@ import numpy as np
 
 from mjx_mips.experiment.results import load_runs, mean_ci, value_at
 from mjx_mips.mi import auto_n_bins
+from mjx_mips.sweeps._runargs import CANNOT_WRITE, Refused, fail
 from mjx_mips.sweeps.tabulate import fmt_mean_ci, known_metric, parse_at, print_and_write
 
 
@@ -125,9 +135,13 @@ def main(argv=None) -> int:
             + "\n## Noise of the MI profile at iteration 0 (mi_em; every seed samples the same prior)\n\n"
             + "n_bins is the automatic choice for K, so the MI values of different K are on different scales "
               "(at most log n_bins); the relative spread is comparable.\n\n" + mi_noise_table(frames, names))
-    print_and_write(text, a.out)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    try:
+        print_and_write(text, a.out)
+    except OSError as e:
+        return fail(Refused(f"cannot write --out={a.out}: {e.strerror or e}", CANNOT_WRITE))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)  # --out is renamed into place whole

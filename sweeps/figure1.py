@@ -18,8 +18,17 @@ trajectory's via-point error, and the samples' success rate. The paper's target:
 
 A third table varies how the variants read e_t (relevance with or without the trace factor,
 debiasing, n_bins, Miller-Madow).
+
+Writes <out>/figure1.png and <out>/figure1.md, each renamed into place whole. Exit status: 0
+written, 2 bad input (an option), 6 --out cannot be written (a file, not a folder; read-only),
+130 interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import pathlib
@@ -35,6 +44,7 @@ from mjx_mips.methods import SearchState, get_method
 from mjx_mips.methods.base import Batch, floor_variance
 from mjx_mips.mi import MISettings
 from mjx_mips.search import iteration_keys, make_search, seed_keys
+from mjx_mips.sweeps._runargs import CANNOT_WRITE, Refused, fail
 from mjx_mips.task import record_at
 from mjx_mips.tasks import get_task, synthetic
 
@@ -169,8 +179,12 @@ def plot(shot: dict, loops: dict, path: pathlib.Path, t_via: int) -> None:
     for a in ax:
         a.set_xlabel("phase")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from mjx_mips.experiment.store import atomic_savefig
+
+    try:
+        atomic_savefig(fig, path, dpi=110)  # a kill leaves the old picture or the new one
+    finally:
+        plt.close(fig)
 
 
 def main(argv=None) -> int:
@@ -189,13 +203,20 @@ def main(argv=None) -> int:
         return 2
     t0 = time.time()
     out = pathlib.Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
+    except OSError as e:
+        return cannot_write(out, e)
     task = synthetic.TASK
     t_via = record_at(synthetic.VIA_PHASE, task.horizon)
     shot = one_shot(a.K, a.data_seed, a.epsilon, a.em_iters, MISettings())
     loops = {label: loop(name, kw, {}, a.batch, a.iterations, a.seeds, a.epsilon) for label, name, kw in METHODS}
     choices = {label: loop(name, kw, mi_kw, a.batch, a.iterations, a.seeds, a.epsilon) for label, name, kw, mi_kw in CHOICES}
-    plot(shot, loops, out / "figure1.png", t_via)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    try:
+        plot(shot, loops, out / "figure1.png", t_via)
+    except OSError as e:
+        return cannot_write(out, e)
 
     command = " ".join(["python sweeps/figure1.py"] + list(argv if argv is not None else sys.argv[1:]))
     ref = shot["fits"]["reference [6] (REPS d_k)"]
@@ -231,10 +252,20 @@ def main(argv=None) -> int:
         lines.append(f"| {label} | {_cell(r['std_via'])} | {_cell(r['std_end'])} | "
                      f"{np.mean(r['std_end']) / np.mean(ref_loop['std_end']):.2f} | {_cell_e(r['via_err'])} | {_cell(r['success'])} |")
     md = "\n".join(lines) + "\n"
-    (out / "figure1.md").write_text(md)
+    from mjx_mips.experiment.store import atomic_write
+
+    try:
+        atomic_write(out / "figure1.md", md.encode())
+    except OSError as e:
+        return cannot_write(out, e)
     print(md)
     return 0
 
 
+def cannot_write(out: pathlib.Path, e: OSError) -> int:
+    """The one line of an --out that cannot be written. -> its exit status (6, as tabulate's)."""
+    return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)  # each file is renamed into place whole

@@ -13,8 +13,17 @@ For each K, B, rho and with or without Miller-Madow, `reps` independent data set
 estimate minus each truth (bias) and the standard deviation (spread). The last table asks what the
 method needs: can MI tell an informative value (rho = 0.5) from an uninformative one (rho = 0),
 i.e. the separation (mean at 0.5 - mean at 0) in units of the spread at 0.
+
+Writes <out>/mi_estimator.md, renamed into place whole, and prints it. Exit status: 0 written,
+2 bad input (an option), 6 --out cannot be written (a file, not a folder; read-only), 130
+interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import functools
@@ -28,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_mips import mi
+from mjx_mips.sweeps._runargs import CANNOT_WRITE, Refused, fail
 
 KS = (64, 256, 1024, 4096, 16384)
 BINS = (4, 8, 16)
@@ -89,6 +99,11 @@ def main(argv=None) -> int:
     if a.reps < 2:
         print(f"error: --reps={a.reps}: need at least 2 to measure a spread", file=sys.stderr)
         return 2
+    out = pathlib.Path(a.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
+    except OSError as e:
+        return cannot_write(out, e)
     t0 = time.time()
     truth = {(r, B): binned_truth(r, B) for r in RHOS for B in BINS}
     cont = {r: -0.5 * math.log(1 - r**2) for r in RHOS}
@@ -138,12 +153,21 @@ def main(argv=None) -> int:
             cells = [f"{stats[(K, B, r, False)][0] - cont[r]:+.4f} \\| {stats[(K, B, r, True)][0] - cont[r]:+.4f}" for r in (0.5, 0.9)]
             lines.append(f"| {K} | {B} | " + " | ".join(cells) + " |")
     lines += separation_table(stats, 0.5, 0.0, auto=True) + separation_table(stats, 0.9, 0.5)
-    out = pathlib.Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "mi_estimator.md").write_text("\n".join(lines) + "\n")
+    from mjx_mips.experiment.store import atomic_write
+
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    try:
+        atomic_write(out / "mi_estimator.md", ("\n".join(lines) + "\n").encode())
+    except OSError as e:
+        return cannot_write(out, e)
     print("\n".join(lines))
     return 0
 
 
+def cannot_write(out: pathlib.Path, e: OSError) -> int:
+    """The one line of an --out that cannot be written. -> its exit status (6, as tabulate's)."""
+    return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main)  # the table is renamed into place whole

@@ -13,13 +13,24 @@ switch runs keep their checkpoint at the switch (keep_checkpoints=true, the othe
 a run finishes: only it<S>.npz is read later). Rerunning resumes what is unfinished.
 The command lines printed (and in the report's header) are the study; `python sweeps/run.py
 <line>` runs any one of them alone.
+
+Exit status: the largest of the runs' (sweeps/run.py's: 0 finished, 2 bad input, ...); 2 a bad
+option of this script; 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line, and the
+run in progress stops as sweeps/run.py stops, resumable).
 """
 from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    interrupts.install()
 
 import argparse
 import pathlib
 import sys
 import time
+
+INTERRUPTED = "interrupted; rerun the same command to resume"  # as sweeps/run.py says it: the runs resume
 
 # (label, the method's overrides)
 CONFIGS = {
@@ -124,22 +135,22 @@ def main(argv=None) -> int:
     from mjx_mips import backend
     from mjx_mips.experiment import cli
 
+    interrupts.check()  # a signal recorded during a lazy import: stop before any run starts
     backend.enable_compilation_cache()
     status = 0
-    try:
-        for line in lines:
-            t0 = time.time()
-            print("== python sweeps/run.py " + " ".join(line), flush=True)
-            status = max(status, cli.main(line))
-            prune_kept_checkpoints(pathlib.Path(a.out))
-            print(f"== {time.time() - t0:.1f} s, status {status}", flush=True)
-            if status == 130:
-                return status
-    except KeyboardInterrupt:
-        print("interrupted; rerun the same command to resume", file=sys.stderr)
-        return 130
+    # The runs are cli.main calls in this process (Hydra's basic launcher: no child process), so
+    # a Ctrl-C or SIGTERM stops the run in progress as it stops sweeps/run.py: cli.main prints
+    # its one line and returns 130; one between two runs is run_main's (INTERRUPTED).
+    for line in lines:
+        t0 = time.time()
+        print("== python sweeps/run.py " + " ".join(line), flush=True)
+        status = max(status, cli.main(line))
+        prune_kept_checkpoints(pathlib.Path(a.out))
+        print(f"== {time.time() - t0:.1f} s, status {status}", flush=True)
+        if status == 130:
+            return status
     return status
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    interrupts.run_main(main, INTERRUPTED)

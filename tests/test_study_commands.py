@@ -1,0 +1,418 @@
+"""The study scripts (sweeps/blend_step.py, choose_knob.py, compare_k.py, relevance_map.py,
+mi_study.py, figure1.py, mi_estimator.py, bench.py, bench_report.py, bench_default_run.py) under
+the user commands' contract (sweeps/tabulate.py's), with real processes:
+
+- a Ctrl-C or SIGTERM at any instant, their imports included, is one line ("interrupted") and
+  exit status 130, and leaves no output and no temporary file;
+- every output is renamed into place whole: a SIGKILL at any write (tests/_kill_at_write.py, at
+  the worst instant: the temporary written, not yet renamed) leaves each output file with its
+  old bytes or its complete new ones, and the same command run again writes the new outputs and
+  removes the dead temporary; the user commands tabulate.py, switch_timing.py and export.py too;
+- an --out that cannot be written is one line naming it and status 6, before the work.
+"""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from _cli import ENV, ROOT
+from test_tabulate import _write_run
+
+HERE = pathlib.Path(__file__).resolve().parent
+KILL_AT_WRITE = HERE / "_kill_at_write.py"
+STUDY_RESUME = "interrupted; rerun the same command to resume"  # mi_study's line, sweeps/run.py's
+
+
+def script(name: str) -> str:
+    return str(ROOT / "sweeps" / f"{name}.py")
+
+
+@pytest.fixture(scope="module")
+def startup() -> float:
+    """Seconds Python takes to start (its site module: .pth files) before a script's first
+    statement runs. A signal before then is the interpreter's: it dies of SIGINT, or reports a
+    fatal error in the site module, and no script can handle that."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], env=ENV, check=True)
+    return time.perf_counter() - t0
+
+
+def _lines(err: bytes | str) -> list[str]:
+    return (err.decode() if isinstance(err, bytes) else err).strip().splitlines()
+
+
+def _entries(folder: pathlib.Path) -> list[str]:
+    """Everything under folder (hidden files, i.e. temporaries, included), relative; [] if it is not there."""
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) if folder.exists() else []
+
+
+def _temporaries(folder: pathlib.Path) -> list[str]:
+    return sorted(p.name for p in folder.glob(".*.tmp*"))
+
+
+# --------------------------------------------------------------------------- inputs, made up
+
+
+def tuning_root(root: pathlib.Path, shift: float = 0.0) -> pathlib.Path:
+    """Runs of two values of pi2's h on one task, two seeds, three iterations (choose_knob,
+    compare_k); shift moves every reward (another input, other outputs)."""
+    for label, final in (("pi2-h3", -0.5), ("pi2-h10", -0.3)):
+        for seed in (0, 1):
+            r = final + shift + 0.01 * seed
+            _write_run(root, "toy", label, seed, [-1.0, r - 0.1, r], [0.0, 0.2, 0.4 + 0.1 * seed])
+    return root
+
+
+def tabulate_root(root: pathlib.Path, seeds: int) -> pathlib.Path:
+    """tests/test_tabulate.py's kind of run folders: two labels of one task, `seeds` seeds."""
+    for seed in range(seeds):
+        _write_run(root, "toy", "a", seed, [0.0, 1.0 + seed, 4.0 + seed], [0.0, 0.1 * seed, 0.2 + 0.3 * seed])
+    _write_run(root, "toy", "b", 0, [-1.0, -1.0, -1.0], [0.0, 0.0, 0.0])
+    return root
+
+
+def switch_root(root: pathlib.Path, late: int) -> pathlib.Path:
+    """Finished runs of viapoint_switch (the goal counts from iteration 20), 24 iterations, two
+    labels of two seeds, the mean succeeding again `late` iterations into the switch (one seed of
+    "m" never); no checkpoints at the switch (switch_timing leaves the end points out)."""
+    import yaml
+
+    S, n = 20, 24
+    for label, firsts in (("reward_em", [S + late, S + late + 1]), ("m", [S + 1, None])):
+        for seed, first in enumerate(firsts):
+            folder = root / "viapoint_switch" / label / f"seed{seed}"
+            folder.mkdir(parents=True)
+            rows = []
+            for i in range(n):
+                ok = i < S or (first is not None and i >= first)
+                rows.append({"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": float(ok) - 1.0,
+                             "mean_traj_success": float(ok), "success_rate": 0.6 if ok else 0.4})
+            (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+            (folder / "config.yaml").write_text(yaml.safe_dump(
+                {"task": "viapoint_switch", "seed": seed, "batch": 8, "iterations": n, "method": {"name": label}}))
+    return root
+
+
+def benchmark_records(path: pathlib.Path, n: int) -> pathlib.Path:
+    """The first n records of results/benchmarks.json (as sweeps/bench.py wrote them), as a file."""
+    path.write_text(json.dumps(json.loads((ROOT / "results" / "benchmarks.json").read_text())[:n], indent=1) + "\n")
+    return path
+
+
+# --------------------------------------------------------------------------- Ctrl-C and SIGTERM
+
+
+def interrupt(cwd: pathlib.Path, delay: float, name: str, *args, sig=signal.SIGTERM, env=ENV) -> tuple[int, list[str]]:
+    """Start `python sweeps/<name>.py args`, send it sig after delay seconds. -> (status, stderr lines)."""
+    proc = subprocess.Popen([sys.executable, script(name), *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, cwd=cwd)
+    time.sleep(delay)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=300)
+    return proc.returncode, _lines(err)
+
+
+def test_sigterm_while_choose_knob_imports_is_one_line_and_status_130(tmp_path, startup):
+    """The fast tier's representative of the study scripts: a SIGTERM during the imports (0.3 s
+    after Python's start-up; they take ~2 s) is one line, status 130, and nothing is written.
+    The full tier does the same to every other study script (test_an_interrupt_during_the_imports...)."""
+    root, out = tuning_root(tmp_path / "runs"), tmp_path / "out"
+    out.mkdir()
+    status, lines = interrupt(tmp_path, 2 * startup + 0.3, "choose_knob", "--root", root, "--knobs", "pi2-h=10",
+                              "--at", "2", "--out", out / "tuning.md")
+    assert (status, lines) == (130, ["interrupted"])
+    assert _entries(out) == []
+
+
+def _study_command(name: str, tmp_path: pathlib.Path, out: pathlib.Path) -> list:
+    """A command line of each study script that works on (or outlasts) whatever it is given."""
+    runs = tuning_root(tmp_path / "runs")
+    return {
+        "blend_step": ["--root", runs, "--checkpoints", tmp_path / "checkpoints", "--out", out / "blend_step.md"],
+        "compare_k": ["--roots", runs, "--at", "2", "--out", out / "k_ranking.md"],
+        "figure1": ["--K", 32, "--batch", 32, "--iterations", 2, "--seeds", 2, "--out", out],
+        "mi_estimator": ["--reps", 2, "--out", out],
+        "bench": ["--tasks", "viapoint", "--K", 8, "--cpu-K", 8, "--iter-K", 8, "--repeats", 1, "--out", out],
+        "relevance_map": ["--task", "synthetic", "--batch", 8, "--iterations", 100000, "--runs", out / "runs",
+                          "--out", out / "relevance.png"],
+        "mi_study": ["--part", "fixed", "--task", "viapoint", "--only", "reward_em", "--seeds", 1,
+                     "--iterations", 100000, "--out", out / "runs"],
+    }[name]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, sig", [("blend_step", "TERM"), ("compare_k", "INT"), ("figure1", "TERM"), ("mi_estimator", "TERM"),
+                                       ("bench", "INT"), ("relevance_map", "TERM"), ("mi_study", "TERM")])
+def test_an_interrupt_during_the_imports_is_one_line_and_status_130(tmp_path, startup, name, sig):
+    """Each study script, SIGTERM (or SIGINT) 0.3 s after Python's start-up, in its imports (its
+    own, or the lazy ones in main: relevance_map's and mi_study's of the run machinery): one line,
+    status 130, nothing written. mi_study says it as sweeps/run.py does (its runs resume).
+    Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
+    out = tmp_path / "out"
+    out.mkdir()
+    status, lines = interrupt(tmp_path, 2 * startup + 0.3, name, *_study_command(name, tmp_path, out), sig=getattr(signal, "SIG" + sig))
+    assert (status, lines) == (130, [STUDY_RESUME if name == "mi_study" else "interrupted"])
+    assert _entries(out) == []
+
+
+@pytest.mark.slow
+def test_bench_report_interrupted_while_it_waits_for_its_input_is_one_line_and_status_130(tmp_path, startup):
+    """bench_report imports little before main; here it blocks opening --json (a named pipe
+    nobody writes), and a SIGTERM there is one line, status 130, nothing written.
+    Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
+    fifo, out = tmp_path / "benchmarks.json", tmp_path / "out"
+    os.mkfifo(fifo)
+    status, lines = interrupt(tmp_path, 2 * startup + 0.5, "bench_report", "--json", fifo, "--out", out)
+    assert (status, lines) == (130, ["interrupted"])
+    assert _entries(out) == []
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is pid (/proc/<p>/stat's fourth field)."""
+    kids = []
+    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            if int(stat.read_text().rpartition(")")[2].split()[1]) == pid:
+                kids.append(int(stat.parent.name))
+        except (OSError, ValueError, IndexError):
+            pass
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = pathlib.Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow
+def test_bench_default_run_stops_its_run_with_it_and_leaves_nothing(tmp_path):
+    """A SIGTERM to bench_default_run while its `python sweeps/run.py` child runs: the child is
+    stopped (SIGTERM passed on; it is in a process group of its own, so a terminal's Ctrl-C
+    reaches the parent alone, which passes it on the same way) and waited for, its temporary
+    folders (compilation cache, runs) are removed, benchmarks.json is not written; one line,
+    status 130. Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
+    out, tmp = tmp_path / "out", tmp_path / "tmp"
+    out.mkdir()
+    tmp.mkdir()
+    proc = subprocess.Popen([sys.executable, script("bench_default_run"), "--out", str(out), "--run", "task=synthetic",
+                             "batch=8", "iterations=1000000"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=dict(ENV, TMPDIR=str(tmp)), cwd=tmp_path)
+    deadline, child = time.monotonic() + 120, None
+    while child is None and time.monotonic() < deadline and proc.poll() is None:
+        kids = _children(proc.pid)
+        child = kids[0] if kids else None
+        time.sleep(0.05)
+    assert child is not None, proc.communicate(timeout=60)
+    while not any(tmp.rglob("metrics.jsonl")) and time.monotonic() < deadline:  # the run is under way
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert (proc.returncode, _lines(err)) == (130, ["interrupted"])
+    assert not _alive(child)
+    assert _entries(tmp) == [] and _entries(out) == []
+
+
+@pytest.mark.slow
+def test_mi_study_interrupted_in_a_run_stops_it_resumable_in_one_line(tmp_path):
+    """mi_study runs sweeps/run.py's command lines in its own process (cli.main; no child): a
+    SIGTERM while a run is under way stops it as it stops sweeps/run.py (one line, status 130,
+    no summary, no temporary left) and the run folder is resumable.
+    Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
+    out = tmp_path / "runs"
+    proc = subprocess.Popen([sys.executable, script("mi_study"), "--part", "fixed", "--task", "viapoint", "--only", "reward_em",
+                             "--seeds", "1", "--batch", "16", "--iterations", "100000", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=tmp_path)
+    label = out / "viapoint" / "reward_em"
+    deadline = time.monotonic() + 300
+    while not (label / "seed0" / "checkpoint.npz").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert (proc.returncode, _lines(err)) == (130, [STUDY_RESUME]), err.decode()[-3000:]
+    assert (label / "seed0" / "checkpoint.npz").exists() and not (label / "seed0" / "summary.json").exists()
+    assert not list(out.rglob(".*.tmp*"))
+    assert [p.name for p in label.glob("seed0.*")] == ["seed0.lock"]  # no staging or swapped-out folder, no owner
+
+
+# --------------------------------------------------------------------------- a kill at each write
+
+
+# JAX's persistent compilation cache, the session's (conftest.py): a command that does not turn it
+# on itself (export.py) then compiles its programs once for all its processes here
+CACHED = dict(ENV, JAX_COMPILATION_CACHE_DIR=ENV["MJX_MIPS_CACHE"]) if "MJX_MIPS_CACHE" in ENV else ENV
+
+
+def run(argv: list, cwd: pathlib.Path, kill_at: int | None = None) -> subprocess.CompletedProcess:
+    """`python <argv>` (argv[0] a script), or under tests/_kill_at_write.py, SIGKILLed at its kill_at-th write."""
+    harness = [str(KILL_AT_WRITE), "--nth", str(kill_at), "--"] if kill_at else []
+    return subprocess.run([sys.executable, *harness, *map(str, argv)], capture_output=True, text=True, env=CACHED, cwd=cwd,
+                          timeout=600)
+
+
+def _outputs(folder: pathlib.Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and not p.name.startswith(".")}
+
+
+def check_kill_at_writes(tmp_path: pathlib.Path, command, writes: list[int]) -> None:
+    """command(out, version) -> a script's command line (the script first) writing into the
+    folder out alone, from the "old" input or the "new" one. For each write n in writes: over
+    the old outputs, the new command SIGKILLed at its n-th write (its temporary written, not
+    renamed) leaves each output with its old bytes or its whole new ones (never torn) and the
+    dead temporary, whole too; the command run again then writes every new output and leaves
+    no temporary."""
+    old = tmp_path / "old"
+    old.mkdir()
+    r = run(command(old, "old"), tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    before = _outputs(old)
+    assert before and not _temporaries(old)
+    for n in writes:
+        out = tmp_path / f"kill{n}"
+        shutil.copytree(old, out)
+        r = run(command(out, "new"), tmp_path, kill_at=n)
+        assert r.returncode == -signal.SIGKILL, (n, r.returncode, r.stderr[-3000:])
+        killed, (dead,) = _outputs(out), _temporaries(out)
+        dead_bytes = (out / dead).read_bytes()
+        r = run(command(out, "new"), tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+        after = _outputs(out)
+        assert not _temporaries(out), n  # the dead writer's temporary removed
+        assert set(killed) == set(after) == set(before), n
+        assert [k for k in before if before[k] == after[k]] == [], n  # old and new differ everywhere: the checks say something
+        for name in before:
+            assert killed[name] in (before[name], after[name]), (n, name)  # never torn
+        target = dead[1:].rsplit(".tmp", 1)[0]
+        assert killed[target] == before[target], n  # the killed write left its file as it was
+        assert dead_bytes == after[target], n  # the temporary held the whole new file
+        written = [k for k in before if killed[k] == after[k]]
+        assert len(written) == n - 1, (n, written)  # the writes before it landed, whole
+
+
+def test_choose_knob_killed_at_its_write_leaves_the_old_table(tmp_path):
+    """The fast tier's kill at a write: choose_knob's one file (--out), old or new. The earlier
+    and the later run are in this process (the same main), the killed one is a real process.
+    The full tier kills the other commands at each of their writes."""
+    from mjx_mips.sweeps import choose_knob
+
+    root, out = tuning_root(tmp_path / "runs"), tmp_path / "out"
+    out.mkdir()
+    argv = lambda header: ["--root", root, "--knobs", "pi2-h=10", "--at", "2", "--header", header, "--out", out / "tuning.md"]  # noqa: E731
+    assert choose_knob.main([str(x) for x in argv("old")]) == 0
+    old = (out / "tuning.md").read_bytes()
+    r = run([script("choose_knob"), *argv("new")], tmp_path, kill_at=1)
+    assert r.returncode == -signal.SIGKILL, r.stderr[-3000:]
+    (dead,) = _temporaries(out)
+    assert dead.startswith(".tuning.md.tmp") and (out / "tuning.md").read_bytes() == old
+    assert choose_knob.main([str(x) for x in argv("new")]) == 0
+    new = (out / "tuning.md").read_bytes()
+    assert new != old and new.replace(b"\n\nnew\n\n", b"\n\nold\n\n") == old
+    assert (out / dead).exists() is False and _temporaries(out) == []
+    assert sorted(p.name for p in out.iterdir()) == ["tuning.md"]
+
+
+@pytest.mark.slow
+def test_tabulate_killed_at_each_write(tmp_path):
+    """tabulate.py: a task's .md, then its .png. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    roots = {"old": tabulate_root(tmp_path / "old_runs", 2), "new": tabulate_root(tmp_path / "new_runs", 3)}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("tabulate"), "--root", roots[v], "--at", "2", "--header", v, "--out", out],
+                         [1, 2])
+
+
+@pytest.mark.slow
+def test_switch_timing_killed_at_each_write(tmp_path):
+    """switch_timing.py (it binds atomic_write at import time): <out>.md, then <out>.png.
+    Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    roots = {"old": switch_root(tmp_path / "old_runs", 2), "new": switch_root(tmp_path / "new_runs", 3)}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("switch_timing"), "--root", roots[v], "--checkpoints", tmp_path / "none",
+                                                   "--header", v, "--out", out / "switch_timing"], [1, 2])
+
+
+@pytest.mark.slow
+def test_compare_k_killed_at_its_write(tmp_path):
+    """Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    roots = {"old": tuning_root(tmp_path / "old_runs"), "new": tuning_root(tmp_path / "new_runs", 0.05)}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("compare_k"), "--roots", roots[v], "--at", "2", "--out", out / "k.md"], [1])
+
+
+@pytest.mark.slow
+def test_bench_report_killed_at_each_write(tmp_path):
+    """bench_report.py: benchmarks.png, then benchmarks.md. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    records = {"old": benchmark_records(tmp_path / "old.json", 3), "new": benchmark_records(tmp_path / "new.json", 6)}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("bench_report"), "--json", records[v], "--out", out], [1, 2])
+
+
+@pytest.mark.slow
+def test_export_csv_killed_at_each_write(tmp_path):
+    """export.py --format csv: the table (.csv), then its sidecar (.json), each old or new. A kill
+    at the second write leaves the new table beside the old sidecar (each whole, the pair not
+    matching) until the command is run again. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    from test_replay import fabricate_run
+
+    folder = fabricate_run(tmp_path / "runs", "viapoint")
+    seed = {"old": 1, "new": 2}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("export"), folder, "--samples", 7, "--seed", seed[v], "--format", "csv",
+                                                   "--out", out / "motion"], [1, 2])
+
+
+# --------------------------------------------------------------------------- an --out that cannot be written
+
+
+def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(tmp_path, capsys):
+    """A file where --out's folder goes: one line naming --out, status 6, nothing written; said
+    before the work (no simulation, no benchmark is run for it)."""
+    from mjx_mips.sweeps import bench, bench_default_run, bench_report, blend_step, choose_knob, compare_k, figure1, mi_estimator, relevance_map
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder\n")
+    runs = tuning_root(tmp_path / "runs")
+    records = benchmark_records(tmp_path / "benchmarks.json", 2)
+    inside = str(blocker / "x.md")
+    cases = [
+        (choose_knob, ["--root", str(runs), "--knobs", "pi2-h=10", "--at", "2", "--out", inside], f"--out={inside}"),
+        (compare_k, ["--roots", str(runs), "--at", "2", "--out", inside], f"--out={inside}"),
+        (blend_step, ["--root", str(runs), "--out", inside], f"--out={inside}"),
+        (relevance_map, ["--run", str(runs), "--out", inside], f"--out={inside}"),
+        (figure1, ["--out", str(blocker)], f"--out={blocker}"),
+        (mi_estimator, ["--out", str(blocker)], f"--out={blocker}"),
+        (bench, ["--tasks", "viapoint", "--out", str(blocker)], f"--out={blocker}"),
+        (bench_default_run, ["--out", str(blocker)], f"--out={blocker}"),
+        (bench_report, ["--json", str(records), "--out", str(blocker)], f"--out={blocker}"),
+    ]
+    for module, argv, named in cases:
+        assert module.main(argv) == 6, module.__name__
+        err = _lines(capsys.readouterr().err)
+        assert len(err) == 1 and err[0].startswith("error: cannot write") and named in err[0], (module.__name__, err)
+    assert blocker.read_text() == "not a folder\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a-file", "benchmarks.json", "runs"]
+
+
+def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
+    """bench.py's --K and a benchmarks.json that is not a list of records (bench.py,
+    bench_default_run.py, bench_report.py): one line, status 2, before any benchmark runs."""
+    from mjx_mips.sweeps import bench, bench_default_run, bench_report
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "benchmarks.json").write_text('{"not": "a list"}\n')
+    cases = [
+        (bench, ["--tasks", "viapoint", "--K", "8,x", "--out", str(tmp_path / "other")], "error: --K='8,x': must be comma-separated positive integers"),
+        (bench, ["--tasks", "viapoint", "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
+        (bench_default_run, ["--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
+        (bench_report, ["--json", str(out / "benchmarks.json"), "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
+        (bench_report, ["--json", str(benchmark_records(tmp_path / "b.json", 1)), "--extra", str(tmp_path / "none.md"), "--out", str(out)],
+         f"error: --extra {tmp_path / 'none.md'}: No such file or directory"),
+    ]
+    for module, argv, message in cases:
+        assert module.main(argv) == 2, (module.__name__, argv)
+        assert _lines(capsys.readouterr().err) == [message], (module.__name__, argv)
+    assert sorted(p.name for p in out.iterdir()) == ["benchmarks.json"] and not (tmp_path / "other").exists()
