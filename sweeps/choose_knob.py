@@ -1,4 +1,4 @@
-"""Choose a baseline's main knob by the rule written in results/README.md before the tuning runs.
+"""Choose a baseline's main knob by the rule written before the tuning runs (results/gpu_sweep.md, "Tuned where compared").
 
     python sweeps/choose_knob.py --root results/cpu_tuning_runs --knobs pi2-h=10,cmaes-std_init=1.0 --out <md>
 
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     p.add_argument("--root", required=True, help="results root that sweeps/run.py wrote (out=)")
     p.add_argument("--knobs", required=True, help="<label prefix>=<incumbent value>[,...], e.g. pi2-h=10,cmaes-std_init=1.0")
     p.add_argument("--at", type=int, default=40, help="iterations after which the reward decides")
-    p.add_argument("--title", default="Choosing the baselines' knobs (the rule of results/README.md)")
+    p.add_argument("--title", default="Choosing the baselines' knobs (the rule of results/gpu_sweep.md)")
     p.add_argument("--header", default="", help="text put under the title (commands, card, date)")
     p.add_argument("--out", help="write the Markdown here as well")
     a = p.parse_args(argv)

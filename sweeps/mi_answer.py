@@ -89,7 +89,7 @@ def main(argv=None) -> int:
             f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success with the mean succeeding "
             f"within {mw.COST_RATIO}x {a.reference}'s iterations.\n\n"
             + mw.conclusion(rows, chosen) + "\n\n" + mw.answer_table(rows, chosen) + "\n\n"
-            "## At a glance (results/README.md's table; bold: what fails the target)\n\n"
+            "## At a glance (results/mi_weighting_answer.md's table; bold: what fails the target)\n\n"
             + mw.glance_table(rows, chosen, order=GLANCE_ORDER) + "\n\n"
             "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n"
             + kept_md)

@@ -1,4 +1,4 @@
-"""The tuning rule of results/README.md, as sweeps/choose_knob.py applies it: best mean, ties by
+"""The tuning rule (results/gpu_sweep.md, "Tuned where compared"), as sweeps/choose_knob.py applies it: best mean, ties by
 overlapping 95% Student-t CIs, the incumbent kept when tied, one value across tasks when one is a
 contender everywhere. The fixture's CIs are computed here in closed form (two seeds: the t
 quantile with 1 degree of freedom is tan(0.475 pi)), independently of SciPy."""

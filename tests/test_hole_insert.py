@@ -1,6 +1,6 @@
 """The hole_insert task's physics and reward, against geometry computed here in NumPy.
 
-What the task's design relies on (tasks/hole_insert.py, results/README.md):
+What the task's design relies on (tasks/hole_insert.py, results/hole_insert.md):
 1. the start posture is at the slot's mouth, on its axis: a straight joint path from it to a slot
    posture (found here by inverse kinematics) enters without contact and succeeds;
 2. the penalty measures real depth: the rollout's penetration is the overlap of the capsules of

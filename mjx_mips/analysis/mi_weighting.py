@@ -208,7 +208,7 @@ def answer_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=N
 
 
 def glance_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=FIXED_TASKS, order=None) -> str:
-    """results/README.md's table: per label, seeds re-succeeding within WITHIN (mean iterations)
+    """results/mi_weighting_answer.md's table: per label, seeds re-succeeding within WITHIN (mean iterations)
     at each switch, then per fixed task the samples' final success / the mean's iterations to
     success (ratio to the reference), a failing number in bold, and the verdict in words.
     order: labels first, in this order (the rest after, sorted)."""
