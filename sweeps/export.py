@@ -36,7 +36,9 @@ npz: those arrays by name, plus joints [D] (str), time [T] (s), dt (control_dt, 
 csv: one tidy table, a row per (sample, t): sample (0 = the mean), t, time, then per joint j
 q_des_<j>, qd_des_<j>, q_sim_<j>, qd_sim_<j>, then ee_x, ee_y, ee_z, then per actuator a
 ctrl_<a>; the scalars of the npz (and joints, returns, success, actuators, kp, kv, qpos0,
-substeps, physics_dt, hold, mjcf) go into a JSON file beside it (same name, .json).
+substeps, physics_dt, hold, mjcf) go into a JSON file beside it (same name, .json), with the
+table's sha256 (csv_sha256): the two are renamed into place one after the other, so a kill
+between them leaves a new table beside the old JSON, which that digest tells.
 
 A task without physics exports q_sim = q_des, qd_sim = qd_des and ee_sim = its first three
 dimensions, as its rollout defines them. Bad input (a folder that is not a run, a run without a
@@ -192,12 +194,18 @@ def csv_sidecar(arrays: dict) -> dict:
 
 
 def write_csv(arrays: dict, path: pathlib.Path) -> pathlib.Path:
-    """path (.csv) and its sidecar (.json), each renamed into place whole. -> the sidecar's path."""
+    """path (.csv) and its sidecar (.json), each renamed into place whole; the sidecar names its
+    table's sha256 (`csv_sha256`), so that a pair a kill left between the two renames (the new
+    table beside the old sidecar) is told from a matching one. -> the sidecar's path."""
+    import hashlib
+
     from mjx_mips.experiment.store import atomic_write
 
-    atomic_write(path, csv_table(arrays).to_csv(index=False, float_format="%.9g").encode())
+    table = csv_table(arrays).to_csv(index=False, float_format="%.9g").encode()
+    atomic_write(path, table)
     side = path.with_suffix(".json")
-    atomic_write(side, (json.dumps(csv_sidecar(arrays), indent=1) + "\n").encode())
+    sidecar = csv_sidecar(arrays) | {"csv_sha256": hashlib.sha256(table).hexdigest()}
+    atomic_write(side, (json.dumps(sidecar, indent=1) + "\n").encode())
     return side
 
 

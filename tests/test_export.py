@@ -160,5 +160,8 @@ def test_the_csv_sidecar_states_the_servo_law(run_folder, tmp_path):
     assert export.main([str(run_folder), "--format", "csv", "--out", str(path)]) == 0
     side = json.loads(path.with_suffix(".json").read_text())
     assert side["hold"] == export.HOLD and side["mjcf"] == "planar5.xml" and len(side["kp"]) == len(side["actuators"])
+    import hashlib
+
+    assert side["csv_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()  # the pair matches
     df = pd.read_csv(path)
     assert [c for c in df.columns if c.startswith("ctrl_")] == [f"ctrl_{a}" for a in side["actuators"]]

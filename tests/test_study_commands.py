@@ -363,6 +363,18 @@ def test_export_csv_killed_at_each_write(tmp_path):
     seed = {"old": 1, "new": 2}
     check_kill_at_writes(tmp_path, lambda out, v: [script("export"), folder, "--samples", 7, "--seed", seed[v], "--format", "csv",
                                                    "--out", out / "motion"], [1, 2])
+    # the pair such a kill leaves is told apart: the old sidecar names another table's digest
+    import hashlib
+
+    out = tmp_path / "paired"
+    out.mkdir()
+    argv = lambda v: [script("export"), folder, "--samples", 7, "--seed", seed[v], "--format", "csv", "--out", out / "motion"]  # noqa: E731
+    assert run(argv("old"), tmp_path).returncode == 0
+    assert run(argv("new"), tmp_path, kill_at=2).returncode == -signal.SIGKILL
+    digest = lambda: hashlib.sha256((out / "motion.csv").read_bytes()).hexdigest()  # noqa: E731
+    assert json.loads((out / "motion.json").read_text())["csv_sha256"] != digest()
+    assert run(argv("new"), tmp_path).returncode == 0
+    assert json.loads((out / "motion.json").read_text())["csv_sha256"] == digest()
 
 
 # --------------------------------------------------------------------------- an --out that cannot be written
