@@ -428,3 +428,31 @@ def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
         assert module.main(argv) == 2, (module.__name__, argv)
         assert _lines(capsys.readouterr().err) == [message], (module.__name__, argv)
     assert sorted(p.name for p in out.iterdir()) == ["benchmarks.json"] and not (tmp_path / "other").exists()
+
+
+@pytest.mark.slow
+def test_replay_killed_at_its_write(tmp_path):
+    """replay.py --out: its one report, old or new. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    from test_replay import fabricate_run
+
+    folder = fabricate_run(tmp_path / "runs", "viapoint")
+    seed = {"old": 1, "new": 2}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("replay"), folder, "--samples", 7, "--seed", seed[v],
+                                                   "--out", out / "replay.md"], [1])
+
+
+@pytest.mark.slow
+def test_render_killed_at_each_write(tmp_path):
+    """render.py: the GIF, then the filmstrip PNG, each old or new (skipped where no OpenGL
+    backend opens a context, as tests/test_render.py's real frame is). Fast twin:
+    test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    from test_replay import fabricate_run
+
+    probe = subprocess.run([sys.executable, "-c", "from mjx_mips import gl; gl.choose()"], env=ENV,
+                           capture_output=True, text=True, cwd=tmp_path)
+    if probe.returncode != 0:
+        pytest.skip(probe.stderr.strip().splitlines()[-1] if probe.stderr.strip() else "no OpenGL backend")
+    folder = fabricate_run(tmp_path / "runs", "viapoint")
+    size = {"old": ["40", "56"], "new": ["48", "64"]}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("render"), folder, "--samples", 2, "--frames", 2, "--every", 25,
+                                                   "--size", *size[v], "--out", out], [1, 2])
