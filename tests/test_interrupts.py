@@ -111,8 +111,8 @@ def test_a_joblib_job_reports_its_own_exit_status(tmp_path, capsys, monkeypatch)
     capsys.readouterr()
     folder = tmp_path / "synthetic" / "mi_em" / "seed1"
     with np.load(folder / "checkpoint.npz") as z:
-        identity, run_id = json.loads(str(z["config"])), str(z["run_id"])
-    (folder / "checkpoint.npz").write_bytes(checkpoint_bytes({"other": np.zeros(3)}, 1, identity, run_id))
+        identity, run_id, rows = json.loads(str(z["config"])), str(z["run_id"]), str(z["rows_digest"])
+    (folder / "checkpoint.npz").write_bytes(checkpoint_bytes({"other": np.zeros(3)}, 1, identity, run_id, rows))
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
     r = run_cli(*JOBLIB, *args)
     assert r.returncode == 5, r.stderr[-3000:]
