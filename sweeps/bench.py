@@ -130,6 +130,7 @@ def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True)
     simulation of the K samples plus the mean, score; update phase: MI, REPS, EM), and the same
     iteration compiled as one program."""
     from mjx_mips.methods import make_method
+    from mjx_mips.experiment.train import steps
     from mjx_mips.search import iteration_key, make_search
 
     search = make_search(task, make_method(method, K, task.n_weights))
@@ -140,9 +141,8 @@ def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True)
     update = search.update_phase
     first_update, update_s = timed(update, state, W, ro, repeats=repeats)
 
-    def runner_iteration(state, key):
-        W, ro, state, _ = search.rollout_phase(state, key)
-        return update(state, W, ro)
+    def runner_iteration(state, key):  # the runner's iteration: train.steps, both phases waited for
+        return next(steps(search, state, key, 0, 1))
 
     _, iteration_s = timed(runner_iteration, state, key, repeats=repeats)
     out = {

@@ -43,7 +43,7 @@ from mjx_mips import promp as pm
 from mjx_mips.methods import SearchState, get_method
 from mjx_mips.methods.base import Batch, floor_variance
 from mjx_mips.mi import MISettings
-from mjx_mips.search import iteration_keys, make_search, seed_keys
+from mjx_mips.search import seed_keys
 from mjx_mips.sweeps._runargs import CANNOT_WRITE, Refused, fail
 from mjx_mips.task import record_at
 from mjx_mips.tasks import get_task, synthetic
@@ -111,15 +111,15 @@ def one_shot(K: int, seed: int, epsilon: float, em_iters: int, mi: MISettings) -
 
 def loop(name: str, kw: dict, mi_kw: dict, batch: int, iterations: int, seeds: int, epsilon: float) -> dict:
     """`iterations` of policy search on synthetic, `seeds` seeds as one program. -> final stats [S]."""
+    from mjx_mips.experiment.train import experiment, search_of, steps
+
     task = get_task("synthetic")
-    cls = get_method(name)
-    method = cls(cls.Params(epsilon=epsilon, **kw), batch, task.n_weights)
-    search = make_search(task, method, MISettings(**mi_kw), n_seeds=seeds)
+    exp = experiment("synthetic", name, params={"epsilon": epsilon, **kw}, mi=mi_kw, batch=batch, iterations=iterations,
+                     n_seeds=seeds)
+    search = search_of(exp, task)
     state, keys = search.init(), seed_keys(list(range(seeds)))
-    update = search.update_phase
-    for i in range(iterations):
-        W, ro, state, _ = search.rollout_phase(state, iteration_keys(keys, i), i)
-        state, m = update(state, W, ro)
+    for step in steps(search, state, keys, 0, iterations):
+        state, m = step.state, step.metrics
     t_via = record_at(synthetic.VIA_PHASE, task.horizon)
     std = std_profile(state.promp)  # [S, T]
     mean = np.asarray(jax.vmap(lambda p: pm.mean_trajectory(p)[0])(state.promp))[..., 0]
