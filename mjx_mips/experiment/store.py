@@ -29,8 +29,11 @@ the new run is in place and moved back otherwise. The folder then holds the old 
 one, never neither, and nothing is left beside it.
 
 What identifies a run is its id (made when it starts fresh) and its configuration: every metrics
-row, the checkpoint and the summary carry the id, the checkpoint its configuration and a digest
-of its arrays, and both resumed and finished runs are checked against them. Anything found
+row, the checkpoint and the summary carry the id, the checkpoint its configuration, a digest of
+the metrics rows before it (the summary: of all of them) and a digest of all it holds, and both
+resumed and finished runs are checked against them. `read_run` makes the same checks without the
+lock and writing nothing (`check_checkpoint`, `check_rows`, `check_finished`, shared with
+`RunFolder`): every loader of run folders reads through it. Anything found
 damaged or inconsistent (a file that does not parse, metrics rows that do not cover the iterations
 before the checkpoint or belong to another run, a checkpoint of another configuration, a folder
 with files but no configuration) raises `Damaged` and deletes nothing; overwrite=true starts the
