@@ -1,9 +1,10 @@
-"""Helpers for tests that run `python sweeps/run.py` as a user would, in a subprocess."""
+"""Helpers for tests that run `python sweeps/run.py` (and the other commands) as a user would, in a subprocess."""
 import json
 import os
 import pathlib
 import subprocess
 import sys
+import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "sweeps" / "run.py")]
@@ -32,3 +33,30 @@ def metrics(folder: pathlib.Path) -> list[dict]:
     """The metrics of a run folder without the wall-clock fields and the run id."""
     rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
     return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+
+
+def stderr_lines(err) -> list[str]:
+    """A process's stderr (bytes or text) as its lines, the surrounding blank ones dropped."""
+    return (err.decode() if isinstance(err, bytes) else err).strip().splitlines()
+
+
+def startup_seconds() -> float:
+    """Seconds Python takes to start (its site module: .pth files) before a script's first
+    statement runs. A signal before then is the interpreter's: it dies of SIGINT, or reports a
+    fatal error in the site module, and no script can handle that."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], env=ENV, check=True)
+    return time.perf_counter() - t0
+
+
+def skip_only_without_gl(why: str) -> None:
+    """Skip a test that needs an OpenGL context (why: what failed), but only where there is no GL
+    at all: a machine with a GL library (CI: Mesa's EGL) or a display must render, so there the
+    failure fails the test."""
+    import ctypes.util
+
+    import pytest
+
+    has_gl = ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa") or os.environ.get("DISPLAY")
+    assert not has_gl, f"a GL backend is installed but none opened a context: {why}"
+    pytest.skip(why)

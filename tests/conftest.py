@@ -82,6 +82,15 @@ def _snapshot(root: pathlib.Path):
     return out
 
 
+@pytest.fixture(scope="session")
+def startup() -> float:
+    """Seconds before a started script's first statement runs (_cli.startup_seconds): signals
+    sent earlier than that are the interpreter's, not the script's."""
+    from _cli import startup_seconds
+
+    return startup_seconds()
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _default_results_untouched():
     roots = {(base / name).absolute() for base in (_REPO, pathlib.Path.cwd()) for name in _DEFAULT_OUTPUTS}

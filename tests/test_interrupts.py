@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 
-from _cli import ENV, run_cli, start_cli
+from _cli import ENV, run_cli, start_cli, stderr_lines
 from _fake_search import patch
 from mjx_mips.experiment import cli
 from mjx_mips.experiment.store import checkpoint_bytes
@@ -24,21 +24,7 @@ INTERRUPTED = ("interrupted; rerun the same command to resume", "interrupted bef
 LONG = ["task=synthetic", "batch=8", "iterations=1000000", "checkpoint_every=50", "progress=false"]
 
 
-def _lines(err) -> list[str]:
-    return (err.decode() if isinstance(err, bytes) else err).strip().splitlines()
-
-
 # --------------------------------------------------------------------------- item 5
-
-
-@pytest.fixture(scope="module")
-def startup() -> float:
-    """Seconds Python takes to start (its site module: .pth files) before a script's first
-    statement runs. A signal before then is the interpreter's: it dies of SIGINT, or reports a
-    fatal error in the site module, and no script can handle that."""
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "pass"], env=ENV, check=True)
-    return time.perf_counter() - t0
 
 
 @pytest.mark.slow
@@ -51,7 +37,7 @@ def test_ctrl_c_at_any_instant_is_one_line_and_status_130(tmp_path, startup, sig
     time.sleep(2 * startup + delay)
     proc.send_signal(getattr(signal, "SIG" + sig))
     _, err = proc.communicate(timeout=300)
-    lines = _lines(err)
+    lines = stderr_lines(err)
     assert proc.returncode == 130 and len(lines) == 1 and lines[0] in INTERRUPTED, (proc.returncode, lines)
 
 
@@ -91,7 +77,7 @@ def test_a_ctrl_c_that_python_drops_in_a_gc_callback_still_stops_the_run(tmp_pat
     triggers = os.pathsep.join(str(label / f) for f in ("seed0.partial/metrics.jsonl", "seed0/metrics.jsonl"))
     proc = subprocess.run([sys.executable, str(HERE / "_fake_cli.py"), "--gc-interrupt", triggers, str(marker), "--",
                            *LONG, f"out={out}"], capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=600)
-    assert proc.returncode == 130 and _lines(proc.stderr) == [INTERRUPTED[0]], (proc.returncode, proc.stderr[-3000:])
+    assert proc.returncode == 130 and stderr_lines(proc.stderr) == [INTERRUPTED[0]], (proc.returncode, proc.stderr[-3000:])
     assert marker.read_text() == "KeyboardInterrupt raised in a gc callback\n"  # it was raised there, and dropped
     assert not (label / "seed0" / "summary.json").exists()
 
@@ -160,7 +146,7 @@ def test_a_joblib_parents_signal_or_death_stops_its_workers(tmp_path, sig):
         if sig == "KILL":
             assert proc.returncode == -signal.SIGKILL
         else:
-            assert proc.returncode == 130 and _lines(err)[-1] == INTERRUPTED[0], (proc.returncode, _lines(err)[-5:])
+            assert proc.returncode == 130 and stderr_lines(err)[-1] == INTERRUPTED[0], (proc.returncode, stderr_lines(err)[-5:])
         deadline = time.time() + 60
         while any(_alive(pid) for pid in workers.values()) and time.time() < deadline:
             time.sleep(0.2)
@@ -192,5 +178,5 @@ def test_the_user_commands_stop_in_one_line_with_status_130(tmp_path, startup, s
     proc.send_signal(getattr(signal, "SIG" + sig))
     _, err = proc.communicate(timeout=300)
     assert proc.returncode != 0, f"{script} finished before the signal at {delay} s: give it more work"
-    assert proc.returncode == 130 and _lines(err) == ["interrupted"], (proc.returncode, _lines(err))
+    assert proc.returncode == 130 and stderr_lines(err) == ["interrupted"], (proc.returncode, stderr_lines(err))
     assert not out.exists() and not (out.parent.exists() and any(out.parent.glob(".*.tmp*")))

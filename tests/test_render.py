@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from _cli import skip_only_without_gl
 from mjx_mips.sweeps import render
 from mjx_mips.tasks import get_task
 
@@ -33,7 +34,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
 def test_mp4_holds_the_frames_written(tmp_path):
     """save_mp4 (imageio-ffmpeg, H.264 yuv420p), read back: frame count, size (odd sizes padded to
     even) and colours within the codec's loss."""
-    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    import imageio_ffmpeg  # the dev extra installs it (as the video extra does): its absence is a failure
     colours = [(200, 30, 30), (30, 200, 30), (30, 30, 200)] * 4
     frames = [np.tile(np.array(c, np.uint8), (37, 50, 1)) for c in colours]  # 37 rows: odd
     path = tmp_path / "clip.mp4"
@@ -172,14 +173,7 @@ def test_a_frame_really_renders_and_matches_the_stored_picture(tmp_path):
     r = subprocess.run([sys.executable, str(HERE / "_render_frame.py"), str(out)], cwd=tmp_path,
                        capture_output=True, text=True, timeout=600)
     if r.returncode == 77:
-        import ctypes.util
-        import os
-
-        # a machine with a GL library (CI: Mesa's EGL) or a display must render: only where there
-        # is none at all is there nothing to test
-        has_gl = ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa") or os.environ.get("DISPLAY")
-        assert not has_gl, f"a GL backend is installed but none opened a context: {r.stderr.strip()}"
-        pytest.skip(r.stderr.strip())
+        skip_only_without_gl(r.stderr.strip())
     assert r.returncode == 0, r.stderr
     from PIL import Image
 

@@ -23,7 +23,7 @@ import time
 
 import pytest
 
-from _cli import ENV, ROOT
+from _cli import ENV, ROOT, skip_only_without_gl, stderr_lines
 from test_tabulate import _write_run
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -33,20 +33,6 @@ STUDY_RESUME = "interrupted; rerun the same command to resume"  # mi_study's lin
 
 def script(name: str) -> str:
     return str(ROOT / "sweeps" / f"{name}.py")
-
-
-@pytest.fixture(scope="module")
-def startup() -> float:
-    """Seconds Python takes to start (its site module: .pth files) before a script's first
-    statement runs. A signal before then is the interpreter's: it dies of SIGINT, or reports a
-    fatal error in the site module, and no script can handle that."""
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "pass"], env=ENV, check=True)
-    return time.perf_counter() - t0
-
-
-def _lines(err: bytes | str) -> list[str]:
-    return (err.decode() if isinstance(err, bytes) else err).strip().splitlines()
 
 
 def _entries(folder: pathlib.Path) -> list[str]:
@@ -117,7 +103,7 @@ def interrupt(cwd: pathlib.Path, delay: float, name: str, *args, sig=signal.SIGT
     time.sleep(delay)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=300)
-    return proc.returncode, _lines(err)
+    return proc.returncode, stderr_lines(err)
 
 
 def test_sigterm_while_choose_knob_imports_is_one_line_and_status_130(tmp_path, startup):
@@ -218,7 +204,7 @@ def test_bench_default_run_stops_its_run_with_it_and_leaves_nothing(tmp_path):
         time.sleep(0.1)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=300)
-    assert (proc.returncode, _lines(err)) == (130, ["interrupted"])
+    assert (proc.returncode, stderr_lines(err)) == (130, ["interrupted"])
     assert not _alive(child)
     assert _entries(tmp) == [] and _entries(out) == []
 
@@ -239,7 +225,7 @@ def test_mi_study_interrupted_in_a_run_stops_it_resumable_in_one_line(tmp_path):
         time.sleep(0.1)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=300)
-    assert (proc.returncode, _lines(err)) == (130, [STUDY_RESUME]), err.decode()[-3000:]
+    assert (proc.returncode, stderr_lines(err)) == (130, [STUDY_RESUME]), err.decode()[-3000:]
     assert (label / "seed0" / "checkpoint.npz").exists() and not (label / "seed0" / "summary.json").exists()
     assert not list(out.rglob(".*.tmp*"))
     assert [p.name for p in label.glob("seed0.*")] == ["seed0.lock"]  # no staging or swapped-out folder, no owner
@@ -403,7 +389,7 @@ def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(
     ]
     for module, argv, named in cases:
         assert module.main(argv) == 6, module.__name__
-        err = _lines(capsys.readouterr().err)
+        err = stderr_lines(capsys.readouterr().err)
         assert len(err) == 1 and err[0].startswith("error: cannot write") and named in err[0], (module.__name__, err)
     assert blocker.read_text() == "not a folder\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a-file", "benchmarks.json", "runs"]
 
@@ -426,7 +412,7 @@ def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
     ]
     for module, argv, message in cases:
         assert module.main(argv) == 2, (module.__name__, argv)
-        assert _lines(capsys.readouterr().err) == [message], (module.__name__, argv)
+        assert stderr_lines(capsys.readouterr().err) == [message], (module.__name__, argv)
     assert sorted(p.name for p in out.iterdir()) == ["benchmarks.json"] and not (tmp_path / "other").exists()
 
 
@@ -443,15 +429,15 @@ def test_replay_killed_at_its_write(tmp_path):
 
 @pytest.mark.slow
 def test_render_killed_at_each_write(tmp_path):
-    """render.py: the GIF, then the filmstrip PNG, each old or new (skipped where no OpenGL
-    backend opens a context, as tests/test_render.py's real frame is). Fast twin:
+    """render.py: the GIF, then the filmstrip PNG, each old or new (skipped only where there is
+    no GL at all, as tests/test_render.py's real frame is: with a GL library it must render). Fast twin:
     test_choose_knob_killed_at_its_write_leaves_the_old_table."""
     from test_replay import fabricate_run
 
     probe = subprocess.run([sys.executable, "-c", "from mjx_mips import gl; gl.choose()"], env=ENV,
                            capture_output=True, text=True, cwd=tmp_path)
     if probe.returncode != 0:
-        pytest.skip(probe.stderr.strip().splitlines()[-1] if probe.stderr.strip() else "no OpenGL backend")
+        skip_only_without_gl(probe.stderr.strip().splitlines()[-1] if probe.stderr.strip() else "no OpenGL backend")
     folder = fabricate_run(tmp_path / "runs", "viapoint")
     size = {"old": ["40", "56"], "new": ["48", "64"]}
     check_kill_at_writes(tmp_path, lambda out, v: [script("render"), folder, "--samples", 2, "--frames", 2, "--every", 25,
