@@ -62,13 +62,12 @@ def rerun(run, iterations: list[int]):
     equal metrics.jsonl's)."""
     import jax
 
-    from mjx_mips.experiment.train import search_of, steps
-    from mjx_mips.search import seed_keys
+    from mjx_mips.experiment.train import search_of, seed_keys_of, steps
 
     exp, task = run.experiment, run.task
     S = int((run.summary or {}).get("n_seeds_together", 1))
     search = search_of(exp, task, n_seeds=S, shard=False)
-    keys = seed_keys(exp.run.seed if S == 1 else list(range(exp.run.seed, exp.run.seed + S)))
+    keys = seed_keys_of(exp, S)
     mine = (lambda tree: tree) if S == 1 else (lambda tree: jax.tree.map(lambda x: x[0], tree))
     state, wanted, out, rewards = search.init(), set(iterations), {}, []
     if 0 in wanted:

@@ -309,6 +309,14 @@ def parse_metrics(path: pathlib.Path, run_id: str | None, torn_tail_ok: bool = T
     return rows
 
 
+def _read_parsed(path: pathlib.Path, parse):
+    """parse(path's bytes). Raises Damaged naming the file where it cannot be read or parsed."""
+    try:
+        return parse(path.read_bytes())
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, yaml.YAMLError, UnicodeDecodeError) as e:
+        raise _damaged(path, _why(e)) from None
+
+
 def _parse_yaml_mapping(data: bytes) -> dict:
     config = yaml.safe_load(data.decode("utf-8"))
     if not isinstance(config, dict):
@@ -429,17 +437,9 @@ def read_run(folder, in_place: bool = True) -> RunFiles:
     path = folder / "config.yaml"
     if not path.is_file():
         raise NotARun(f"{folder} is not a run folder (no config.yaml)")
-    try:
-        config = _parse_yaml_mapping(path.read_bytes())
-    except (OSError, ValueError, yaml.YAMLError, UnicodeDecodeError) as e:
-        raise _damaged(path, _why(e)) from None
+    config = _read_parsed(path, _parse_yaml_mapping)
     identity = run_identity(config, folder, in_place)
-    summary = None
-    if (folder / "summary.json").exists():
-        try:
-            summary = _parse_summary((folder / "summary.json").read_bytes())
-        except (OSError, ValueError, UnicodeDecodeError) as e:
-            raise _damaged(folder / "summary.json", _why(e)) from None
+    summary = _read_parsed(folder / "summary.json", _parse_summary) if (folder / "summary.json").exists() else None
     ckpt = None
     if (folder / "checkpoint.npz").exists():
         ckpt = check_checkpoint(read_checkpoint(folder / "checkpoint.npz"), config, folder / "checkpoint.npz", need_identity=False)
@@ -543,11 +543,7 @@ class RunFolder:
         self.release()
 
     def _read(self, name: str, parse):
-        path = self._current() / name
-        try:
-            return parse(path.read_bytes())
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, yaml.YAMLError, UnicodeDecodeError) as e:
-            raise _damaged(path, _why(e)) from None
+        return _read_parsed(self._current() / name, parse)
 
     def saved_config(self) -> dict | None:
         """config.yaml as written (settings + run_id), or None when there is none. Raises Damaged."""

@@ -88,6 +88,15 @@ def search_of(exp: Experiment, task, n_seeds: int | None = None, shard: bool | N
                        exp.run.shard if shard is None else shard, exp.run.n_seeds if n_seeds is None else n_seeds)
 
 
+def seed_keys_of(exp: Experiment, n_seeds: int | None = None):
+    """The base keys of exp's seeds seed .. seed + n_seeds - 1 as the phases take them (one key
+    for one seed, [S, 2] for S); n_seeds defaults to exp's."""
+    from mjx_mips.search import seed_keys
+
+    S = exp.run.n_seeds if n_seeds is None else n_seeds
+    return seed_keys(exp.run.seed if S == 1 else list(range(exp.run.seed, exp.run.seed + S)))
+
+
 def compile_phases(search, state, keys, start: int = 0) -> float:
     """Compile both phases by a first call of each at iteration `start` (results discarded: it
     costs one batch and keeps every iteration's timing free of compilation). -> seconds."""
@@ -126,14 +135,11 @@ def final_evaluation(search, state, keys, iterations: int) -> dict:
 def train(task: str, method: str = "mi_em", *, params: dict | None = None, mi: dict | None = None, **run) -> Trained:
     """Run a whole search of `method` on `task` (see `experiment` for the settings; the run
     settings' defaults are the command line's). -> Trained. Raises ConfigError on bad settings."""
-    from mjx_mips.search import seed_keys
     from mjx_mips.tasks import get_task
 
     exp = experiment(task, method, params=params, mi=mi, **run)
-    spec = get_task(exp.run.task)
-    S = exp.run.n_seeds
-    search = search_of(exp, spec)
-    keys = seed_keys(exp.run.seed if S == 1 else list(range(exp.run.seed, exp.run.seed + S)))
+    search = search_of(exp, get_task(exp.run.task))
+    keys = seed_keys_of(exp)
     state = search.init()
     rows = []
     for step in steps(search, state, keys, 0, exp.run.iterations):

@@ -31,4 +31,6 @@ class CMAES(EvosaxES):
     name: ClassVar[str] = "cmaes"
     Params: ClassVar[type] = CMAESParams
     keeps_initial_promp: ClassVar[bool] = True
-    info_name: ClassVar[str] = "cma_step"
+
+    def _info(self, es_state, cov) -> dict:
+        return {"cma_step": es_state.std}  # CMA-ES's global step size sigma, as its runs have logged it

@@ -236,9 +236,8 @@ class EvosaxES(Method):
     name: ClassVar[str] = "evosax"
     Params: ClassVar[type] = EvosaxParams
     # As its own module had it, cmaes starts from the initial ProMP as given (not its moments
-    # mapped back, which drop Sigma_w's off-diagonal terms) and names its step size cma_step.
+    # mapped back, which drop Sigma_w's off-diagonal terms) and reports its step size (`_info`).
     keeps_initial_promp: ClassVar[bool] = False
-    info_name: ClassVar[str] = "es_std"
 
     @property
     def strategy(self) -> Strategy:
@@ -301,6 +300,4 @@ class EvosaxES(Method):
         return state._replace(promp=scaled_promp(state.promp, inner, mean, cov), inner=inner), self._info(inner.es_state, cov)
 
     def _info(self, es_state, cov) -> dict:
-        if self.info_name == "cma_step":
-            return {"cma_step": es_state.std}  # CMA-ES's global step size sigma
         return {"es_std": jnp.sqrt(jnp.mean(jnp.diag(cov)))}  # RMS std of the next population, in prior stds
