@@ -49,6 +49,35 @@ def startup_seconds() -> float:
     return time.perf_counter() - t0
 
 
+def before_the_script(status: int, lines: list[str]) -> bool:
+    """Whether a signalled process got it before its script's first statement ran: that outcome is
+    Python's own (it dies of the signal; or, the signal landing between the site module and the
+    script's first bytecode, it prints a bare KeyboardInterrupt, or a fatal error in site, and
+    exits 1) and no script can change it."""
+    return status < 0 or (status == 1 and (lines == ["KeyboardInterrupt"]
+                                           or any(line.startswith("Fatal Python error") for line in lines)))
+
+
+def signal_after_start(start, sig: int, delay: float, startup: float, tries: int = 5):
+    """Start a process (start() -> Popen) and send it sig `delay` seconds after its script's first
+    statement. -> (status, stderr lines). Python's start-up is measured once (startup_seconds), but
+    a child of a loaded machine (xdist workers beside it) starts slower: a signal that landed
+    before the script (before_the_script) is sent again to a new process with twice the margin.
+    A script that never handles the signal still fails: every try ends the interpreter's way."""
+    margin = 2 * startup
+    for _ in range(tries):
+        proc = start()
+        time.sleep(margin + delay)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=300)
+        status, lines = proc.returncode, stderr_lines(err)
+        if not before_the_script(status, lines):
+            return status, lines
+        margin *= 2
+    raise AssertionError(f"every signal landed before the script's first statement (last margin {margin / 2:.2f} s): "
+                         f"status {status}, stderr {lines}")
+
+
 def skip_only_without_gl(why: str) -> None:
     """Skip a test that needs an OpenGL context (why: what failed), but only where there is no GL
     at all: a machine with a GL library (CI: Mesa's EGL) or a display must render, so there the

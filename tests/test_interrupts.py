@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 
-from _cli import ENV, run_cli, start_cli, stderr_lines
+from _cli import ENV, run_cli, signal_after_start, start_cli, stderr_lines
 from _fake_search import patch
 from mjx_mips.experiment import cli
 from mjx_mips.experiment.store import checkpoint_bytes
@@ -33,12 +33,9 @@ LONG = ["task=synthetic", "batch=8", "iterations=1000000", "checkpoint_every=50"
 def test_ctrl_c_at_any_instant_is_one_line_and_status_130(tmp_path, startup, sig, delay):
     """From the first statement of sweeps/run.py through its imports, validation, compilation
     and the loop (where each delay lands depends on the machine: together they cover the start)."""
-    proc = start_cli(*LONG, f"out={tmp_path}")
-    time.sleep(2 * startup + delay)
-    proc.send_signal(getattr(signal, "SIG" + sig))
-    _, err = proc.communicate(timeout=300)
-    lines = stderr_lines(err)
-    assert proc.returncode == 130 and len(lines) == 1 and lines[0] in INTERRUPTED, (proc.returncode, lines)
+    status, lines = signal_after_start(lambda: start_cli(*LONG, f"out={tmp_path}"), getattr(signal, "SIG" + sig),
+                                       delay, startup)
+    assert status == 130 and len(lines) == 1 and lines[0] in INTERRUPTED, (status, lines)
 
 
 def test_an_interrupted_command_leaves_with_its_output_flushed_and_no_finalisation(tmp_path):
@@ -172,11 +169,10 @@ def test_the_user_commands_stop_in_one_line_with_status_130(tmp_path, startup, s
     # work that outlasts every delay: 20000 samples through MJX (28 s on 2 cores), 64 replayed
     # in MuJoCo C (15 s), each after an MJX compile
     samples = "20000" if script == "export" else "64"
-    proc = subprocess.Popen([sys.executable, str(HERE.parent / "sweeps" / f"{script}.py"), str(run), "--samples", samples,
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=tmp_path)
-    time.sleep(2 * startup + delay)
-    proc.send_signal(getattr(signal, "SIG" + sig))
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode != 0, f"{script} finished before the signal at {delay} s: give it more work"
-    assert proc.returncode == 130 and stderr_lines(err) == ["interrupted"], (proc.returncode, stderr_lines(err))
+    command = [sys.executable, str(HERE.parent / "sweeps" / f"{script}.py"), str(run), "--samples", samples, "--out", str(out)]
+    status, lines = signal_after_start(lambda: subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                                env=ENV, cwd=tmp_path),
+                                       getattr(signal, "SIG" + sig), delay, startup)
+    assert status != 0, f"{script} finished before the signal at {delay} s: give it more work"
+    assert status == 130 and lines == ["interrupted"], (status, lines)
     assert not out.exists() and not (out.parent.exists() and any(out.parent.glob(".*.tmp*")))

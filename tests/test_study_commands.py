@@ -23,7 +23,7 @@ import time
 
 import pytest
 
-from _cli import ENV, ROOT, skip_only_without_gl, stderr_lines
+from _cli import ENV, ROOT, signal_after_start, skip_only_without_gl, stderr_lines
 from test_tabulate import _write_run
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -96,14 +96,12 @@ def benchmark_records(path: pathlib.Path, n: int) -> pathlib.Path:
 # --------------------------------------------------------------------------- Ctrl-C and SIGTERM
 
 
-def interrupt(cwd: pathlib.Path, delay: float, name: str, *args, sig=signal.SIGTERM, env=ENV) -> tuple[int, list[str]]:
-    """Start `python sweeps/<name>.py args`, send it sig after delay seconds. -> (status, stderr lines)."""
-    proc = subprocess.Popen([sys.executable, script(name), *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=env, cwd=cwd)
-    time.sleep(delay)
-    proc.send_signal(sig)
-    _, err = proc.communicate(timeout=300)
-    return proc.returncode, stderr_lines(err)
+def interrupt(cwd: pathlib.Path, startup: float, delay: float, name: str, *args, sig=signal.SIGTERM,
+              env=ENV) -> tuple[int, list[str]]:
+    """Start `python sweeps/<name>.py args`, send it sig `delay` seconds after its first statement
+    (_cli.signal_after_start). -> (status, stderr lines)."""
+    return signal_after_start(lambda: subprocess.Popen([sys.executable, script(name), *map(str, args)], stdout=subprocess.PIPE,
+                                                       stderr=subprocess.PIPE, env=env, cwd=cwd), sig, delay, startup)
 
 
 def test_sigterm_while_choose_knob_imports_is_one_line_and_status_130(tmp_path, startup):
@@ -112,7 +110,7 @@ def test_sigterm_while_choose_knob_imports_is_one_line_and_status_130(tmp_path, 
     The full tier does the same to every other study script (test_an_interrupt_during_the_imports...)."""
     root, out = tuning_root(tmp_path / "runs"), tmp_path / "out"
     out.mkdir()
-    status, lines = interrupt(tmp_path, 2 * startup + 0.3, "choose_knob", "--root", root, "--knobs", "pi2-h=10",
+    status, lines = interrupt(tmp_path, startup, 0.3, "choose_knob", "--root", root, "--knobs", "pi2-h=10",
                               "--at", "2", "--out", out / "tuning.md")
     assert (status, lines) == (130, ["interrupted"])
     assert _entries(out) == []
@@ -144,7 +142,7 @@ def test_an_interrupt_during_the_imports_is_one_line_and_status_130(tmp_path, st
     Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
     out = tmp_path / "out"
     out.mkdir()
-    status, lines = interrupt(tmp_path, 2 * startup + 0.3, name, *_study_command(name, tmp_path, out), sig=getattr(signal, "SIG" + sig))
+    status, lines = interrupt(tmp_path, startup, 0.3, name, *_study_command(name, tmp_path, out), sig=getattr(signal, "SIG" + sig))
     assert (status, lines) == (130, [STUDY_RESUME if name == "mi_study" else "interrupted"])
     assert _entries(out) == []
 
@@ -156,7 +154,7 @@ def test_bench_report_interrupted_while_it_waits_for_its_input_is_one_line_and_s
     Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
     fifo, out = tmp_path / "benchmarks.json", tmp_path / "out"
     os.mkfifo(fifo)
-    status, lines = interrupt(tmp_path, 2 * startup + 0.5, "bench_report", "--json", fifo, "--out", out)
+    status, lines = interrupt(tmp_path, startup, 0.5, "bench_report", "--json", fifo, "--out", out)
     assert (status, lines) == (130, ["interrupted"])
     assert _entries(out) == []
 
