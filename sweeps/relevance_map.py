@@ -1,94 +1,11 @@
 """The remembered relevance e_t(t) of an MI method over the iterations, as a heat map.
 
-    python sweeps/relevance_map.py --task viapoint --iterations 40 --out results/relevance-viapoint.png
-    python sweeps/relevance_map.py --task viapoint_switch100 --iterations 130 --out results/relevance-viapoint_switch100.png
-    python sweeps/relevance_map.py --run <run folder> --out map.png     # a run made with keep_checkpoints=true
-
-Without --run it makes the run (python sweeps/run.py task=<task> method=<method> seed=<seed>
-iterations=<n> checkpoint_every=1 keep_checkpoints=true, in --runs, default a temporary folder)
-and draws the checkpoint after every iteration.
-
-The PNG is renamed into place whole. Exit status: 0 written, 2 bad input (an option, a run
-without kept checkpoints or remembered relevance), 6 --out cannot be written, 130 interrupted
-(Ctrl-C or SIGTERM, at any instant: one line); making the run, sweeps/run.py's statuses.
+The command: mjx_mips/commands/relevance_map.py (its docstring, or `python sweeps/relevance_map.py --help`).
 """
-from __future__ import annotations
-
-from mjx_mips.experiment import interrupts  # the standard library only
-
-if __name__ == "__main__":  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
-    interrupts.install()
-
-import argparse
-import pathlib
-import shutil
-import sys
-import tempfile
-
-from mjx_mips.sweeps._runargs import CANNOT_WRITE, Refused, fail, open_run
-
-
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--run", help="an existing run folder (its kept checkpoints)")
-    p.add_argument("--task", default="viapoint")
-    p.add_argument("--method", default="mi_em_cond")
-    p.add_argument("--iterations", type=int, default=40)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch", type=int, default=256)
-    p.add_argument("--runs", help="where to make the run (default: a temporary folder, removed)")
-    p.add_argument("--out", required=True, help="the PNG to write")
-    a = p.parse_args(argv)
-    from mjx_mips.analysis.relevance_map import heat_map, relevance_history
-
-    interrupts.check()  # a signal recorded during a lazy import: stop before making or writing anything
-    out = pathlib.Path(a.out)
-    if out.is_dir() or not out.parent.is_dir():  # said before the run is made, not after
-        why = "it is a folder" if out.is_dir() else f"{out.parent} is not a folder"
-        return fail(Refused(f"cannot write --out={a.out}: {why}", CANNOT_WRITE))
-    made = None
-    try:
-        if a.run is None:
-            from mjx_mips import backend
-            from mjx_mips.experiment import cli
-
-            interrupts.check()  # recorded during these imports: run_main's line, not the run's
-            root = pathlib.Path(a.runs) if a.runs else pathlib.Path(made := tempfile.mkdtemp(prefix="relevance_map-"))
-            backend.enable_compilation_cache()
-            line = [f"task={a.task}", f"method={a.method}", f"seed={a.seed}", f"batch={a.batch}", f"iterations={a.iterations}",
-                    "checkpoint_every=1", "keep_checkpoints=true", "progress=false", f"out={root}"]
-            status = cli.main(line)
-            if status:
-                return status
-            run = root / a.task / a.method / f"seed{a.seed}"
-        else:
-            run = pathlib.Path(a.run)
-        try:
-            info = open_run(run)  # a folder that is not a run: one line, status 2 (damaged: 5)
-            its, e = relevance_history(run)
-        except Refused as err:
-            return fail(err)
-        except ValueError as err:
-            print(f"error: {str(err).splitlines()[0]}", file=sys.stderr)
-            return 2
-        task = info.task
-        switch = getattr(task, "switch_iteration", None)
-        after = task.at_iteration(switch) if switch is not None else task
-        threshold = getattr(info.experiment.params, "threshold", None)
-        title = (f"{info.experiment.run.task}, {info.experiment.method}, seed {info.experiment.run.seed}, K = {info.experiment.run.batch}: "
-                 "e_t after each update\n" + (f"the goal counts from iteration {switch} (dashed); " if switch is not None else "")
-                 + (f"white: e_t = {threshold} (the relevant timesteps' edge)" if threshold is not None else ""))
-        interrupts.check()
-        try:
-            heat_map(its, e, a.out, title, switch, getattr(after, "target_indices", ()), threshold)
-        except OSError as err:
-            return fail(Refused(f"cannot write --out={a.out}: {err.strerror or err}", CANNOT_WRITE))
-        print(f"wrote {a.out} ({len(its)} iterations of {run})")
-        return 0
-    finally:
-        if made:  # the temporary run folder goes, whatever became of the command (an interrupt too)
-            shutil.rmtree(made, ignore_errors=True)
-
-
 if __name__ == "__main__":
-    interrupts.run_main(main)  # the PNG is renamed into place whole
+    from mjx_mips.experiment import interrupts  # the standard library only
+
+    interrupts.install()  # from here on Ctrl-C and SIGTERM are one line and status 130 (imports included)
+    from mjx_mips.commands import relevance_map
+
+    interrupts.run_main(relevance_map.main)  # the PNG is renamed into place whole

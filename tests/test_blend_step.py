@@ -10,7 +10,7 @@ import pytest
 from mjx_mips.methods import make_method
 from mjx_mips.mi import MISettings
 from mjx_mips.search import batch_of, iteration_key, make_search, seed_of
-from mjx_mips.sweeps import blend_step
+from mjx_mips.commands import blend_step
 from mjx_mips.tasks import get_task
 
 

@@ -8,7 +8,7 @@ import math
 import pytest
 import yaml
 
-from mjx_mips.sweeps import choose_knob
+from mjx_mips.commands import choose_knob
 
 T_975_DF1 = math.tan(math.pi * 0.475)  # 12.706
 

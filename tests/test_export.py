@@ -10,7 +10,7 @@ import pytest
 
 from mjx_mips.promp import sample_weights
 from mjx_mips.rollout import make_rollout
-from mjx_mips.sweeps import export
+from mjx_mips.commands import export
 from mjx_mips.tasks import get_task
 from test_replay import fabricate_run
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from _cli import skip_only_without_gl
-from mjx_mips.sweeps import render
+from mjx_mips.commands import render
 from mjx_mips.tasks import get_task
 
 

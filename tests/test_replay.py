@@ -41,7 +41,7 @@ import pytest
 from _tiers import fast_first
 
 from mjx_mips.promp import sample_weights
-from mjx_mips.sweeps import replay
+from mjx_mips.commands import replay
 from mjx_mips.tasks import get_task
 
 K = 4
@@ -75,7 +75,7 @@ def test_the_bound_catches_another_control_law():
     """MuJoCo without the velocity feed-forward (ctrl = q_des): the paths part by > 10x the bound."""
     task, W, r, bounds = planar_case("viapoint")
     lagging = replay.mujoco_paths(dataclasses.replace(task, velocity_feedforward=False), W)
-    from mjx_mips.sweeps.export import mjx_paths
+    from mjx_mips.commands.export import mjx_paths
 
     ee = mjx_paths(task, W)["ee"]
     for k, b in enumerate(bounds):

@@ -287,7 +287,7 @@ def test_choose_knob_killed_at_its_write_leaves_the_old_table(tmp_path):
     """The fast tier's kill at a write: choose_knob's one file (--out), old or new. The earlier
     and the later run are in this process (the same main), the killed one is a real process.
     The full tier kills the other commands at each of their writes."""
-    from mjx_mips.sweeps import choose_knob
+    from mjx_mips.commands import choose_knob
 
     root, out = tuning_root(tmp_path / "runs"), tmp_path / "out"
     out.mkdir()
@@ -367,7 +367,7 @@ def test_export_csv_killed_at_each_write(tmp_path):
 def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(tmp_path, capsys):
     """A file where --out's folder goes: one line naming --out, status 6, nothing written; said
     before the work (no simulation, no benchmark is run for it)."""
-    from mjx_mips.sweeps import bench, bench_default_run, bench_report, blend_step, choose_knob, compare_k, figure1, mi_estimator, relevance_map
+    from mjx_mips.commands import bench, bench_default_run, bench_report, blend_step, choose_knob, compare_k, figure1, mi_estimator, relevance_map
 
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder\n")
@@ -395,7 +395,7 @@ def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(
 def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
     """bench.py's --K and a benchmarks.json that is not a list of records (bench.py,
     bench_default_run.py, bench_report.py): one line, status 2, before any benchmark runs."""
-    from mjx_mips.sweeps import bench, bench_default_run, bench_report
+    from mjx_mips.commands import bench, bench_default_run, bench_report
 
     out = tmp_path / "out"
     out.mkdir()

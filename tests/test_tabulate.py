@@ -6,7 +6,7 @@ import math
 import yaml
 
 from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
-from mjx_mips.sweeps import tabulate
+from mjx_mips.commands import tabulate
 
 # Student-t 97.5% quantiles in closed form, independent of SciPy: for 1 degree of freedom the
 # Cauchy quantile tan(pi (p - 1/2)); for 2, a sqrt(2 / (1 - a^2)) with a = 2p - 1.
@@ -152,7 +152,7 @@ def test_bad_threshold_and_unwritable_out_are_one_line(tmp_path, capsys):
 
 
 def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
-    from mjx_mips.sweeps import compare_k
+    from mjx_mips.commands import compare_k
 
     _fixture(tmp_path / "small")  # after 3 iterations a (5 ± ...) beats b (-1)
     _write_run(tmp_path / "big", "toy", "a", 0, [0.0, -3.0], [0.0, 0.0])

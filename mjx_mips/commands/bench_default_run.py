@@ -1,0 +1,124 @@
+"""The main job's wall time, start-up included: `python sweeps/run.py task=viapoint batch=4096
+iterations=100` from a cold compilation cache (an empty folder), then again warm.
+
+    python sweeps/bench_default_run.py --out results          # appends to results/benchmarks.json
+
+Each run is a fresh process, timed from its start to its exit, so interpreter and JAX start-up,
+tracing, compilation (or cache reads), the 100 iterations and the file writes all count.
+
+benchmarks.json is renamed into place whole (a kill leaves the old list or the new one). Exit
+status: 0 done, 1 a run failed, 2 bad input (a benchmarks.json that is not a JSON list), 6 --out
+cannot be written (a file, not a folder; read-only), 130 interrupted (Ctrl-C or SIGTERM, at any
+instant: one line; the run in progress is stopped, as a SIGTERM stops sweeps/run.py, and waited
+for, and the temporary folders removed).
+"""
+from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+
+import argparse
+import importlib.util
+import json
+import os
+import pathlib
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail
+
+# sweeps/run.py as installed (mjx_mips.sweeps: the repository's sweeps/ in an editable install)
+RUN_SCRIPT = importlib.util.find_spec("mjx_mips.sweeps.run").origin
+STOP_WAIT_S = 60  # how long a run SIGTERM stopped may take to leave before it is killed
+
+
+def run_child(cmd: list[str], env: dict) -> subprocess.CompletedProcess:
+    """subprocess.run(cmd, capture_output=True, text=True, env=env), the child in a process group
+    of its own (a Ctrl-C at the terminal reaches this process alone) and stopped with this one:
+    an interrupt here (Ctrl-C, SIGTERM) is passed on to it as SIGTERM, which sweeps/run.py handles
+    as Ctrl-C, and it is waited for (killed if it takes over STOP_WAIT_S) before the interrupt
+    goes on, so that nothing writes into the folders the caller then removes."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, process_group=0)
+    try:
+        out, err = proc.communicate()
+    except BaseException:
+        stop(proc)
+        raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    """SIGTERM to a child, then wait for it (SIGKILL after STOP_WAIT_S, or at a second interrupt)."""
+    try:
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait(timeout=STOP_WAIT_S)
+    except BaseException:  # it did not leave in time, or a second Ctrl-C: no more waiting
+        proc.kill()
+        proc.wait()
+        if not isinstance(sys.exc_info()[1], subprocess.TimeoutExpired):
+            raise
+    finally:
+        for stream in (proc.stdout, proc.stderr):
+            stream.close()
+
+
+def timed_run(args: list[str], cache: str, out: str) -> dict:
+    env = dict(os.environ, MJX_MIPS_CACHE=cache, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, RUN_SCRIPT, *args, f"out={out}", "progress=false"]
+    t0 = time.perf_counter()
+    r = run_child(cmd, env)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"error: {' '.join(cmd)} exited with {r.returncode}: {r.stderr.strip().splitlines()[-1:]}")
+    folder = next(pathlib.Path(out).glob("*/*/seed*/summary.json")).parent  # the run, not its seed<k>.lock beside it
+    summary = json.loads((folder / "summary.json").read_text())
+    rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
+    return {"wall_s": wall, "compile_s": summary["compile_s"], "loop_s": summary["wall_s_this_session"],
+            "median_iteration_ms": statistics.median(r["t_iter_ms"] for r in rows), "versions": summary["versions"]}
+
+
+def main(argv=None) -> int:
+    from mjx_mips.commands.bench_report import add_records, read_records
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="results", help="folder of benchmarks.json")
+    p.add_argument("--run", nargs="*", default=["task=viapoint", "batch=4096", "iterations=100"], help="the run.py overrides")
+    a = p.parse_args(argv)
+    args = a.run
+    out = pathlib.Path(a.out)
+    try:
+        read_records(out / "benchmarks.json")  # one that is not a list of records: said before the runs
+    except Refused as e:
+        return fail(e)
+    interrupts.check()  # a signal recorded during a lazy import: stop before starting or writing anything
+    try:
+        out.mkdir(parents=True, exist_ok=True)  # before the runs: a bad --out is said at once
+    except OSError as e:
+        return cannot_write(out, e)
+    records = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = os.path.join(tmp, "cache")
+        for which in ("cold", "warm"):
+            r = timed_run(args, cache, os.path.join(tmp, which))
+            records.append({"task": "viapoint", "impl": f"default run, {which} cache", "K": None, "T": None,
+                            "device": r["versions"]["device"], "date": time.strftime("%Y-%m-%d %H:%M"),
+                            "command": f"python sweeps/run.py {' '.join(args)}", **r})
+            print(f"{which} cache: {r['wall_s']:.1f} s wall (compile {r['compile_s']:.1f} s, iterations "
+                  f"{r['loop_s']:.1f} s, median {r['median_iteration_ms']:.1f} ms/iteration)")
+    interrupts.check()
+    try:
+        add_records(out / "benchmarks.json", records)
+    except Refused as e:
+        return fail(e)
+    except OSError as e:
+        return cannot_write(out, e)
+    return 0
+
+
+def cannot_write(out: pathlib.Path, e: OSError) -> int:
+    return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
+

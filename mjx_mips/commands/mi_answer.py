@@ -1,0 +1,100 @@
+"""Does MI weighting pay? The answer table of results/mi_weighting.md's study, from its runs.
+
+    python sweeps/mi_answer.py --switch-root results/mi_switch_runs --fixed-root results/mi_fixed_runs \\
+        --out results/mi_answer --header "..."
+
+Reads the runs with load_runs (switch tasks with S = 100 and 200; the fixed tasks; several roots
+each, e.g. earlier runs of the same configurations, which must not overlap), applies the
+rules written before the runs (mjx_mips/analysis/mi_weighting.py holds them as code) and writes
+<out>.md (the verdict per method, the control each family is compared with, the fixed-task
+table) and <out>.png (every method's late-switch re-success against its fixed-task cost).
+"""
+from __future__ import annotations
+
+from mjx_mips.experiment import interrupts  # the standard library only
+
+
+import argparse
+import pathlib
+import sys
+
+
+# the methods first, then each control family by value
+GLANCE_ORDER = ["mi_em_cond", "mi_em_cond-threshold0.25", "mi_em_mix-max", "mi_em_mix", "reward_em", "reward_em-min_std0.03",
+                "reward_em-min_std0.1", "reward_em-min_std0.3", "mi_em_mix-const0.75", "mi_em_mix-const0.5",
+                "mi_em_mix-const0.25", "pi2", "mi_em_blend"]
+
+
+def main(argv=None) -> int:
+    from mjx_mips.analysis import mi_weighting as mw
+    from mjx_mips.experiment.results import finished_only, load_runs, mean_ci
+    from mjx_mips.experiment.store import atomic_write
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--switch-root", required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
+    p.add_argument("--fixed-root", required=True, nargs="+", help="runs of the fixed tasks")
+    p.add_argument("--reference", default="reward_em")
+    p.add_argument("--out", default="results/mi_answer", help="writes <out>.md and <out>.png")
+    p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
+    a = p.parse_args(argv)
+    import pandas as pd
+
+    frames = {}
+    for flag, roots in (("--switch-root", a.switch_root), ("--fixed-root", a.fixed_root)):
+        dfs = []
+        for root in map(pathlib.Path, roots):
+            if not root.is_dir():
+                print(f"error: {flag}={root}: not a folder of runs", file=sys.stderr)
+                return 2
+            df = load_runs(root)
+            if df.empty:
+                print(f"error: {flag}={root}: no runs under it", file=sys.stderr)
+                return 2
+            dfs.append(df)
+        df = finished_only(pd.concat(dfs, ignore_index=True))
+        twice = df[df.duplicated(["task", "label", "seed", "iteration"])]
+        if not twice.empty:
+            r = twice.iloc[0]
+            print(f"error: {flag}: {r.task}/{r.label}/seed{r.seed} is in two of the roots {', '.join(roots)}", file=sys.stderr)
+            return 2
+        frames[flag] = df
+    switch_df, fixed_df = frames["--switch-root"], frames["--fixed-root"]
+    fixed_df = fixed_df[fixed_df.task.isin(mw.FIXED_TASKS)]  # a root may hold other tasks' runs too
+    if a.reference not in set(fixed_df.label):
+        print(f"error: --reference={a.reference!r}: the fixed runs have {', '.join(sorted(set(fixed_df.label)))}", file=sys.stderr)
+        return 2
+    switch = mw.late_switch(switch_df)
+    fixed = mw.fixed_cost(fixed_df, a.reference)
+    rows = mw.verdicts(switch, fixed)
+    chosen = mw.chosen_controls(rows)
+    kept = []  # what a self-update keeps of the end point's spread at the switch (blend_step.py's measurement)
+    for root in a.switch_root:
+        for task in sorted(switch_df.task.unique()):
+            for label in sorted(switch_df[switch_df.task == task].label.unique()):
+                if label.startswith(("mi_em_cond", "mi_em_mix")) and (pathlib.Path(root) / task / label).is_dir():
+                    v = mw.switch_self_updates(root, task, label)
+                    if v is not None:
+                        kept.append(f"| {task} | {label} | {mw._ci(mean_ci(v), 4)} | {v.min():.4f} |")
+    kept_md = ("" if not kept else "\n## The update with itself at the switch\n\nThe distribution at the switch (each seed's kept "
+               "checkpoint) updated towards itself with the relevance it remembers: the share of the end point's spread "
+               "kept (root of the trace of the covariance at the last record; mi_em_blend's projection kept 0.977-0.984, "
+               "results/blend_step.md).\n\n| task | method | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|\n"
+               + "\n".join(kept) + "\n")
+    out = pathlib.Path(a.out)
+    text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
+            f"The rules (results/mi_weighting.md, written before the runs): the target is the mean re-succeeding within "
+            f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at S = 100 and at S = 200, "
+            f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success with the mean succeeding "
+            f"within {mw.COST_RATIO}x {a.reference}'s iterations.\n\n"
+            + mw.conclusion(rows, chosen) + "\n\n" + mw.answer_table(rows, chosen) + "\n\n"
+            "## At a glance (results/mi_weighting_answer.md's table; bold: what fails the target)\n\n"
+            + mw.glance_table(rows, chosen, order=GLANCE_ORDER) + "\n\n"
+            "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n"
+            + kept_md)
+    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out.with_suffix(".md"), text.encode())
+    mw.front_plot(rows, out.with_suffix(".png"))
+    print(text)
+    return 0
+
