@@ -24,7 +24,7 @@ def main(path: str) -> int:
     except gl.NoGL as e:
         print(e, file=sys.stderr)
         return 77
-    from mjx_mips.commands import render
+    from mjx_mips.motion import render
     from mjx_mips.tasks import get_task
 
     task = get_task("viapoint")

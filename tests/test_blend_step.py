@@ -10,6 +10,7 @@ import pytest
 from mjx_mips.methods import make_method
 from mjx_mips.mi import MISettings
 from mjx_mips.search import batch_of, iteration_key, make_search, seed_of
+from mjx_mips.analysis.blend_step import reference_fit_of
 from mjx_mips.commands import blend_step
 from mjx_mips.tasks import get_task
 
@@ -21,7 +22,7 @@ def test_the_reference_fit_of_the_blend_is_reward_ems_update_of_the_same_batch()
     search = make_search(task, blend, mi)
     state = search.init()
     W, ro, state, _ = search.rollout_phase(state, iteration_key(jax.random.PRNGKey(3), 0))
-    fitted, _ = blend_step.reference_fit_of(blend).tell(state, batch_of(ro, W, "desired", mi))
+    fitted, _ = reference_fit_of(blend).tell(state, batch_of(ro, W, "desired", mi))
     want, _ = make_search(task, make_method("reward_em", K, task.n_weights), mi).update_phase(state, W, ro)
     blended, _ = search.update_phase(state, W, ro)
     for got, ref in ((fitted.promp.mu_w, want.promp.mu_w), (fitted.promp.Sigma_w, want.promp.Sigma_w)):

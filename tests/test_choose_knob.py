@@ -8,6 +8,7 @@ import math
 import pytest
 import yaml
 
+from mjx_mips.analysis import knob_choice
 from mjx_mips.commands import choose_knob
 
 T_975_DF1 = math.tan(math.pi * 0.475)  # 12.706
@@ -30,20 +31,20 @@ def _half_width(a, b):
 def test_contenders_are_the_values_whose_ci_reaches_the_best():
     score = {"h3": (-0.5, 0.1), "h10": (-0.3, 0.05), "h30": (-0.36, 0.02), "h100": (-0.2, 0.05)}
     # best h100: its CI reaches down to -0.25; h10's reaches up to -0.25 (tied), h30's to -0.34
-    best, tied = choose_knob.contenders(score)
+    best, tied = knob_choice.contenders(score)
     assert best == "h100" and tied == {"h100", "h10"}
-    assert choose_knob.choose(score, "h10") == "h10"  # the incumbent is tied: kept
-    assert choose_knob.choose(score, "h30") == "h100"  # not tied: the best
+    assert knob_choice.choose(score, "h10") == "h10"  # the incumbent is tied: kept
+    assert knob_choice.choose(score, "h30") == "h100"  # not tied: the best
 
 
 def test_one_value_across_tasks_when_one_is_a_contender_everywhere():
     a = {"h3": (-0.1, 0.01), "h10": (-0.5, 0.01), "h30": (-0.105, 0.01)}
     b = {"h3": (-0.5, 0.01), "h10": (-0.6, 0.01), "h30": (-0.2, 0.01)}
-    assert choose_knob.choose_across({"a": a, "b": b}, "h10") == {"a": "h30", "b": "h30"}
+    assert knob_choice.choose_across({"a": a, "b": b}, "h10") == {"a": "h30", "b": "h30"}
     c = {"h3": (-0.1, 0.01), "h10": (-0.5, 0.01), "h30": (-0.9, 0.01)}
-    assert choose_knob.choose_across({"a": a, "c": c}, "h10") == {"a": "h3", "c": "h3"}  # h3 best on both
+    assert knob_choice.choose_across({"a": a, "c": c}, "h10") == {"a": "h3", "c": "h3"}  # h3 best on both
     d = {"h3": (-0.9, 0.01), "h10": (-0.1, 0.01), "h30": (-0.9, 0.01)}
-    assert choose_knob.choose_across({"c": c, "d": d}, "h30") == {"c": "h3", "d": "h10"}  # none shared
+    assert knob_choice.choose_across({"c": c, "d": d}, "h30") == {"c": "h3", "d": "h10"}  # none shared
 
 
 def test_the_report_applies_the_rule_to_run_folders(tmp_path):

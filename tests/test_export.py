@@ -10,7 +10,8 @@ import pytest
 
 from mjx_mips.promp import sample_weights
 from mjx_mips.rollout import make_rollout
-from mjx_mips.commands import export
+from mjx_mips.commands import export as export_command
+from mjx_mips.motion import export
 from mjx_mips.tasks import get_task
 from test_replay import fabricate_run
 
@@ -25,7 +26,7 @@ def run_folder(tmp_path_factory):
 @pytest.fixture(scope="module")
 def npz(run_folder, tmp_path_factory):
     path = tmp_path_factory.mktemp("out") / "motion.npz"
-    assert export.main([str(run_folder), "--samples", str(N), "--seed", "3", "--out", str(path)]) == 0
+    assert export_command.main([str(run_folder), "--samples", str(N), "--seed", "3", "--out", str(path)]) == 0
     return dict(np.load(path))
 
 
@@ -49,7 +50,7 @@ def test_npz_holds_the_mean_the_seeded_samples_and_their_mjx_paths(run_folder, n
 
 def test_csv_is_one_tidy_table_with_its_json(run_folder, npz, tmp_path):
     path = tmp_path / "motion"  # the suffix is added
-    assert export.main([str(run_folder), "--samples", str(N), "--seed", "3", "--format", "csv", "--out", str(path)]) == 0
+    assert export_command.main([str(run_folder), "--samples", str(N), "--seed", "3", "--format", "csv", "--out", str(path)]) == 0
     df = pd.read_csv(tmp_path / "motion.csv")
     side = json.loads((tmp_path / "motion.json").read_text())
     T, D = npz["q_des"].shape[1:]
@@ -78,7 +79,7 @@ def test_bad_input_is_one_line(run_folder, tmp_path, capsys):
         # PRNGKey keeps 32 bits: 2**32 drew seed 0's samples
         ([str(run_folder), "--seed", str(2**32)], "error: argument --seed: 4294967296 must be < 2**32 = 4294967296 (PRNGKey keeps 32 bits: it would repeat seed 0)"),
     ]:
-        assert export.main(argv) == 2, argv
+        assert export_command.main(argv) == 2, argv
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and err.startswith(message), err
 
@@ -91,13 +92,13 @@ def test_an_export_never_replaces_a_run_file(run_folder, tmp_path, capsys):
     for argv in ([str(run_folder / "checkpoint")], [str(run_folder / "checkpoint.npz")],
                  [str(run_folder / "summary"), "--format", "csv"], [str(run_folder / "config.yaml"), "--format", "csv"],
                  [str(run_folder / "checkpoints" / "it1")]):
-        assert export.main([str(run_folder), "--out", *argv]) == 2, argv
+        assert export_command.main([str(run_folder), "--out", *argv]) == 2, argv
         err = capsys.readouterr().err.strip()
         assert "is inside a run folder, whose files are the run's; export writes beside runs" in err and "\n" not in err, err
     assert {p.name: p.read_bytes() for p in run_folder.iterdir() if p.is_file()} == before
     folder = tmp_path / "exports"
     folder.mkdir()
-    assert export.main([str(run_folder), "--out", str(folder)]) == 0
+    assert export_command.main([str(run_folder), "--out", str(folder)]) == 0
     assert [p.name for p in folder.iterdir()] == ["viapoint-mi_em-seed0.npz"]
 
 
@@ -157,7 +158,7 @@ def test_the_export_alone_replays_in_mujoco_c_to_the_float32_bound(npz):
 
 def test_the_csv_sidecar_states_the_servo_law(run_folder, tmp_path):
     path = tmp_path / "motion.csv"
-    assert export.main([str(run_folder), "--format", "csv", "--out", str(path)]) == 0
+    assert export_command.main([str(run_folder), "--format", "csv", "--out", str(path)]) == 0
     side = json.loads(path.with_suffix(".json").read_text())
     assert side["hold"] == export.HOLD and side["mjcf"] == "planar5.xml" and len(side["kp"]) == len(side["actuators"])
     import hashlib

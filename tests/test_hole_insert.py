@@ -14,10 +14,8 @@ One MJX program (K = 8 worlds, the hole_insert model) serves every rollout here.
 import functools
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from mjx_mips.promp import least_squares_weights
 from mjx_mips.rollout import make_rollout

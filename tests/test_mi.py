@@ -149,7 +149,7 @@ def test_the_estimator_study_truths():
     the continuous MI -log(1 - rho^2)/2 (an equal-frequency discretisation can only lose information)."""
     import math
 
-    from mjx_mips.commands.mi_estimator import binned_truth
+    from mjx_mips.analysis.mi_estimator import binned_truth
 
     assert abs(binned_truth(0.0, 4)) < 1e-9
     cont = -0.5 * math.log(1 - 0.5**2)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from _cli import skip_only_without_gl
-from mjx_mips.commands import render
+from mjx_mips.commands import render as render_command
+from mjx_mips.motion import render
 from mjx_mips.tasks import get_task
 
 
@@ -27,7 +28,7 @@ def test_camera_is_top_down_for_planar_tasks_and_oblique_in_3d():
 
 
 def test_bad_input_is_one_line(tmp_path, capsys):
-    assert render.main([str(tmp_path)]) == 2
+    assert render_command.main([str(tmp_path)]) == 2
     assert capsys.readouterr().err.strip() == f"error: {tmp_path} is not a run folder (no config.yaml)"
 
 
@@ -74,7 +75,7 @@ def test_bad_options_are_one_line(tmp_path, capsys):
         ([str(tmp_path), "--iterations", "0"], "error: argument --iterations: 0 must be >= 1"),
         ([str(tmp_path), "--size", "8", "300"], "error: argument --size: need H and W >= 16 (got 8 300)"),
     ]:
-        assert render.main(argv) == 2
+        assert render_command.main(argv) == 2
         err = capsys.readouterr().err
         assert err.strip() == message, err
 
@@ -156,7 +157,7 @@ def test_outputs_are_renamed_into_place_whole(tmp_path, monkeypatch):
 
 
 def test_a_size_beyond_the_limit_is_one_line(tmp_path, capsys):
-    assert render.main([str(tmp_path), "--size", "5000", "100"]) == 2
+    assert render_command.main([str(tmp_path), "--size", "5000", "100"]) == 2
     assert capsys.readouterr().err.strip() == f"error: argument --size: need H and W <= {render.MAX_SIZE} (got 5000 100)"
 
 

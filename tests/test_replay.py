@@ -1,6 +1,6 @@
 """sweeps/replay.py: MJX (float32) against plain MuJoCo C (float64) through the same servos.
 
-The bound (`replay.rounding_bound`, whose docstring has it term by term). Both simulators run
+The bound (`rounding_bound`, whose docstring has it term by term). Both simulators run
 the same Euler (implicitfast) step on the same model from the same state with the same controls,
 so without contacts the only difference is rounding. Per physics step MJX commits local errors of
 a few float32 units (u = 2^-24 = 6e-8) in the controls (a sum of F basis terms: gamma_(F+1)),
@@ -32,7 +32,6 @@ its measured 1e-2 rad ceiling.
 """
 import dataclasses
 import functools
-import json
 
 import jax
 import numpy as np
@@ -41,7 +40,9 @@ import pytest
 from _tiers import fast_first
 
 from mjx_mips.promp import sample_weights
-from mjx_mips.commands import replay
+from mjx_mips.analysis.replay_bound import rounding_bound
+from mjx_mips.commands import replay as replay_command
+from mjx_mips.motion import replay
 from mjx_mips.tasks import get_task
 
 K = 4
@@ -56,7 +57,7 @@ def short(name, horizon=30):
 def planar_case(name):
     task = short(name)
     W = np.asarray(sample_weights(task.init_promp(), jax.random.PRNGKey(0), K))
-    return task, W, replay.compare(task, W), [replay.rounding_bound(task, w) for w in W]
+    return task, W, replay.compare(task, W), [rounding_bound(task, w) for w in W]
 
 
 @pytest.mark.parametrize("name", fast_first(["viapoint", "reach7"]))
@@ -75,7 +76,7 @@ def test_the_bound_catches_another_control_law():
     """MuJoCo without the velocity feed-forward (ctrl = q_des): the paths part by > 10x the bound."""
     task, W, r, bounds = planar_case("viapoint")
     lagging = replay.mujoco_paths(dataclasses.replace(task, velocity_feedforward=False), W)
-    from mjx_mips.commands.export import mjx_paths
+    from mjx_mips.motion.export import mjx_paths
 
     ee = mjx_paths(task, W)["ee"]
     for k, b in enumerate(bounds):
@@ -106,7 +107,7 @@ def test_hole_within_the_bound_until_the_first_contact_and_the_same_contacts():
     task, W, r = hole_case()
     touched = 0
     for k, w in enumerate(W):
-        b = replay.rounding_bound(task, w)
+        b = rounding_bound(task, w)
         before = slice(None) if b["first_contact"] is None else slice(0, b["first_contact"])
         assert np.all(r["q_dev_t"][k][before] <= b["q"][before])
         assert np.all(r["ee_dev_t"][k][before] <= b["ee"][before])
@@ -150,7 +151,7 @@ def fabricate_run(out, task_name, method="mi_em", iterations=1):
 def test_command_line_writes_the_table(tmp_path, capsys):
     run = fabricate_run(tmp_path / "runs", "viapoint")
     out = tmp_path / "replay.md"
-    assert replay.main([str(run), "--samples", "7", "--out", str(out)]) == 0  # K = 8, as test_rollout's shapes
+    assert replay_command.main([str(run), "--samples", "7", "--out", str(out)]) == 0  # K = 8, as test_rollout's shapes
     text = out.read_text()
     assert text.startswith("# MJX (float32) against MuJoCo C (float64)")
     assert "python sweeps/replay.py" in text and "| viapoint | viapoint/mi_em/seed0 | 1 |" in text
@@ -174,6 +175,6 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     (empty / "config.yaml").write_text((synthetic / "config.yaml").read_text().replace("synthetic", "viapoint"))
     cases.append(([str(empty)], f"error: {empty} has no checkpoint.npz yet"))
     for argv, message in cases:
-        assert replay.main(argv) == 2, argv
+        assert replay_command.main(argv) == 2, argv
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and err.strip().startswith(message), (argv, err)

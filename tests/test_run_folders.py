@@ -7,7 +7,6 @@ with the search of tests/_fake_search.py: the run folders do not depend on what 
 compute, and nothing compiles. Process faults (kills) run in real processes (tests/_fake_cli.py).
 """
 import json
-import os
 import pathlib
 import signal
 import subprocess

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from mjx_mips.commands import switch_timing as st
+from mjx_mips.analysis import switch_timing as st
 
 
 def _runs(task: str, switch: int, n_iter: int, hits: dict) -> pd.DataFrame:

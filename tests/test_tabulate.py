@@ -6,6 +6,7 @@ import math
 import yaml
 
 from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
+from mjx_mips.analysis import learning_curves
 from mjx_mips.commands import tabulate
 
 # Student-t 97.5% quantiles in closed form, independent of SciPy: for 1 degree of freedom the
@@ -85,7 +86,7 @@ def test_iterations_to_threshold():
 def test_switch_table_counts_from_the_change(tmp_path):
     _write_run(tmp_path, "sw", "m", 0, [0.0] * 6, [1.0, 1.0, 0.0, 0.2, 0.6, 1.0])
     _write_run(tmp_path, "sw", "m", 1, [0.0] * 6, [1.0, 1.0, 0.0, 0.0, 0.0, 0.7])
-    table = tabulate.switch_table(load_runs(tmp_path), switch=2)
+    table = learning_curves.switch_table(load_runs(tmp_path), switch=2)
     m = [c.strip() for c in table.strip().splitlines()[2].strip("|").split("|")]
     assert m[2] == "1 ± 0" and m[3] == "0 ± 0"  # just before: every sample succeeded; at the switch none
     # 50% again after 3 (seed 0: iteration 4) and 4 (seed 1: iteration 5) iterations; 100% only seed 0
@@ -93,12 +94,12 @@ def test_switch_table_counts_from_the_change(tmp_path):
 
 
 def _mean_half(values):
-    return tabulate.fmt_mean_ci(*mean_ci(values))
+    return learning_curves.fmt_mean_ci(*mean_ci(values))
 
 
 def test_task_table_numbers(tmp_path):
     df = _fixture(tmp_path)
-    table = tabulate.task_table(df[df.task == "toy"], "mean_traj_reward", at=(2,), threshold=0.5)
+    table = learning_curves.task_table(df[df.task == "toy"], "mean_traj_reward", at=(2,), threshold=0.5)
     lines = table.strip().splitlines()
     assert lines[0] == (
         "| method | seeds | mean_traj_reward @ it 2 | mean_traj_reward @ it 3 | final success_rate | "
@@ -152,6 +153,7 @@ def test_bad_threshold_and_unwritable_out_are_one_line(tmp_path, capsys):
 
 
 def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
+    from mjx_mips.analysis.k_comparison import ties_with_best
     from mjx_mips.commands import compare_k
 
     _fixture(tmp_path / "small")  # after 3 iterations a (5 ± ...) beats b (-1)
@@ -168,5 +170,5 @@ def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
     assert "| b | -1 (2) | -1 (2) | 0 (2) | -2 (1) |" in text
     assert "| c |" not in text
     assert "S @ it 1: a; S @ it 3: a; L @ it 1: a (b); L @ it 2: b." in text  # equal means are tied
-    assert compare_k.ties_with_best({"x": (1.0, 0.5, 3), "y": (0.6, 0.2, 3), "z": (0.2, 0.2, 3)}) == ("x", ["y"])
+    assert ties_with_best({"x": (1.0, 0.5, 3), "y": (0.6, 0.2, 3), "z": (0.2, 0.2, 3)}) == ("x", ["y"])
     assert compare_k.main(["--roots", str(tmp_path / "small"), str(tmp_path / "none")]) == 2

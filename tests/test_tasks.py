@@ -15,7 +15,7 @@ from mjx_mips import tasks
 from mjx_mips import backend
 from mjx_mips.promp import ProMP, least_squares_weights, mean_trajectory, trajectories
 from mjx_mips.rollout import check_model, make_rollout
-from mjx_mips.tasks import Target, Task, get_task, task_names
+from mjx_mips.tasks import Target, get_task, task_names
 from mjx_mips.tasks.synthetic import VIA, sample_dataset
 
 REQUIRED = {"synthetic", "viapoint", "viapoint_goal", "multi_viapoint", "reach7", "hole", "hole_insert"}

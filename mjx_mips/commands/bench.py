@@ -19,163 +19,18 @@ at any instant: one line; the records so far are in the .partial log).
 """
 from __future__ import annotations
 
-from mjx_mips.experiment import interrupts  # the standard library only
-
-
 import argparse
 import json
 import os
 import pathlib
-import statistics
 import sys
 import time
 
-import jax
-import numpy as np
-
 from mjx_mips import backend
-from mjx_mips.commands.common import BAD_INPUT, CANNOT_WRITE, Refused, fail
+from mjx_mips.analysis.benchmarks import DEFAULT_TASKS, bench_cpu, bench_em, bench_iteration, bench_mjx, peak_memory_bytes
 from mjx_mips.commands.bench_report import add_records, read_records
-
-DEFAULT_TASKS = ("viapoint", "reach7", "hole", "hole_insert")
-
-
-def peak_memory_bytes() -> int | None:
-    stats = jax.devices()[0].memory_stats() or {}
-    return stats.get("peak_bytes_in_use")
-
-
-def timed(fn, *args, repeats: int) -> tuple[float, float]:
-    """(first-call seconds, median seconds of `repeats` further calls); results blocked on."""
-    t0 = time.perf_counter()
-    jax.block_until_ready(fn(*args))
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return first, statistics.median(times)
-
-
-def physics_steps(task, K: int) -> int:
-    """Physics steps of K rollouts: (T - 1) control steps of `substeps` each, per world."""
-    return K * (task.horizon - 1) * task.substeps
-
-
-def sample_weights(task, K: int, seed: int = 0):
-    from mjx_mips.promp import sample_weights as sample
-
-    return sample(task.init_promp(), jax.random.PRNGKey(seed), K)
-
-
-def bench_mjx(task, K: int, repeats: int, chunk: int | None) -> dict:
-    """K rollouts as the search runs them (make_rollout: three programs, the physics shared)."""
-    from mjx_mips.rollout import make_rollout
-
-    W = sample_weights(task, K)
-    first, t = timed(make_rollout(task, chunk_size=chunk), W, repeats=repeats)
-    return {"compile_s": first - t, "seconds": t, "steps_per_s": physics_steps(task, K) / t}
-
-
-def cpu_controls(task, W) -> tuple[np.ndarray, np.ndarray]:
-    """The MJX engine's initial states and per-physics-step controls, for mujoco.rollout.
-
-    -> (initial_state [K, nstate], control [K, (T-1) * substeps, nu]), float64.
-    """
-    import mujoco
-
-    from mjx_mips.promp import trajectories
-    from mjx_mips.rollout import check_model, controls
-
-    m = task.load_model()
-    layout = check_model(task, m)
-    phi, dphi = task.basis()
-    q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
-    ctrl = np.asarray(controls(q_des, qd_des, layout), np.float64)[:, 1:]  # [K, T-1, nu]
-    ctrl = np.repeat(ctrl, task.substeps, axis=1)
-    d = mujoco.MjData(m)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    states = []
-    for q0 in np.asarray(q_des[:, 0], np.float64):
-        mujoco.mj_resetData(m, d)
-        d.qpos[list(layout.qpos_adr)] = q0
-        state = np.empty(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, state, spec)
-        states.append(state)
-    return np.stack(states), ctrl
-
-
-def bench_cpu(task, K: int, nthread: int) -> dict:
-    """mujoco.rollout with one MjData per thread, on the MJX engine's controls."""
-    import mujoco
-    from mujoco import rollout
-
-    m = task.load_model()
-    W = sample_weights(task, K)
-    state0, ctrl = cpu_controls(task, W)
-    datas = [mujoco.MjData(m) for _ in range(nthread)]
-    with rollout.Rollout(nthread=nthread) as r:
-        r.rollout(m, datas, state0[:8], ctrl[:8])  # warm the thread pool
-        t0 = time.perf_counter()
-        r.rollout(m, datas, state0, ctrl)
-        t = time.perf_counter() - t0
-    return {"seconds": t, "steps_per_s": physics_steps(task, K) / t, "nthread": nthread}
-
-
-def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True) -> dict:
-    """One policy-search iteration at K as the runner runs it (rollout phase: sample, one
-    simulation of the K samples plus the mean, score; update phase: MI, REPS, EM), and the same
-    iteration compiled as one program."""
-    from mjx_mips.methods import make_method
-    from mjx_mips.experiment.train import steps
-    from mjx_mips.search import iteration_key, make_search
-
-    search = make_search(task, make_method(method, K, task.n_weights))
-    state = search.init()
-    key = iteration_key(jax.random.PRNGKey(0), 0)
-    first_rollout, rollout_s = timed(search.rollout_phase, state, key, repeats=repeats)
-    W, ro, _, _ = search.rollout_phase(state, key)
-    update = search.update_phase
-    first_update, update_s = timed(update, state, W, ro, repeats=repeats)
-
-    def runner_iteration(state, key):  # the runner's iteration: train.steps, both phases waited for
-        return next(steps(search, state, key, 0, 1))
-
-    _, iteration_s = timed(runner_iteration, state, key, repeats=repeats)
-    out = {
-        "compile_s": (first_rollout - rollout_s) + (first_update - update_s),
-        "iteration_ms": 1e3 * iteration_s,
-        "phases_ms": {"rollout_ms": 1e3 * rollout_s, "update_ms": 1e3 * update_s},
-    }
-    if fused:
-        t0 = time.perf_counter()
-        fused_c = backend.jit(search.iteration).lower(state, key).compile()
-        out["fused_compile_s"] = time.perf_counter() - t0
-        out["fused_iteration_ms"] = 1e3 * timed(fused_c, state, key, repeats=repeats)[1]
-    return out
-
-
-def bench_em(task, K: int, repeats: int) -> dict:
-    """em_step (both E-steps) at K against mjx_mips.oracles (the printed equations, float64)."""
-    from mjx_mips import em, oracles, reps, weighting
-    from mjx_mips.mi import auto_n_bins
-    from mjx_mips.rollout import make_rollout
-
-    W = sample_weights(task, K)
-    ro = make_rollout(task)(W)
-    promp = task.init_promp()
-    d, _ = reps.reps_weights(ro.returns, 0.5, mask=ro.finite)
-    delta = weighting.mi_weights(ro.q_des, ro.returns, d, auto_n_bins(K), mask=ro.finite)
-    step = jax.jit(em.em_step, static_argnames=("estep",))
-    jax_t = {e: timed(step, promp, ro.q_des, delta, e, repeats=repeats)[1] for e in ("trajectory", "weighted")}
-    args = [np.asarray(x, np.float64) for x in (promp.mu_w, promp.Sigma_w, promp.Sigma_y, promp.phi, ro.q_des, delta)]
-    t0 = time.perf_counter()
-    mu_ref, _, _ = oracles.em_step(*args)
-    np_t = time.perf_counter() - t0
-    mu_jax = np.asarray(step(promp, ro.q_des, delta, "trajectory").mu_w)
-    rel_err = float(np.linalg.norm(mu_jax - mu_ref) / np.linalg.norm(mu_ref))
-    return {"jax_ms": {e: 1e3 * t for e, t in jax_t.items()}, "numpy_ms": 1e3 * np_t, "mu_rel_err": rel_err}
+from mjx_mips.commands.common import BAD_INPUT, CANNOT_WRITE, Refused, fail
+from mjx_mips.experiment import interrupts
 
 
 def _parse_ints(name: str, text: str) -> list[int]:

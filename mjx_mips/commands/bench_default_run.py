@@ -14,9 +14,6 @@ for, and the temporary folders removed).
 """
 from __future__ import annotations
 
-from mjx_mips.experiment import interrupts  # the standard library only
-
-
 import argparse
 import importlib.util
 import json
@@ -29,6 +26,7 @@ import tempfile
 import time
 
 from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail
+from mjx_mips.experiment import interrupts
 
 # sweeps/run.py as installed (mjx_mips.sweeps: the repository's sweeps/ in an editable install)
 RUN_SCRIPT = importlib.util.find_spec("mjx_mips.sweeps.run").origin

@@ -1,5 +1,6 @@
-"""What export.py, replay.py and render.py share: a command line whose errors are one line, and a
-run folder loaded or refused in one line.
+"""What the commands share: a command line whose errors are one line (Parser, Refused, fail), a
+run folder loaded or refused in one line (open_run), and a report printed and written whole
+(print_and_write).
 
 Exit statuses as sweeps/run.py's: 2 bad input (an option, a folder that is not a run, a run without
 a checkpoint, a task these scripts cannot use), 5 a damaged run folder, 6 a file that could not be
@@ -8,6 +9,7 @@ written.
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
 
 BAD_INPUT, DAMAGED, CANNOT_WRITE = 2, 5, 6
@@ -93,3 +95,12 @@ def run_name(run) -> str:
 def fail(e: Refused) -> int:
     print(f"error: {e}", file=sys.stderr)
     return e.exit_status
+
+
+def print_and_write(text: str, out: str | None) -> None:
+    """A report to stdout and, if `out` is given, atomically to that file (no half-written file)."""
+    print(text)
+    if out:
+        from mjx_mips.experiment.store import atomic_write
+
+        atomic_write(pathlib.Path(out), text.encode())

@@ -11,13 +11,11 @@ table) and <out>.png (every method's late-switch re-success against its fixed-ta
 """
 from __future__ import annotations
 
-from mjx_mips.experiment import interrupts  # the standard library only
-
-
 import argparse
 import pathlib
 import sys
 
+from mjx_mips.experiment import interrupts
 
 # the methods first, then each control family by value
 GLANCE_ORDER = ["mi_em_cond", "mi_em_cond-threshold0.25", "mi_em_mix-max", "mi_em_mix", "reward_em", "reward_em-min_std0.03",

@@ -14,9 +14,6 @@ without kept checkpoints or remembered relevance), 6 --out cannot be written, 13
 """
 from __future__ import annotations
 
-from mjx_mips.experiment import interrupts  # the standard library only
-
-
 import argparse
 import pathlib
 import shutil
@@ -24,6 +21,7 @@ import sys
 import tempfile
 
 from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail, open_run
+from mjx_mips.experiment import interrupts
 
 
 def main(argv=None) -> int:

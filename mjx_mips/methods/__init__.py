@@ -21,6 +21,8 @@ Adding a method: a module defining a `Method` subclass (name, Params, tell), and
 """
 from __future__ import annotations
 
+from mjx_mips.methods._em import EMMethod, EMParams
+from mjx_mips.methods._relevance import RememberingEM, relevance
 from mjx_mips.methods.base import Batch, Method, Params, SearchState, apply_floor
 from mjx_mips.methods.cmaes import CMAES
 from mjx_mips.methods.evosax_es import EvosaxES
@@ -33,7 +35,11 @@ from mjx_mips.methods.pi2 import PI2
 from mjx_mips.methods.reward_em import RewardEM
 from mjx_mips.validation import ConfigError
 
-__all__ = ["Batch", "Method", "Params", "SearchState", "apply_floor", "get_method", "make_method", "method_names", "register"]
+# EMMethod / EMParams: the EM methods' base (a new EM method defines delta); RememberingEM: the
+# running-maximum relevance the mi_em_cond family keeps; relevance: e_t [T] of a batch under an
+# MI variant's Params (the studies read it as the methods do)
+__all__ = ["Batch", "EMMethod", "EMParams", "Method", "Params", "RememberingEM", "SearchState", "apply_floor", "get_method",
+           "make_method", "method_names", "register", "relevance"]
 
 _REGISTRY: dict[str, type[Method]] = {}
 
