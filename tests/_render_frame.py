@@ -1,4 +1,4 @@
-"""One frame of viapoint's arm at fixed joint angles, rendered by sweeps/render.py's render_frames
+"""One frame of viapoint's arm at fixed joint angles, rendered by mjx_mips.motion.render.render_frames
 on the OpenGL backend mjx_mips.gl chooses, in a process of its own (MuJoCo reads MUJOCO_GL when it
 is imported). Multisampling and shadows are off: with them GL implementations may differ over
 whole regions (resolve filters, shadow-map bias); without them only at pixels whose centres lie

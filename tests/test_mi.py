@@ -145,7 +145,7 @@ def test_jit_and_vmap():
 
 
 def test_the_estimator_study_truths():
-    """sweeps/mi_estimator.py's exact binned MI: 0 for independent variables, rising with B towards
+    """mjx_mips.analysis.mi_estimator.binned_truth, the exact binned MI: 0 for independent variables, rising with B towards
     the continuous MI -log(1 - rho^2)/2 (an equal-frequency discretisation can only lose information)."""
     import math
 
