@@ -7,11 +7,11 @@ import jax
 import numpy as np
 import pytest
 
+from mjx_mips.analysis.blend_step import reference_fit_of
+from mjx_mips.commands import blend_step
 from mjx_mips.methods import make_method
 from mjx_mips.mi import MISettings
 from mjx_mips.search import batch_of, iteration_key, make_search, seed_of
-from mjx_mips.analysis.blend_step import reference_fit_of
-from mjx_mips.commands import blend_step
 from mjx_mips.tasks import get_task
 
 

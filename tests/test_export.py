@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mjx_mips.promp import sample_weights
-from mjx_mips.rollout import make_rollout
 from mjx_mips.commands import export as export_command
 from mjx_mips.motion import export
+from mjx_mips.promp import sample_weights
+from mjx_mips.rollout import make_rollout
 from mjx_mips.tasks import get_task
 from test_replay import fabricate_run
 

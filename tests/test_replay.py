@@ -38,11 +38,10 @@ import numpy as np
 import pytest
 
 from _tiers import fast_first
-
-from mjx_mips.promp import sample_weights
 from mjx_mips.analysis.replay_bound import rounding_bound
 from mjx_mips.commands import replay as replay_command
 from mjx_mips.motion import replay
+from mjx_mips.promp import sample_weights
 from mjx_mips.tasks import get_task
 
 K = 4

@@ -5,9 +5,9 @@ import math
 
 import yaml
 
-from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
 from mjx_mips.analysis import learning_curves
 from mjx_mips.commands import tabulate
+from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
 
 # Student-t 97.5% quantiles in closed form, independent of SciPy: for 1 degree of freedom the
 # Cauchy quantile tan(pi (p - 1/2)); for 2, a sqrt(2 / (1 - a^2)) with a = 2p - 1.
