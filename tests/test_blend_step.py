@@ -46,3 +46,22 @@ def test_no_blend_runs_under_the_root_is_one_line_and_status_2(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"error: --label='mi_em_blend': no runs of a switch task with that label under {tmp_path}"]
     assert not (tmp_path / "out.md").exists()
+
+
+def test_a_batch_unlike_its_log_is_one_line_and_status_2(tmp_path, capsys, monkeypatch):
+    """first_step's ValueErrors (a checkpoint not at the switch, a re-simulated batch whose mean
+    trajectory's reward is not the logged one, a label that is not mi_em_blend) end the command in
+    one line, status 2, nothing written; the re-simulation itself is test_switch_timing's."""
+    import pandas as pd
+
+    rows = pd.DataFrame({"task": ["viapoint_switch"], "label": ["mi_em_blend"], "seed": [0], "iteration": [0]})
+    monkeypatch.setattr(blend_step, "switch_runs", lambda root: rows)
+
+    def unlike(*args):
+        raise ValueError("viapoint_switch/mi_em_blend: re-simulated mean-trajectory rewards [-0.1] differ from the logged [-0.2]\nmore")
+
+    monkeypatch.setattr(blend_step, "first_step", unlike)
+    assert blend_step.main(["--root", str(tmp_path), "--out", str(tmp_path / "out.md")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "error: viapoint_switch/mi_em_blend: re-simulated mean-trajectory rewards [-0.1] differ from the logged [-0.2]"]
+    assert not (tmp_path / "out.md").exists()

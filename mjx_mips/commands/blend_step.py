@@ -22,7 +22,7 @@ iteration's key: what the updates before the switch saw). Per seed:
   (nothing to move towards, so whatever it loses the projection loses: the two independent
   draws mixed by sqrt(1 - e_t) and sqrt(e_t) keep every timestep's variance, but the least-squares
   fit through the basis mixes neighbouring timesteps, whose e_t differ);
-- e_t of the switch batch (`mjx_mips.methods.relevance`, checked against the logged relevance_mean): its mean
+- e_t of the switch batch (`mjx_mips.methods.relevance`; how far it is from the logged relevance_mean is noted): its mean
   over timesteps, its value at the last record, and the share of timesteps with e_t >= 0.5;
 - the mean trajectory's step at the last record in joint space (rad, norm over the joints): the
   blend's, the reference fit's, and their ratio. Without the projection the ratio would be e_T
@@ -40,6 +40,8 @@ from __future__ import annotations
 import argparse
 import pathlib
 import sys
+
+import numpy as np
 
 from mjx_mips.analysis.blend_step import first_step, table
 from mjx_mips.analysis.learning_curves import switch_of
@@ -68,11 +70,19 @@ def main(argv=None) -> int:
         return 2
     results = {}
     for task, g in df.groupby("task"):
-        cols = first_step(root, ckpts, task, a.label, g)
+        try:
+            cols = first_step(root, ckpts, task, a.label, g)
+        except ValueError as e:  # a checkpoint not at the switch, a batch unlike the log's, not mi_em_blend
+            return fail(Refused(str(e).splitlines()[0]))
         if cols is None:
             print(f"note: {task}/{a.label}: no checkpoints at the switch; left out", file=sys.stderr)
-        else:
-            results[(task, switch_of(task), len(cols["e_mean"]))] = cols
+            continue
+        results[(task, switch_of(task), len(cols["e_mean"]))] = cols
+        moved = np.abs(cols["e_mean"] - cols["e_mean_logged"])
+        if moved.max() > 0:
+            print(f"note: {task}/{a.label}: the re-computed mean relevance differs from the logged by up to "
+                  f"{moved.max():.2g}: e_t is rank-binned MI, which the re-simulation's float rounding can move by whole "
+                  "samples (the batch itself matched the log's mean-trajectory rewards)", file=sys.stderr)
     if not results:
         print(f"error: no checkpoints at the switch for {a.label} under {root} or {ckpts}", file=sys.stderr)
         return 2
