@@ -392,6 +392,24 @@ def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(
     assert blocker.read_text() == "not a folder\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a-file", "benchmarks.json", "runs"]
 
 
+def test_two_processes_adding_benchmark_records_at_once_lose_none(tmp_path):
+    """bench.py and bench_default_run.py add their records to one benchmarks.json (read, extend,
+    rename): two at once, each adding 30 records one by one from the same instant, keep all 60."""
+    path = tmp_path / "benchmarks.json"
+    code = ("import os, pathlib, sys, time\n"
+            "from mjx_mips.commands.bench_report import add_records\n"
+            "path, me = pathlib.Path(sys.argv[1]), sys.argv[2]\n"
+            "(path.parent / f'ready-{me}').touch()\n"
+            "while len(list(path.parent.glob('ready-*'))) < 2:\n"
+            "    time.sleep(0.001)\n"
+            "for i in range(30):\n"
+            "    add_records(path, [{'writer': me, 'i': i}])\n")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(path), w], env=ENV) for w in "ab"]
+    assert [p.wait(timeout=300) for p in procs] == [0, 0]
+    got = sorted((r["writer"], r["i"]) for r in json.loads(path.read_text()))
+    assert got == [(w, i) for w in "ab" for i in range(30)]
+
+
 def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
     """bench.py's --K and a benchmarks.json that is not a list of records (bench.py,
     bench_default_run.py, bench_report.py): one line, status 2, before any benchmark runs."""

@@ -35,10 +35,15 @@ def read_records(path: pathlib.Path) -> list[dict]:
 
 def add_records(path: pathlib.Path, records: list[dict]) -> None:
     """benchmarks.json's records and then these, the file renamed into place whole (a kill leaves
-    the old list or the new one). Raises Refused (a file that is not a JSON list: 2), OSError."""
+    the old list or the new one), under <path>.lock: two writers at once (bench.py beside
+    bench_default_run.py) each extend what the other wrote. Raises Refused (a file that is not a
+    JSON list: 2), OSError."""
+    from filelock import FileLock
+
     from mjx_mips.experiment.store import atomic_write
 
-    atomic_write(path, (json.dumps(read_records(path) + records, indent=1) + "\n").encode())
+    with FileLock(str(path.with_name(path.name + ".lock"))):  # flock: a killed holder releases it
+        atomic_write(path, (json.dumps(read_records(path) + records, indent=1) + "\n").encode())
 
 
 def main(argv=None) -> int:
