@@ -1,7 +1,8 @@
 """A run's search distribution as pictures (`python sweeps/render.py`): the distribution at chosen
 iterations (`rerun` re-runs the search to them), sample paths simulated in MJX (`trajectories`),
 MuJoCo's offscreen renderer over them (`render_frames`, `camera_for`), and the GIF, filmstrip PNG
-and mp4 (`write_outputs`). mjx_mips.gl picks the OpenGL backend before mujoco is imported.
+and mp4 (`write_outputs`). Call `mjx_mips.gl.choose()` before anything imports mujoco (the
+command does): MuJoCo reads MUJOCO_GL, the OpenGL backend, when it is imported.
 """
 from __future__ import annotations
 
