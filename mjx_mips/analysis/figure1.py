@@ -52,7 +52,6 @@ def std_profile(p: pm.ProMP) -> np.ndarray:
     return np.sqrt(np.asarray(cov[..., 0, 0]))
 
 
-
 def one_shot(K: int, seed: int, epsilon: float, em_iters: int, mi: MISettings) -> dict:
     """Every method's fit of one data set, from the ML ProMP, through its own tell."""
     task = synthetic.TASK

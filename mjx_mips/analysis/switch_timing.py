@@ -24,7 +24,6 @@ MEAN_SUCCESS = ("mean_traj_success", 1.0)
 SAMPLE_SUCCESS = ("success_rate", 0.5)
 
 
-
 def switch_runs(root: pathlib.Path):
     """load_runs(root) with the rows of switch tasks only (an empty frame if none)."""
     df = load_runs(root)
