@@ -2,6 +2,7 @@
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import time
@@ -49,13 +50,15 @@ def startup_seconds() -> float:
     return time.perf_counter() - t0
 
 
-def before_the_script(status: int, lines: list[str]) -> bool:
-    """Whether a signalled process got it before its script's first statement ran: that outcome is
-    Python's own (it dies of the signal; or, the signal landing between the site module and the
-    script's first bytecode, it prints a bare KeyboardInterrupt, or a fatal error in site, and
-    exits 1) and no script can change it."""
-    return status < 0 or (status == 1 and (lines == ["KeyboardInterrupt"]
-                                           or any(line.startswith("Fatal Python error") for line in lines)))
+def before_the_script(status: int, lines: list[str], sig: int) -> bool:
+    """Whether a process sent sig got it before its script's first statement ran: that outcome is
+    Python's own and no script can change it. It dies of sig; or, for SIGINT landing between the
+    site module and the script's first bytecode, it prints a bare KeyboardInterrupt, or a fatal
+    error in site, and exits 1. Any other outcome (a crash of another signal included) is the script's."""
+    if status == -sig:
+        return True
+    return sig == signal.SIGINT and status == 1 and (lines == ["KeyboardInterrupt"]
+                                                    or any(line.startswith("Fatal Python error") for line in lines))
 
 
 def signal_after_start(start, sig: int, delay: float, startup: float, tries: int = 5):
@@ -71,7 +74,7 @@ def signal_after_start(start, sig: int, delay: float, startup: float, tries: int
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=300)
         status, lines = proc.returncode, stderr_lines(err)
-        if not before_the_script(status, lines):
+        if not before_the_script(status, lines, sig):
             return status, lines
         margin *= 2
     raise AssertionError(f"every signal landed before the script's first statement (last margin {margin / 2:.2f} s): "
