@@ -29,7 +29,7 @@ import time
 from mjx_mips import backend
 from mjx_mips.analysis.benchmarks import DEFAULT_TASKS, bench_cpu, bench_em, bench_iteration, bench_mjx, peak_memory_bytes
 from mjx_mips.commands.bench_report import add_records, read_records
-from mjx_mips.commands.common import BAD_INPUT, CANNOT_WRITE, Refused, fail
+from mjx_mips.commands.common import BAD_INPUT, Refused, cannot_write, fail
 from mjx_mips.experiment import interrupts
 
 
@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
     except OSError as e:
-        return fail(cannot_write(out, e))
+        return fail(cannot_write(out, e, folder=True))
     try:
         return measure(a, argv, names, Ks, skip, out)
     except Refused as e:  # a file that could not be written
@@ -110,7 +110,7 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
         try:
             append_line(out / "benchmarks.json.partial", rec)  # survives a kill mid-run
         except OSError as e:
-            raise cannot_write(out, e) from None
+            raise cannot_write(out, e, folder=True) from None
 
     for name in names:
         task = get_task(name)
@@ -151,15 +151,11 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
         add_records(out / "benchmarks.json", records)
         (out / "benchmarks.json.partial").unlink(missing_ok=True)
     except OSError as e:
-        raise cannot_write(out, e) from None
+        raise cannot_write(out, e, folder=True) from None
     print(f"\n{versions['device']}, {date}, {nthread} host threads, jax {versions['jax']}, mujoco-mjx {versions['mujoco_mjx']}")
     print(f"{'task':16s} {'K':>6s} {'impl':24s} {'steps/s':>10s} {'ratio':>8s} {'compile s':>9s} {'ms':>9s}")
     for name, K, impl, sps, ratio, comp, ms in table:
         f = lambda x, fmt: format(x, fmt) if x is not None else "-"  # noqa: E731
         print(f"{name:16s} {K:6d} {impl:24s} {f(sps, '10.3g'):>10s} {f(ratio, '8.1f'):>8s} {f(comp, '9.1f'):>9s} {f(ms, '9.2f'):>9s}")
     return 0
-
-
-def cannot_write(out: pathlib.Path, e: OSError) -> Refused:
-    return Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE)
 

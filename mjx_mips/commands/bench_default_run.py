@@ -25,7 +25,7 @@ import sys
 import tempfile
 import time
 
-from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail
+from mjx_mips.commands.common import Refused, cannot_write, fail
 from mjx_mips.experiment import interrupts
 
 # sweeps/run.py as installed (mjx_mips.sweeps: the repository's sweeps/ in an editable install)
@@ -96,7 +96,7 @@ def main(argv=None) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)  # before the runs: a bad --out is said at once
     except OSError as e:
-        return cannot_write(out, e)
+        return fail(cannot_write(out, e, folder=True))
     records = []
     with tempfile.TemporaryDirectory() as tmp:
         cache = os.path.join(tmp, "cache")
@@ -113,10 +113,6 @@ def main(argv=None) -> int:
     except Refused as e:
         return fail(e)
     except OSError as e:
-        return cannot_write(out, e)
+        return fail(cannot_write(out, e, folder=True))
     return 0
-
-
-def cannot_write(out: pathlib.Path, e: OSError) -> int:
-    return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
 

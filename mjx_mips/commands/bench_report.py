@@ -17,7 +17,7 @@ import pathlib
 import sys
 
 from mjx_mips.analysis.benchmarks import plot, report
-from mjx_mips.commands.common import BAD_INPUT, CANNOT_WRITE, Refused, fail
+from mjx_mips.commands.common import BAD_INPUT, Refused, cannot_write, fail
 from mjx_mips.experiment import interrupts
 
 
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
 
         atomic_write(out / "benchmarks.md", text.encode())
     except OSError as e:
-        return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
+        return fail(cannot_write(out, e, folder=True))
     print(text)
     return 0
 

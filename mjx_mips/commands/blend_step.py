@@ -46,9 +46,8 @@ import numpy as np
 from mjx_mips.analysis.blend_step import first_step, table
 from mjx_mips.analysis.learning_curves import switch_of
 from mjx_mips.analysis.switch_timing import switch_runs
-from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail, print_and_write
+from mjx_mips.commands.common import Refused, check_file_out, fail, write_report
 from mjx_mips.commands.switch_timing import add_run_arguments
-from mjx_mips.experiment import interrupts
 
 
 def main(argv=None) -> int:
@@ -58,10 +57,10 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="results/blend_step.md")
     p.add_argument("--header", default="", help="text put above the table (command, machine, date)")
     a = p.parse_args(argv)
-    out = pathlib.Path(a.out)
-    if out.is_dir() or not out.parent.is_dir():  # said before the re-simulation, not after
-        why = "it is a folder" if out.is_dir() else f"{out.parent} is not a folder"
-        return fail(Refused(f"cannot write --out={a.out}: {why}", CANNOT_WRITE))
+    try:
+        check_file_out(a.out)  # said before the re-simulation, not after
+    except Refused as e:
+        return fail(e)
     root, ckpts = pathlib.Path(a.root), pathlib.Path(a.checkpoints)
     df = switch_runs(root)
     df = df[df.label == a.label] if not df.empty else df
@@ -90,10 +89,5 @@ def main(argv=None) -> int:
             f"{a.header}\n\nMean ± 95% Student-t CI over seeds. The step is the mean trajectory's at the last record "
             "(joint space); the goal distance is the mean trajectory's end effector from the new goal "
             "(`sweeps/blend_step.py` says how each is made).\n\n" + table(results) + "\n")
-    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
-    try:
-        print_and_write(text, out)
-    except OSError as e:
-        return fail(Refused(f"cannot write --out={a.out}: {e.strerror or e}", CANNOT_WRITE))
-    return 0
+    return write_report(text, a.out)
 

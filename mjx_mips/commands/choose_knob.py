@@ -20,8 +20,7 @@ import argparse
 import sys
 
 from mjx_mips.analysis.knob_choice import report
-from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail, print_and_write
-from mjx_mips.experiment import interrupts
+from mjx_mips.commands.common import write_report
 from mjx_mips.experiment.results import load_runs
 
 
@@ -60,10 +59,5 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     text = f"# {a.title}\n\n{a.header}\n\n" + "\n".join(parts)
-    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
-    try:
-        print_and_write(text, a.out)
-    except OSError as e:
-        return fail(Refused(f"cannot write --out={a.out}: {e.strerror or e}", CANNOT_WRITE))
-    return 0
+    return write_report(text, a.out)
 

@@ -97,6 +97,22 @@ def fail(e: Refused) -> int:
     return e.exit_status
 
 
+def cannot_write(out, why: OSError | str, folder: bool = False) -> Refused:
+    """The one line (status 6) of an --out that cannot be written: why an OSError (its strerror) or
+    words; folder: --out names the folder the command writes into."""
+    if isinstance(why, OSError):
+        why = why.strerror or why
+    return Refused(f"cannot write {'into ' if folder else ''}--out={out}: {why}", CANNOT_WRITE)
+
+
+def check_file_out(out) -> None:
+    """Refuse (cannot_write) an --out file that is a folder or whose folder does not exist, before
+    the work that would be lost. Raises Refused."""
+    path = pathlib.Path(out)
+    if path.is_dir() or not path.parent.is_dir():
+        raise cannot_write(out, "it is a folder" if path.is_dir() else f"{path.parent} is not a folder")
+
+
 def print_and_write(text: str, out: str | None) -> None:
     """A report to stdout and, if `out` is given, atomically to that file (no half-written file)."""
     print(text)
@@ -104,3 +120,16 @@ def print_and_write(text: str, out: str | None) -> None:
         from mjx_mips.experiment.store import atomic_write
 
         atomic_write(pathlib.Path(out), text.encode())
+
+
+def write_report(text: str, out: str | None) -> int:
+    """A command's last step: stop on an interrupt recorded during a lazy import (before writing
+    anything), then print_and_write, its OSError as cannot_write's one line. -> exit status."""
+    from mjx_mips.experiment import interrupts
+
+    interrupts.check()
+    try:
+        print_and_write(text, out)
+    except OSError as e:
+        return fail(cannot_write(out, e))
+    return 0

@@ -19,9 +19,8 @@ import argparse
 import sys
 
 from mjx_mips.analysis.k_comparison import batch_of, mi_noise_table, ranking_tables
-from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail, print_and_write
+from mjx_mips.commands.common import write_report
 from mjx_mips.commands.tabulate import known_metric, parse_at
-from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import load_runs
 
 
@@ -50,10 +49,5 @@ def main(argv=None) -> int:
             + "\n## Noise of the MI profile at iteration 0 (mi_em; every seed samples the same prior)\n\n"
             + "n_bins is the automatic choice for K, so the MI values of different K are on different scales "
               "(at most log n_bins); the relative spread is comparable.\n\n" + mi_noise_table(frames, names))
-    interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
-    try:
-        print_and_write(text, a.out)
-    except OSError as e:
-        return fail(Refused(f"cannot write --out={a.out}: {e.strerror or e}", CANNOT_WRITE))
-    return 0
+    return write_report(text, a.out)
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from mjx_mips import promp as pm
 from mjx_mips.analysis.figure1 import CHOICES, METHODS, loop, loop_row, one_shot, plot, std_profile
-from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail
+from mjx_mips.commands.common import cannot_write, fail
 from mjx_mips.experiment import interrupts
 from mjx_mips.mi import MISettings
 from mjx_mips.task import record_at
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
     except OSError as e:
-        return cannot_write(out, e)
+        return fail(cannot_write(out, e, folder=True))
     task = synthetic.TASK
     t_via = record_at(synthetic.VIA_PHASE, task.horizon)
     shot = one_shot(a.K, a.data_seed, a.epsilon, a.em_iters, MISettings())
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     try:
         plot(shot, loops, out / "figure1.png", t_via)
     except OSError as e:
-        return cannot_write(out, e)
+        return fail(cannot_write(out, e, folder=True))
 
     command = " ".join(["python sweeps/figure1.py"] + list(argv if argv is not None else sys.argv[1:]))
     ref = shot["fits"]["reference [6] (REPS d_k)"]
@@ -108,12 +108,7 @@ def main(argv=None) -> int:
     try:
         atomic_write(out / "figure1.md", md.encode())
     except OSError as e:
-        return cannot_write(out, e)
+        return fail(cannot_write(out, e, folder=True))
     print(md)
     return 0
-
-
-def cannot_write(out: pathlib.Path, e: OSError) -> int:
-    """The one line of an --out that cannot be written. -> its exit status (6, as tabulate's)."""
-    return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
 

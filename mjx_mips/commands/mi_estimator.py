@@ -30,7 +30,7 @@ import jax
 import numpy as np
 
 from mjx_mips.analysis.mi_estimator import BINS, KS, RHOS, binned_truth, estimates, separation_table
-from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail
+from mjx_mips.commands.common import cannot_write, fail
 from mjx_mips.experiment import interrupts
 
 
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
     except OSError as e:
-        return cannot_write(out, e)
+        return fail(cannot_write(out, e, folder=True))
     t0 = time.time()
     truth = {(r, B): binned_truth(r, B) for r in RHOS for B in BINS}
     cont = {r: -0.5 * math.log(1 - r**2) for r in RHOS}
@@ -102,12 +102,7 @@ def main(argv=None) -> int:
     try:
         atomic_write(out / "mi_estimator.md", ("\n".join(lines) + "\n").encode())
     except OSError as e:
-        return cannot_write(out, e)
+        return fail(cannot_write(out, e, folder=True))
     print("\n".join(lines))
     return 0
-
-
-def cannot_write(out: pathlib.Path, e: OSError) -> int:
-    """The one line of an --out that cannot be written. -> its exit status (6, as tabulate's)."""
-    return fail(Refused(f"cannot write into --out={out}: {e.strerror or e}", CANNOT_WRITE))
 

@@ -20,7 +20,7 @@ import shutil
 import sys
 import tempfile
 
-from mjx_mips.commands.common import CANNOT_WRITE, Refused, fail, open_run
+from mjx_mips.commands.common import Refused, cannot_write, check_file_out, fail, open_run
 from mjx_mips.experiment import interrupts
 
 
@@ -38,10 +38,10 @@ def main(argv=None) -> int:
     from mjx_mips.analysis.relevance_map import heat_map, relevance_history
 
     interrupts.check()  # a signal recorded during a lazy import: stop before making or writing anything
-    out = pathlib.Path(a.out)
-    if out.is_dir() or not out.parent.is_dir():  # said before the run is made, not after
-        why = "it is a folder" if out.is_dir() else f"{out.parent} is not a folder"
-        return fail(Refused(f"cannot write --out={a.out}: {why}", CANNOT_WRITE))
+    try:
+        check_file_out(a.out)  # said before the run is made, not after
+    except Refused as e:
+        return fail(e)
     made = None
     try:
         if a.run is None:
@@ -78,7 +78,7 @@ def main(argv=None) -> int:
         try:
             heat_map(its, e, a.out, title, switch, getattr(after, "target_indices", ()), threshold)
         except OSError as err:
-            return fail(Refused(f"cannot write --out={a.out}: {err.strerror or err}", CANNOT_WRITE))
+            return fail(cannot_write(a.out, err))
         print(f"wrote {a.out} ({len(its)} iterations of {run})")
         return 0
     finally:

@@ -17,7 +17,7 @@ import pathlib
 import sys
 
 from mjx_mips.analysis.learning_curves import plot_task, switch_of, switch_table, task_table
-from mjx_mips.commands.common import CANNOT_WRITE
+from mjx_mips.commands.common import cannot_write, fail
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import load_runs
 
@@ -67,8 +67,7 @@ def main(argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         return write_tables(df, out, a, at)
     except OSError as e:
-        print(f"error: cannot write into --out={out}: {e.strerror or e}", file=sys.stderr)
-        return CANNOT_WRITE
+        return fail(cannot_write(out, e, folder=True))
 
 
 def write_tables(df, out: pathlib.Path, a, at) -> int:
