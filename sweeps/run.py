@@ -33,7 +33,7 @@ try:  # from the first statement on, Ctrl-C (or SIGTERM) is one line and exit st
         status = main()
         if status == 130:  # interrupted: leave without finalisation (interrupts.leave says why)
             interrupts.leave(status)
-        sys.exit(status)
+        interrupts.finish(status)  # a signal during Python's exit no longer kills the finished run
 except SystemExit:
     raise
 except BaseException as e:

@@ -76,7 +76,7 @@ def test_a_diverged_seed_is_refused_not_ranked(tmp_path, capsys):
     (["--knobs", "pi2-h=7"], "--knobs pi2-h=7: no run labelled 'pi2-h7' on every task"),
     (["--knobs", "pi2-h"], "--knobs 'pi2-h': expected <label prefix>=<incumbent value>"),
     (["--knobs", "pi2-h=10,"], "--knobs 'pi2-h=10,': expected"),
-    (["--knobs", "pi2-h=10", "--at", "0"], "--at 0: must be a positive iteration count"),
+    (["--knobs", "pi2-h=10", "--at", "0"], "error: argument --at: 0 must be >= 1"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     _write_run(tmp_path, "toy", "pi2-h10", 0, -0.3)

@@ -65,6 +65,55 @@ def test_an_interrupted_command_leaves_with_its_output_flushed_and_no_finalisati
     assert "after leave" not in proc.stdout and "leaked" not in proc.stderr, proc
 
 
+def test_a_signal_while_a_finished_command_exits_leaves_its_status(tmp_path):
+    """Once main has returned, the command's work is done and written, and SIGINT and SIGTERM are
+    ignored through Python's exit: seen from an atexit handler (the exit's first step), both are
+    SIG_IGN, and one sent there changes neither the status nor the output. Ignored, they stay
+    ignored after the interpreter's own finalisation, which restores the default disposition of
+    a Python handler: a SIGTERM in that last window (C++ teardown after the interpreter's) killed
+    a finished replay.py without a word, status -15, in 2 of 15 tries."""
+    for sig in ("SIGTERM", "SIGINT"):
+        script = ("import atexit, os, signal, sys\n"
+                  "from mjx_mips.experiment import interrupts\n"
+                  "interrupts.install()\n"
+                  "def at_exit():\n"
+                  "    ignored = [signal.getsignal(s) == signal.SIG_IGN for s in (signal.SIGINT, signal.SIGTERM)]\n"
+                  "    print('ignored' if all(ignored) else f'handled: {ignored}', flush=True)\n"
+                  f"    os.kill(os.getpid(), signal.{sig})\n"
+                  "atexit.register(at_exit)\n"
+                  "interrupts.run_main(lambda: print('done') or 3)\n")
+        r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=120)
+        assert (r.returncode, r.stdout, r.stderr) == (3, "done\nignored\n", ""), (sig, r.returncode, r.stdout, r.stderr)
+
+
+def test_a_commands_warnings_are_one_line_each(tmp_path):
+    """A command's warning (load_runs' skipped folder, a library's) prints as "<Category>: <message>",
+    without the file and source line of Python's default format."""
+    script = ("import warnings\n"
+              "from mjx_mips.experiment import interrupts\n"
+              "interrupts.install()\n"
+              "interrupts.run_main(lambda: warnings.warn('load_runs: skipped /x/seed0: damaged') or 0)\n")
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=120)
+    assert (r.returncode, r.stderr) == (0, "UserWarning: load_runs: skipped /x/seed0: damaged\n")
+
+
+def test_a_reader_closing_the_output_early_is_no_traceback(tmp_path):
+    """`python sweeps/<command>.py ... | head -1`: the command's writes to the closed pipe end it
+    quietly with 141 (a SIGPIPE death's status, as the shell's own tools report), no traceback."""
+    script = ("from mjx_mips.experiment import interrupts\n"
+              "interrupts.install()\n"
+              "def main():\n"
+              "    for i in range(10**6):\n"
+              "        print('line', i)\n"
+              "    return 0\n"
+              "interrupts.run_main(main)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=tmp_path)
+    assert proc.stdout.readline() == b"line 0\n"
+    proc.stdout.close()  # the reader goes, as head does after its lines
+    err = proc.stderr.read()
+    assert (proc.wait(timeout=120), err) == (141, b"")
+
+
 @pytest.mark.slow
 def test_a_ctrl_c_that_python_drops_in_a_gc_callback_still_stops_the_run(tmp_path):
     """Python drops a KeyboardInterrupt raised in a garbage-collector callback (JAX has one):

@@ -156,3 +156,17 @@ def test_the_estimator_study_truths():
     b4, b8, b16 = (binned_truth(0.5, B) for B in (4, 8, 16))
     assert 0 < b4 < b8 < b16 < cont
     assert cont - b16 < 0.02  # close at 16 bins
+
+
+def test_the_estimator_studys_separation_is_the_mean_gap_in_spreads_and_na_without_a_spread():
+    """separation_table's cell: (mean at hi - mean at lo) / std at lo per estimator, and "n/a"
+    (not inf or nan) where lo's estimates all agreed, as a few reps of the same bins can."""
+    from mjx_mips.analysis.mi_estimator import BINS, KS, separation_table
+
+    stats = {(K, B, rho, mm): (0.0, 0.0) for K in KS for B in BINS for rho in (0.0, 0.5) for mm in (False, True)}
+    stats[(KS[0], BINS[0], 0.5, False)] = (0.3, 0.1)
+    stats[(KS[0], BINS[0], 0.0, False)] = (0.1, 0.04)  # (0.3 - 0.1) / 0.04 = 5.0
+    lines = separation_table(stats, 0.5, 0.0)
+    first = next(line for line in lines if line.startswith(f"| {KS[0]} |"))
+    assert first.split(" | ")[1] == "5.0 \\| n/a"
+    assert not any("inf" in line or "nan" in line for line in lines)

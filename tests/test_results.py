@@ -58,3 +58,133 @@ def test_what_is_not_a_run_is_one_clear_error(tmp_path):
     (tmp_path / "config.yaml").write_text(json.dumps({"task": "synthetic", "method": {"name": "mi_em"}}))
     with pytest.raises(NotARun, match="no checkpoint.npz"):
         load_run(tmp_path)
+
+
+# ---- damaged or inconsistent folders: one line each, never a traceback -------------------------
+import math
+import shutil
+import warnings
+
+import yaml
+
+from mjx_mips.experiment.results import load_runs
+from mjx_mips.experiment.store import Damaged, check_summary_final
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A real finished 3-iteration run (synthetic, K = 16), made once; tests damage copies of it."""
+    from mjx_mips.experiment import cli
+
+    out = tmp_path_factory.mktemp("tiny")
+    assert cli.main(["task=synthetic", "batch=16", "iterations=3", "progress=false", f"out={out}"]) == 0
+    return out / "synthetic" / "mi_em" / "seed0"
+
+
+def _copy(tiny_run, tmp_path) -> pathlib.Path:
+    folder = tmp_path / "synthetic" / "mi_em" / "seed0"
+    shutil.copytree(tiny_run, folder)
+    return folder
+
+
+def _edit_config(folder, **values):
+    config = yaml.safe_load((folder / "config.yaml").read_text())
+    (folder / "config.yaml").write_text(yaml.safe_dump(config | values, sort_keys=False))
+
+
+def _skipped(root, folder) -> str:
+    """load_runs(root) loads nothing and warns once, naming folder: -> the warning; strict raises."""
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        df = load_runs(root)
+    assert df.empty, df
+    (msg,) = [str(x.message) for x in w]
+    assert msg.startswith(f"load_runs: skipped {folder}: ") and "\n" not in msg
+    with pytest.raises(Damaged, match="is not a loadable run"):
+        load_runs(root, strict=True)
+    return msg
+
+
+def _damaged(folder, match) -> str:
+    with pytest.raises(Damaged, match=match) as e:
+        load_run(folder)
+    assert "\n" not in str(e.value)
+    return str(e.value)
+
+
+@pytest.mark.parametrize("seed", ["abc", [0]])
+def test_a_seed_that_is_not_an_integer_is_damaged_not_a_traceback(tiny_run, tmp_path, seed):
+    """Was a raw ValueError / TypeError of int() in load_run; run.py exits 5 for the same folder."""
+    folder = _copy(tiny_run, tmp_path)
+    _edit_config(folder, seed=seed)
+    _damaged(folder, r"config.yaml holds a setting this version does not accept: seed=")
+    assert "seed=" in _skipped(tmp_path, folder)
+
+
+@pytest.mark.parametrize("setting", [{"chunk": "abc"}, {"n_seeds": "x"}, {"log": "bogus"}])
+def test_load_runs_refuses_a_wrong_typed_setting_as_load_run_does(tiny_run, tmp_path, setting):
+    """Settings outside the checked identity were tabulated as data by load_runs while load_run
+    refused the folder: both now check config.yaml the same way (store.check_settings)."""
+    folder = _copy(tiny_run, tmp_path)
+    assert len(load_runs(tmp_path)) == 3
+    _edit_config(folder, **setting)
+    (key,) = setting
+    _damaged(folder, f"does not accept: {key}=")
+    assert f"does not accept: {key}=" in _skipped(tmp_path, folder)
+
+
+@pytest.mark.parametrize("setting", [{"log": [1]}, {"shard": ["x"]}])
+def test_a_list_valued_setting_is_skipped_not_a_pandas_error(tiny_run, tmp_path, setting):
+    """Was pandas' "Length of values (1) does not match length of index (3)" from load_runs."""
+    folder = _copy(tiny_run, tmp_path)
+    _edit_config(folder, **setting)
+    (key,) = setting
+    assert f"does not accept: {key}=" in _skipped(tmp_path, folder)
+
+
+def test_an_unknown_methods_list_setting_is_one_value_per_row(tmp_path):
+    """A method this version does not register has settings nobody can check: a list among them
+    is a column holding the list in each row (pandas spread it, or failed on another length)."""
+    folder = tmp_path / "toy" / "a" / "seed0"
+    folder.mkdir(parents=True)
+    (folder / "metrics.jsonl").write_text("".join(json.dumps({"iteration": i, "r": float(i)}) + "\n" for i in range(3)))
+    (folder / "config.yaml").write_text(yaml.safe_dump({"task": "toy", "seed": 0, "method": {"name": "a", "knots": [1, 2]}}))
+    df = load_runs(tmp_path)
+    assert len(df) == 3 and list(df["method.knots"]) == [[1, 2]] * 3 and list(df.r) == [0.0, 1.0, 2.0]
+
+
+@pytest.mark.parametrize("value", [123, float("nan")])
+def test_a_summary_whose_final_value_is_not_the_last_rows_is_damaged(tiny_run, tmp_path, value):
+    """summary.json's final values are copies of the last metrics row's (the digests cover the
+    rows only): one edited, or NaN where the row is finite, was read as the run's result."""
+    folder = _copy(tiny_run, tmp_path)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert math.isfinite(summary["final"]["mean_traj_reward"])
+    summary["final"]["mean_traj_reward"] = value
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1))
+    _damaged(folder, r"summary.json is damaged \(its final mean_traj_reward=")
+    assert "final mean_traj_reward=" in _skipped(tmp_path, folder)
+
+
+def test_summary_final_values_compare_exactly_nan_equal_to_nan():
+    path = pathlib.Path("summary.json")
+    check_summary_final({"final": {"x": float("nan"), "n": 3}}, [{"x": 0.0}, {"x": float("nan"), "n": 3}], path)
+    with pytest.raises(Damaged, match="final y=1 is no value of the last metrics row"):
+        check_summary_final({"final": {"y": 1}}, [{"x": 0.0}], path)
+
+
+def test_a_row_past_the_configured_iterations_is_damaged(tiny_run, tmp_path):
+    """A finished run's summary deleted and a made-up row of iteration 3 appended to its 3
+    iterations: load_runs returned 4 rows without a word."""
+    folder = _copy(tiny_run, tmp_path)
+    (folder / "summary.json").unlink()
+    rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
+    assert len(load_runs(tmp_path)) == 3  # killed after its last checkpoint: loads
+    made_up = rows[-1] | {"iteration": 3, "rollouts": 64}
+    with open(folder / "metrics.jsonl", "a") as f:
+        f.write(json.dumps(made_up) + "\n")
+    _damaged(folder, "metrics.jsonl holds a row of iteration 3, past the 3 iterations of its configuration")
+    assert "past the 3 iterations" in _skipped(tmp_path, folder)
+    # a duplicate or out-of-order iteration: parse_metrics' check, one line too
+    (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in [rows[0], rows[0], rows[2]]))
+    assert "line 2 is not the row of iteration 1" in _skipped(tmp_path, folder)

@@ -129,12 +129,15 @@ def _study_command(name: str, tmp_path: pathlib.Path, out: pathlib.Path) -> list
                           "--out", out / "relevance.png"],
         "mi_study": ["--part", "fixed", "--task", "viapoint", "--only", "reward_em", "--seeds", 1,
                      "--iterations", 100000, "--out", out / "runs"],
+        "mi_answer": ["--switch-root", runs, "--fixed-root", runs, "--out", out / "mi_answer"],
+        "switch_timing": ["--root", runs, "--out", out / "switch_timing"],
     }[name]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, sig", [("blend_step", "TERM"), ("compare_k", "INT"), ("figure1", "TERM"), ("mi_estimator", "TERM"),
-                                       ("bench", "INT"), ("relevance_map", "TERM"), ("mi_study", "TERM")])
+                                       ("bench", "INT"), ("relevance_map", "TERM"), ("mi_study", "TERM"), ("mi_answer", "INT"),
+                                       ("switch_timing", "TERM")])
 def test_an_interrupt_during_the_imports_is_one_line_and_status_130(tmp_path, startup, name, sig):
     """Each study script, SIGTERM (or SIGINT) 0.3 s after Python's start-up, in its imports (its
     own, or the lazy ones in main: relevance_map's and mi_study's of the run machinery): one line,
@@ -245,32 +248,41 @@ def run(argv: list, cwd: pathlib.Path, kill_at: int | None = None) -> subprocess
 
 
 def _outputs(folder: pathlib.Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and not p.name.startswith(".")}
+    """The outputs in folder: its files but temporaries (hidden) and lock files (benchmarks.json.lock)."""
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())
+            if p.is_file() and not p.name.startswith(".") and p.suffix != ".lock"}
 
 
-def check_kill_at_writes(tmp_path: pathlib.Path, command, writes: list[int]) -> None:
+def check_kill_at_writes(tmp_path: pathlib.Path, command, writes: list[int], timed: bool = False) -> None:
     """command(out, version) -> a script's command line (the script first) writing into the
     folder out alone, from the "old" input or the "new" one. For each write n in writes: over
     the old outputs, the new command SIGKILLed at its n-th write (its temporary written, not
     renamed) leaves each output with its old bytes or its whole new ones (never torn) and the
     dead temporary, whole too; the command run again then writes every new output and leaves
-    no temporary."""
+    no temporary. timed: the outputs say how long they took ("(cpu, 62 s)"), which is compared
+    as "<n> s"."""
+    if timed:
+        import re
+
+        untimed = lambda outputs: {k: re.sub(rb"\b\d+ s\b", b"<n> s", v) for k, v in outputs.items()}  # noqa: E731
+    else:
+        untimed = lambda outputs: outputs  # noqa: E731
     old = tmp_path / "old"
     old.mkdir()
     r = run(command(old, "old"), tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
-    before = _outputs(old)
+    before = untimed(_outputs(old))
     assert before and not _temporaries(old)
     for n in writes:
         out = tmp_path / f"kill{n}"
         shutil.copytree(old, out)
         r = run(command(out, "new"), tmp_path, kill_at=n)
         assert r.returncode == -signal.SIGKILL, (n, r.returncode, r.stderr[-3000:])
-        killed, (dead,) = _outputs(out), _temporaries(out)
-        dead_bytes = (out / dead).read_bytes()
+        killed, (dead,) = untimed(_outputs(out)), _temporaries(out)
+        dead_bytes = untimed({dead: (out / dead).read_bytes()})[dead]
         r = run(command(out, "new"), tmp_path)
         assert r.returncode == 0, r.stderr[-3000:]
-        after = _outputs(out)
+        after = untimed(_outputs(out))
         assert not _temporaries(out), n  # the dead writer's temporary removed
         assert set(killed) == set(after) == set(before), n
         assert [k for k in before if before[k] == after[k]] == [], n  # old and new differ everywhere: the checks say something
@@ -361,19 +373,132 @@ def test_export_csv_killed_at_each_write(tmp_path):
     assert json.loads((out / "motion.json").read_text())["csv_sha256"] == digest()
 
 
+def answer_roots(root: pathlib.Path, m_first: int) -> dict[str, pathlib.Path]:
+    """Finished runs of mi_answer's study, made up: viapoint_switch100 and 200 (reward_em and "m",
+    four seeds each, re-succeeding 2 to 30 iterations after the switch) and the fixed tasks
+    viapoint and reach7 (the same labels, two seeds, the mean succeeding from iteration 5, and
+    m_first for "m"). -> {"switch": root, "fixed": root}."""
+    import yaml
+
+    def write(part, task, label, seed, rows):
+        folder = root / part / task / label / f"seed{seed}"
+        folder.mkdir(parents=True)
+        (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        (folder / "config.yaml").write_text(yaml.safe_dump(
+            {"task": task, "seed": seed, "batch": 8, "iterations": len(rows), "method": {"name": label}}))
+
+    for label, after in (("reward_em", [3, 20, 8, 12]), ("m", [2, 4, 6, 30])):
+        for S in (100, 200):
+            for seed, n in enumerate(after):
+                write("switch", f"viapoint_switch{S}", label, seed, [
+                    {"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": 0.0, "success_rate": 0.8,
+                     "mean_traj_success": float(i < S or i >= S + n - 1)} for i in range(S + 25)])
+        for task in ("viapoint", "reach7"):
+            for seed in range(2):
+                first = 5 if label == "reward_em" else m_first
+                write("fixed", task, label, seed, [
+                    {"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": 0.0, "mean_traj_success": float(i >= first - 1),
+                     "success_rate": 0.9 if i >= first - 1 else 0.1} for i in range(20)])
+    return {"switch": root / "switch", "fixed": root / "fixed"}
+
+
+@pytest.mark.slow
+def test_mi_answer_killed_at_each_write(tmp_path):
+    """mi_answer.py: <out>.md, then <out>.png. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    roots = {"old": answer_roots(tmp_path / "old_runs", 9), "new": answer_roots(tmp_path / "new_runs", 12)}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("mi_answer"), "--switch-root", roots[v]["switch"], "--fixed-root",
+                                                   roots[v]["fixed"], "--header", v, "--out", out / "mi_answer"], [1, 2])
+
+
+@pytest.mark.slow
+def test_figure1_killed_at_each_write(tmp_path):
+    """figure1.py (one seed: laid out without a seed axis, which once broke it): figure1.png, then
+    figure1.md. Old and new differ in the one-shot data set. Fast twin:
+    test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    data_seed = {"old": 1, "new": 2}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("figure1"), "--K", 8, "--batch", 32, "--iterations", 1, "--seeds", 1,
+                                                   "--em-iters", 1, "--data-seed", data_seed[v], "--out", out], [1, 2], timed=True)
+
+
+@pytest.mark.slow
+def test_mi_estimator_killed_at_its_write(tmp_path):
+    """mi_estimator.py: mi_estimator.md (old and new differ in --reps). Fast twin:
+    test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    reps = {"old": 2, "new": 3}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("mi_estimator"), "--reps", reps[v], "--out", out], [1], timed=True)
+
+
+@pytest.mark.slow
+def test_relevance_map_killed_at_its_write(tmp_path):
+    """relevance_map.py --run: its PNG, of a run made with kept checkpoints (old and new: two
+    seeds). Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    from mjx_mips.experiment import cli
+
+    for seed in (0, 1):
+        assert cli.main(["task=synthetic", "method=mi_em_cond", f"seed={seed}", "batch=16", "iterations=3", "checkpoint_every=1",
+                         "keep_checkpoints=true", "progress=false", f"out={tmp_path / 'runs'}"]) == 0
+    run = {v: tmp_path / "runs" / "synthetic" / "mi_em_cond" / f"seed{s}" for v, s in (("old", 0), ("new", 1))}
+    check_kill_at_writes(tmp_path, lambda out, v: [script("relevance_map"), "--run", run[v], "--out", out / "relevance.png"], [1])
+
+
+@pytest.mark.slow
+def test_blend_step_killed_at_its_write(tmp_path):
+    """blend_step.py: its report, from two seeds of the committed viapoint_switch mi_em_blend runs
+    and their checkpoints at the switch, copied (old and new differ in --header). Fast twin:
+    test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    runs, ckpts = tmp_path / "runs" / "viapoint_switch" / "mi_em_blend", tmp_path / "ckpts" / "viapoint_switch" / "mi_em_blend"
+    ckpts.mkdir(parents=True)
+    for seed in (0, 1):
+        shutil.copytree(ROOT / "results" / "cpu_switch_runs" / "viapoint_switch" / "mi_em_blend" / f"seed{seed}", runs / f"seed{seed}")
+        shutil.copy(ROOT / "results" / "switch_checkpoints" / "viapoint_switch" / "mi_em_blend" / f"seed{seed}.npz", ckpts)
+    check_kill_at_writes(tmp_path, lambda out, v: [script("blend_step"), "--root", tmp_path / "runs", "--checkpoints",
+                                                   tmp_path / "ckpts", "--header", v, "--out", out / "blend_step.md"], [1])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["bench", "bench_default_run"])
+def test_bench_killed_at_its_write_keeps_every_record(tmp_path, name):
+    """bench.py and bench_default_run.py add their records (timings: no two runs alike) to
+    benchmarks.json in one write. Killed at it: the file keeps the records before, whole; the
+    dead temporary held them and the new ones; the command run again adds its own to them and
+    leaves no temporary. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    out = tmp_path / "out"
+    argv = {"bench": [script("bench"), "--tasks", "viapoint", "--K", 8, "--cpu-K", 8, "--iter-K", 8, "--repeats", 1,
+                      "--skip", "iteration,em", "--out", out],
+            "bench_default_run": [script("bench_default_run"), "--out", out, "--run", "task=synthetic", "batch=8", "iterations=2"]}[name]
+    r = run(argv, tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    path = out / "benchmarks.json"
+    old_bytes = path.read_bytes()
+    old = json.loads(old_bytes)
+    r = run(argv, tmp_path, kill_at=1)
+    assert r.returncode == -signal.SIGKILL, r.stderr[-3000:]
+    (dead,) = _temporaries(out)
+    assert path.read_bytes() == old_bytes  # the killed write left the file as it was
+    held = json.loads((out / dead).read_bytes())  # whole: it parses
+    assert held[:len(old)] == old and len(held) > len(old)
+    r = run(argv, tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    now = json.loads(path.read_bytes())
+    assert now[:len(old)] == old and len(now) - len(old) == len(held) - len(old)
+    assert _temporaries(out) == []
+    assert {r["task"] for r in now} == {"viapoint" if name == "bench" else "synthetic"}  # the run's task, from its config
+
+
 # --------------------------------------------------------------------------- an --out that cannot be written
 
 
 def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(tmp_path, capsys):
     """A file where --out's folder goes: one line naming --out, status 6, nothing written; said
     before the work (no simulation, no benchmark is run for it)."""
-    from mjx_mips.commands import bench, bench_default_run, bench_report, blend_step, choose_knob, compare_k, figure1, mi_estimator, relevance_map
+    from mjx_mips.commands import (bench, bench_default_run, bench_report, blend_step, choose_knob, compare_k, figure1, mi_answer, mi_estimator,
+                                   relevance_map, switch_timing)
 
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder\n")
     runs = tuning_root(tmp_path / "runs")
     records = benchmark_records(tmp_path / "benchmarks.json", 2)
-    inside = str(blocker / "x.md")
+    inside, prefix = str(blocker / "x.md"), str(blocker / "x")
     cases = [
         (choose_knob, ["--root", str(runs), "--knobs", "pi2-h=10", "--at", "2", "--out", inside], f"--out={inside}"),
         (compare_k, ["--roots", str(runs), "--at", "2", "--out", inside], f"--out={inside}"),
@@ -384,6 +509,8 @@ def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(
         (bench, ["--tasks", "viapoint", "--out", str(blocker)], f"--out={blocker}"),
         (bench_default_run, ["--out", str(blocker)], f"--out={blocker}"),
         (bench_report, ["--json", str(records), "--out", str(blocker)], f"--out={blocker}"),
+        (switch_timing, ["--root", str(runs), "--out", prefix], f"--out={prefix}"),
+        (mi_answer, ["--switch-root", str(runs), "--fixed-root", str(runs), "--out", prefix], f"--out={prefix}"),
     ]
     for module, argv, named in cases:
         assert module.main(argv) == 6, module.__name__
@@ -392,32 +519,152 @@ def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(
     assert blocker.read_text() == "not a folder\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a-file", "benchmarks.json", "runs"]
 
 
+def test_an_out_inside_a_run_folder_is_one_line_and_status_2_and_the_run_is_left_alone(tmp_path, capsys):
+    """Every command with an --out (export: tests/test_export.py): a file or folder inside a run folder (the run's own folder, a
+    new folder in it, its kept checkpoints', through a link) is refused in one line naming it,
+    status 2, before the work, and nothing is written there: a run's files are the run's."""
+    import importlib
+
+    runs = tuning_root(tmp_path / "runs")
+    run = runs / "toy" / "pi2-h10" / "seed0"
+    (run / "checkpoints").mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(run)
+    records = benchmark_records(tmp_path / "benchmarks.json", 2)
+    before = {p: p.read_bytes() if p.is_file() else None for p in sorted(runs.rglob("*"))}
+    cases = [
+        ("tabulate", ["--root", runs, "--out", run]),
+        ("choose_knob", ["--root", runs, "--knobs", "pi2-h=10", "--at", "2", "--out", run / "tuning.md"]),
+        ("compare_k", ["--roots", runs, "--at", "2", "--out", link / "k.md"]),
+        ("blend_step", ["--root", runs, "--out", run / "checkpoints" / "b.md"]),
+        ("relevance_map", ["--run", run, "--out", run / "checkpoints" / "map.png"]),
+        ("figure1", ["--out", run / "figures"]),
+        ("mi_estimator", ["--out", link]),
+        ("bench", ["--tasks", "viapoint", "--out", run]),
+        ("bench_default_run", ["--out", run]),
+        ("bench_report", ["--json", records, "--out", run]),
+        ("switch_timing", ["--root", runs, "--out", run / "switch_timing"]),
+        ("mi_answer", ["--switch-root", runs, "--fixed-root", runs, "--out", link / "mi_answer"]),
+        ("replay", [run, "--out", run / "replay.md"]),
+        ("render", [run, "--out", run / "frames"]),
+    ]  # export reads its run first: tests/test_export.py's test_an_export_never_replaces_a_run_file
+    for name, argv in cases:
+        module = importlib.import_module(f"mjx_mips.commands.{name}")
+        assert module.main([str(x) for x in argv]) == 2, name
+        err = stderr_lines(capsys.readouterr().err)
+        out = str(argv[-1])
+        assert len(err) == 1 and err[0].startswith(f"error: --out={out}: ") and "is inside a run folder, whose files are the run's" in err[0], (name, err)
+        assert {p: p.read_bytes() if p.is_file() else None for p in sorted(runs.rglob("*"))} == before, name
+    # mi_study's --out is its runs' out=, refused as sweeps/run.py refuses it, --dry-run too
+    from mjx_mips.commands import mi_study
+
+    assert mi_study.main(["--part", "fixed", "--out", str(link), "--dry-run"]) == 2
+    (line,) = stderr_lines(capsys.readouterr().err)
+    assert line.startswith(f"error: --out='{link}': {run} (where {link} leads) is a run's folder"), line
+
+
 def test_two_processes_adding_benchmark_records_at_once_lose_none(tmp_path):
     """bench.py and bench_default_run.py add their records to one benchmarks.json (read, extend,
     rename): two at once, each adding 30 records one by one from the same instant, keep all 60."""
     path = tmp_path / "benchmarks.json"
-    code = ("import os, pathlib, sys, time\n"
+    template = benchmark_records(tmp_path / "template.json", 1)  # a record as bench.py writes one
+    code = ("import json, os, pathlib, sys, time\n"
             "from mjx_mips.commands.bench_report import add_records\n"
             "path, me = pathlib.Path(sys.argv[1]), sys.argv[2]\n"
+            "(record,) = json.loads(pathlib.Path(sys.argv[3]).read_text())\n"
             "(path.parent / f'ready-{me}').touch()\n"
             "while len(list(path.parent.glob('ready-*'))) < 2:\n"
             "    time.sleep(0.001)\n"
             "for i in range(30):\n"
-            "    add_records(path, [{'writer': me, 'i': i}])\n")
-    procs = [subprocess.Popen([sys.executable, "-c", code, str(path), w], env=ENV) for w in "ab"]
+            "    add_records(path, [record | {'writer': me, 'i': i}])\n")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(path), w, str(template)], env=ENV) for w in "ab"]
     assert [p.wait(timeout=300) for p in procs] == [0, 0]
     got = sorted((r["writer"], r["i"]) for r in json.loads(path.read_text()))
     assert got == [(w, i) for w in "ab" for i in range(30)]
 
 
+BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out of range, nan, a name not offered
+    ("mi_estimator", ["--reps", "x"], "error: argument --reps: 'x' is not an integer"),
+    ("mi_estimator", ["--reps", "1"], "error: --reps=1: need at least 2 to measure a spread"),
+    ("figure1", ["--epsilon", "nan"], "error: argument --epsilon: nan must be a finite number > 0"),
+    ("figure1", ["--batch", "16"], "error: argument --batch: 16 must be >= 32 (the third table's n_bins = 16 variant needs 2 samples a bin)"),
+    ("figure1", ["--seeds", "0"], "error: argument --seeds: 0 must be >= 1"),
+    ("figure1", ["--data-seed", str(2**32)], "error: argument --data-seed: 4294967296 must be < 2**32 = 4294967296 (PRNGKey keeps 32 bits: it would repeat seed 0)"),
+    ("bench", ["--skip", "gpu"], "error: --skip: gpu is not a part; choose from mjx,cpu,iteration,fused,em"),
+    ("bench", ["--repeats", "0"], "error: argument --repeats: 0 must be >= 1"),
+    ("bench", ["--method", "nope"], "error: --method='nope': choose from mi_em, reward_em, pi2, cmaes, mi_em_tempered, mi_em_blend, "
+                                    "evosax, mi_em_mix, mi_em_cond"),
+    ("mi_study", ["--part", "fixed"], "error: the following arguments are required: --out"),
+    ("mi_study", ["--part", "fixed", "--out", "x", "--seeds", "-2"], "error: argument --seeds: -2 must be >= 1"),
+    ("mi_study", ["--part", "fixed", "--out", "x", "--only", "nope", "--dry-run"],
+     "error: --only: nope is not a label of --configs=main,controls; choose among mi_em_cond, mi_em_mix, mi_em_mix-max, reward_em, pi2, "
+     "mi_em_blend, reward_em-min_std0.03, reward_em-min_std0.1, reward_em-min_std0.3, mi_em_mix-const0.25, mi_em_mix-const0.5, "
+     "mi_em_mix-const0.75"),
+    ("relevance_map", ["--seed", "1.5", "--out", "x.png"], "error: argument --seed: '1.5' is not an integer"),
+    ("choose_knob", ["--root", ".", "--knobs", "a=1", "--at", "0"], "error: argument --at: 0 must be >= 1"),
+    ("compare_k", [], "error: the following arguments are required: --roots"),
+    ("mi_answer", ["--switch-root", "x"], "error: the following arguments are required: --fixed-root"),
+    ("switch_timing", ["--nope"], "error: unrecognized arguments: --nope"),
+    ("tabulate", ["--threshold", "x"], "error: argument --threshold: invalid float value: 'x'"),
+    ("blend_step", ["--label"], "error: argument --label: expected one argument"),
+    ("bench_report", ["--json"], "error: argument --json: expected one argument"),
+    ("bench_default_run", ["--out"], "error: argument --out: expected one argument"),
+]
+
+
+@pytest.mark.parametrize("name, argv, line", BAD_OPTIONS, ids=[f"{n}-{i}" for i, (n, _, _) in enumerate(BAD_OPTIONS)])
+def test_a_bad_option_of_a_study_command_is_one_line_and_status_2(tmp_path, capsys, monkeypatch, name, argv, line):
+    """argparse's own errors (a usage block, then the line) are one line too, said before any
+    work: nothing is written (the working directory is an empty folder)."""
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+    assert importlib.import_module(f"mjx_mips.commands.{name}").main(argv) == 2
+    assert stderr_lines(capsys.readouterr().err) == [line]
+    assert _entries(tmp_path) == []
+
+
+def test_a_metric_that_is_not_a_number_is_one_line_and_status_2(tmp_path, capsys):
+    """tabulate's and compare_k's --metric names a column the tables average: task or label are
+    columns of the runs too, but text (it used to end in a traceback, exit 1)."""
+    from mjx_mips.commands import compare_k, tabulate
+
+    runs = tuning_root(tmp_path / "runs")
+    for module, argv in ((tabulate, ["--root", str(runs), "--at", "2", "--out", str(tmp_path / "t")]),
+                         (compare_k, ["--roots", str(runs), "--at", "2"])):
+        for metric in ("task", "label"):
+            assert module.main([*argv, "--metric", metric]) == 2, (module.__name__, metric)
+            err = stderr_lines(capsys.readouterr().err)
+            assert len(err) == 1 and err[0].startswith(f"error: --metric={metric!r}: the runs have ") and "mean_traj_reward" in err[0], err
+    assert not (tmp_path / "t").exists()
+
+
+def test_a_failed_run_of_bench_default_run_is_its_status_and_its_line(tmp_path, capsys):
+    """bench_default_run passes on the status and the line of a sweeps/run.py that refused its
+    --run override (2, bad input; it was 1, "a bug"), and writes no record."""
+    from mjx_mips.commands import bench_default_run
+
+    assert bench_default_run.main(["--out", str(tmp_path / "out"), "--run", "task=nope"]) == 2
+    (line,) = stderr_lines(capsys.readouterr().err)
+    assert line.startswith("error: python sweeps/run.py task=nope exited with 2: task='nope': choose one of "), line
+    assert not (tmp_path / "out" / "benchmarks.json").exists()
+
+
 def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
     """bench.py's --K and a benchmarks.json that is not a list of records (bench.py,
-    bench_default_run.py, bench_report.py): one line, status 2, before any benchmark runs."""
+    bench_default_run.py, bench_report.py; bench_report.py: records that are not objects, lack
+    the keys of every record, or those of their impl's table): one line, status 2, before any
+    benchmark runs."""
     from mjx_mips.commands import bench, bench_default_run, bench_report
 
     out = tmp_path / "out"
     out.mkdir()
     (out / "benchmarks.json").write_text('{"not": "a list"}\n')
+    records = json.loads(benchmark_records(tmp_path / "two.json", 2).read_text())
+    numbers, partial, em_like = tmp_path / "numbers.json", tmp_path / "partial.json", tmp_path / "em_like.json"
+    numbers.write_text('[1, 2, "x"]\n')
+    partial.write_text(json.dumps([records[0], {k: v for k, v in records[1].items() if k not in ("K", "T")}]))
+    em_like.write_text(json.dumps([records[0], records[1] | {"impl": "em_step"}]))  # em_step's table reads em_ms
     cases = [
         (bench, ["--tasks", "viapoint", "--K", "8,x", "--out", str(tmp_path / "other")], "error: --K='8,x': must be comma-separated positive integers"),
         (bench, ["--tasks", "viapoint", "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
@@ -425,6 +672,11 @@ def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
         (bench_report, ["--json", str(out / "benchmarks.json"), "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
         (bench_report, ["--json", str(benchmark_records(tmp_path / "b.json", 1)), "--extra", str(tmp_path / "none.md"), "--out", str(out)],
          f"error: --extra {tmp_path / 'none.md'}: No such file or directory"),
+        (bench_report, ["--json", str(numbers), "--out", str(out)],
+         f"error: {numbers}: record 0 is int, not a record (each record is an object with K, T, command, date, device, impl, task, versions)"),
+        (bench_report, ["--json", str(partial), "--out", str(out)],
+         f"error: {partial}: record 1 lacks K, T (each record is an object with K, T, command, date, device, impl, task, versions)"),
+        (bench_report, ["--json", str(em_like), "--out", str(out)], f"error: {em_like}: a record lacks 'em_ms', which its impl's table shows"),
     ]
     for module, argv, message in cases:
         assert module.main(argv) == 2, (module.__name__, argv)

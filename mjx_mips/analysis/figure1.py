@@ -44,6 +44,9 @@ CHOICES = (
     ("tempered: eta, debiased", "mi_em_tempered", {"relevance": "eta"}, {}),
 )
 
+# the loop's smallest batch: every variant's bins hold two samples at least (mi.n_bins <= batch / 2)
+MIN_BATCH = 2 * max(mi_kw.get("n_bins", 2) for *_, mi_kw in CHOICES)
+
 
 def std_profile(p: pm.ProMP) -> np.ndarray:
     """Std of y_t under the ProMP (1-D task, Sigma_w only). -> [T] (or [S, T] for stacked ProMPs)."""
@@ -82,14 +85,16 @@ def loop(name: str, kw: dict, mi_kw: dict, batch: int, iterations: int, seeds: i
     exp = experiment("synthetic", name, params={"epsilon": epsilon, **kw}, mi=mi_kw, batch=batch, iterations=iterations,
                      n_seeds=seeds)
     search = search_of(exp, task)
-    state, keys = search.init(), seed_keys(list(range(seeds)))
+    # one seed is laid out without a seed axis (search_of's layout): its key is [2], not [1, 2]
+    state, keys = search.init(), seed_keys(list(range(seeds)) if seeds > 1 else 0)
     for step in steps(search, state, keys, 0, iterations):
         state, m = step.state, step.metrics
+    promp = state.promp if seeds > 1 else jax.tree.map(lambda x: x[None], state.promp)  # [S, ...] either way
     t_via = record_at(synthetic.VIA_PHASE, task.horizon)
-    std = std_profile(state.promp)  # [S, T]
-    mean = np.asarray(jax.vmap(lambda p: pm.mean_trajectory(p)[0])(state.promp))[..., 0]
+    std = std_profile(promp)  # [S, T]
+    mean = np.asarray(jax.vmap(lambda p: pm.mean_trajectory(p)[0])(promp))[..., 0]
     return {"std": std, "std_via": std[:, t_via], "std_end": std[:, -1], "via_err": np.abs(mean[:, t_via] - synthetic.VIA),
-            "success": np.asarray(m["success_rate"])}
+            "success": np.atleast_1d(np.asarray(m["success_rate"]))}
 
 
 def ci_cell(x, fmt: str = ".4f") -> str:

@@ -55,9 +55,16 @@ def estimates(key, rho, K: int, n_bins: int, miller_madow: bool, reps: int):
     return jax.vmap(one)(jax.random.split(key, reps))
 
 
+def _separation(hi: tuple, lo: tuple) -> str:
+    """(mean at hi - mean at lo) / std at lo, one decimal; "n/a" where lo's estimates all agree
+    (std 0, e.g. two data sets of a few reps giving the same bins), which no ratio describes."""
+    (m_hi, _), (m_lo, s_lo) = hi, lo
+    return "n/a" if s_lo == 0 else f"{(m_hi - m_lo) / s_lo:.1f}"
+
+
 def separation_table(stats: dict, hi: float, lo: float, auto: bool = False) -> list[str]:
     """How well the estimator tells rho = hi from rho = lo: (mean at hi - mean at lo) / std at lo,
-    per K and B, plug-in | Miller-Madow. -> Markdown lines."""
+    per K and B, plug-in | Miller-Madow. stats: {(K, B, rho, miller_madow): (mean, std)}. -> Markdown lines."""
     lines = ["", f"## Telling rho = {hi} from rho = {lo}: (mean at {hi} - mean at {lo}) / std at {lo}, plug-in | Miller-Madow", "",
              "| K | " + " | ".join(f"B={B}" for B in BINS) + (" | auto n_bins |" if auto else " |"),
              "|---|" + "---|" * (len(BINS) + auto)]
@@ -67,7 +74,6 @@ def separation_table(stats: dict, hi: float, lo: float, auto: bool = False) -> l
             if (K, B, lo, False) not in stats:
                 cells.append("-")
                 continue
-            sep = [(stats[(K, B, hi, mm)][0] - stats[(K, B, lo, mm)][0]) / stats[(K, B, lo, mm)][1] for mm in (False, True)]
-            cells.append(f"{sep[0]:.1f} \\| {sep[1]:.1f}")
+            cells.append(" \\| ".join(_separation(stats[(K, B, hi, mm)], stats[(K, B, lo, mm)]) for mm in (False, True)))
         lines.append(f"| {K} | " + " | ".join(cells) + (f" | {mi.auto_n_bins(K)} |" if auto else " |"))
     return lines

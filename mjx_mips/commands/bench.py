@@ -19,7 +19,6 @@ at any instant: one line; the records so far are in the .partial log).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import pathlib
@@ -29,7 +28,8 @@ import time
 from mjx_mips import backend
 from mjx_mips.analysis.benchmarks import DEFAULT_TASKS, bench_cpu, bench_em, bench_iteration, bench_mjx, peak_memory_bytes
 from mjx_mips.commands.bench_report import add_records, read_records
-from mjx_mips.commands.common import BAD_INPUT, Refused, cannot_write, fail
+from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, fail, one_line_refusals,
+                                      out_path, positive)
 from mjx_mips.experiment import interrupts
 
 
@@ -54,27 +54,38 @@ def append_line(path: pathlib.Path, rec: dict) -> None:
         f.write((b"\n" if torn else b"") + (json.dumps(rec) + "\n").encode())
 
 
+PARTS = ("mjx", "cpu", "iteration", "fused", "em")  # what --skip can leave out
+
+
+@one_line_refusals
 def main(argv=None) -> int:
     from mjx_mips.tasks import get_task, task_names
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     physics = [n for n in task_names() if get_task(n).physics]
     p.add_argument("--tasks", default=",".join(DEFAULT_TASKS), help=f"physics tasks: {', '.join(physics)}")
     p.add_argument("--K", default="1024,4096,16384,65536", help="batch sizes of the MJX rollout sweep")
-    p.add_argument("--cpu-K", type=int, default=4096, help="batch of the mujoco.rollout baseline")
-    p.add_argument("--iter-K", type=int, default=4096, help="batch of the iteration and EM benchmarks")
-    p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--chunk", type=int, default=None, help="rollout chunk size (bounds memory)")
+    p.add_argument("--cpu-K", type=positive, default=4096, help="batch of the mujoco.rollout baseline")
+    p.add_argument("--iter-K", type=positive, default=4096, help="batch of the iteration and EM benchmarks")
+    p.add_argument("--repeats", type=positive, default=5)
+    p.add_argument("--chunk", type=positive, default=None, help="rollout chunk size (bounds memory)")
     p.add_argument("--method", default="mi_em")
-    p.add_argument("--skip", default="", help="comma-separated parts to skip: mjx,cpu,iteration,fused,em")
-    p.add_argument("--out", default="results")
+    p.add_argument("--skip", default="", help=f"comma-separated parts to skip: {','.join(PARTS)}")
+    p.add_argument("--out", type=out_path, default="results")
     a = p.parse_args(argv)
     names = [t for t in a.tasks.split(",") if t]
+    if not names:
+        raise Refused(f"--tasks={a.tasks!r}: name one or more physics tasks, comma-separated: {', '.join(physics)}")
     for n in names:
         if n not in physics:
-            print(f"error: --tasks: {n!r} is not a physics task; choose from {', '.join(physics)}", file=sys.stderr)
-            return 2
+            raise Refused(f"--tasks: {n!r} is not a physics task; choose from {', '.join(physics)}")
     skip = set(a.skip.split(",")) - {""}
+    if skip - set(PARTS):
+        raise Refused(f"--skip: {', '.join(sorted(skip - set(PARTS)))} is not a part; choose from {','.join(PARTS)}")
+    from mjx_mips.methods import method_names
+
+    if a.method not in method_names():
+        raise Refused(f"--method={a.method!r}: choose from {', '.join(method_names())}")
     out = pathlib.Path(a.out)
     try:
         Ks = _parse_ints("--K", a.K)
@@ -82,10 +93,7 @@ def main(argv=None) -> int:
     except Refused as e:
         return fail(e)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
-    try:
-        out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
-    except OSError as e:
-        return fail(cannot_write(out, e, folder=True))
+    check_folder_out(out)  # before the work: a bad --out is said at once
     try:
         return measure(a, argv, names, Ks, skip, out)
     except Refused as e:  # a file that could not be written

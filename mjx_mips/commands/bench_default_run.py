@@ -7,14 +7,14 @@ Each run is a fresh process, timed from its start to its exit, so interpreter an
 tracing, compilation (or cache reads), the 100 iterations and the file writes all count.
 
 benchmarks.json is renamed into place whole (a kill leaves the old list or the new one). Exit
-status: 0 done, 1 a run failed, 2 bad input (a benchmarks.json that is not a JSON list), 6 --out
+status: 0 done, a failed run's own status with its line (2 a bad --run override, 3 a run that
+failed, ...), 2 bad input (a benchmarks.json that is not a JSON list of records), 6 --out
 cannot be written (a file, not a folder; read-only), 130 interrupted (Ctrl-C or SIGTERM, at any
 instant: one line; the run in progress is stopped, as a SIGTERM stops sweeps/run.py, and waited
 for, and the temporary folders removed).
 """
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import json
 import os
@@ -25,7 +25,9 @@ import sys
 import tempfile
 import time
 
-from mjx_mips.commands.common import Refused, cannot_write, fail
+import yaml
+
+from mjx_mips.commands.common import Parser, Refused, cannot_write, check_folder_out, fail, one_line_refusals, out_path
 from mjx_mips.experiment import interrupts
 
 # sweeps/run.py as installed (mjx_mips.sweeps: the repository's sweeps/ in an editable install)
@@ -65,25 +67,32 @@ def stop(proc: subprocess.Popen) -> None:
 
 
 def timed_run(args: list[str], cache: str, out: str) -> dict:
+    """`python sweeps/run.py <args>` into out with the compilation cache at cache: its task (from
+    its config.yaml), wall, compile and loop seconds, median iteration and versions. Raises
+    Refused with run.py's own status and last line if it fails."""
     env = dict(os.environ, MJX_MIPS_CACHE=cache, PYTHONUNBUFFERED="1")
     cmd = [sys.executable, RUN_SCRIPT, *args, f"out={out}", "progress=false"]
     t0 = time.perf_counter()
     r = run_child(cmd, env)
     wall = time.perf_counter() - t0
-    if r.returncode != 0:
-        raise SystemExit(f"error: {' '.join(cmd)} exited with {r.returncode}: {r.stderr.strip().splitlines()[-1:]}")
+    if r.returncode != 0:  # run.py's status and its one line are the answer (2: a bad override, ...)
+        last = (r.stderr.strip().splitlines() or ["(no message)"])[-1].removeprefix("error: ")
+        raise Refused(f"python sweeps/run.py {' '.join(args)} exited with {r.returncode}: {last}",
+                      r.returncode if 0 < r.returncode < 128 else 1)
     folder = next(pathlib.Path(out).glob("*/*/seed*/summary.json")).parent  # the run, not its seed<k>.lock beside it
     summary = json.loads((folder / "summary.json").read_text())
     rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
-    return {"wall_s": wall, "compile_s": summary["compile_s"], "loop_s": summary["wall_s_this_session"],
+    task = yaml.safe_load((folder / "config.yaml").read_text())["task"]
+    return {"task": task, "wall_s": wall, "compile_s": summary["compile_s"], "loop_s": summary["wall_s_this_session"],
             "median_iteration_ms": statistics.median(r["t_iter_ms"] for r in rows), "versions": summary["versions"]}
 
 
+@one_line_refusals
 def main(argv=None) -> int:
     from mjx_mips.commands.bench_report import add_records, read_records
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="results", help="folder of benchmarks.json")
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=out_path, default="results", help="folder of benchmarks.json")
     p.add_argument("--run", nargs="*", default=["task=viapoint", "batch=4096", "iterations=100"], help="the run.py overrides")
     a = p.parse_args(argv)
     args = a.run
@@ -93,16 +102,13 @@ def main(argv=None) -> int:
     except Refused as e:
         return fail(e)
     interrupts.check()  # a signal recorded during a lazy import: stop before starting or writing anything
-    try:
-        out.mkdir(parents=True, exist_ok=True)  # before the runs: a bad --out is said at once
-    except OSError as e:
-        return fail(cannot_write(out, e, folder=True))
+    check_folder_out(out)  # before the work: a bad --out is said at once
     records = []
     with tempfile.TemporaryDirectory() as tmp:
         cache = os.path.join(tmp, "cache")
         for which in ("cold", "warm"):
             r = timed_run(args, cache, os.path.join(tmp, which))
-            records.append({"task": "viapoint", "impl": f"default run, {which} cache", "K": None, "T": None,
+            records.append({"task": r["task"], "impl": f"default run, {which} cache", "K": None, "T": None,
                             "device": r["versions"]["device"], "date": time.strftime("%Y-%m-%d %H:%M"),
                             "command": f"python sweeps/run.py {' '.join(args)}", **r})
             print(f"{which} cache: {r['wall_s']:.1f} s wall (compile {r['compile_s']:.1f} s, iterations "

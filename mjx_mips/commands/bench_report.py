@@ -11,25 +11,33 @@ and sweeps/bench_default_run.py read and extend benchmarks.json.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 
 from mjx_mips.analysis.benchmarks import plot, report
-from mjx_mips.commands.common import BAD_INPUT, Refused, cannot_write, fail
+from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, fail, one_line_refusals, out_path,
+                                      refuse_inside_a_run)
 from mjx_mips.experiment import interrupts
+
+
+RECORD_KEYS = frozenset({"task", "K", "T", "impl", "device", "date", "command", "versions"})  # what every bench.py record has
 
 
 def read_records(path: pathlib.Path) -> list[dict]:
     """The records of a benchmarks.json ([] where there is none yet). Raises Refused (one line,
-    status 2) for a file that is not a JSON list."""
+    status 2) for a file that is not a JSON list of records with RECORD_KEYS."""
     try:
         recs = json.loads(path.read_text()) if path.exists() else []
     except (OSError, ValueError) as e:  # UnicodeDecodeError and json's errors are ValueErrors
         raise Refused(f"{path} cannot be read as JSON records: {str(e).splitlines()[0] if str(e) else type(e).__name__}", BAD_INPUT) from None
     if not isinstance(recs, list):
         raise Refused(f"{path} is not a JSON list of records", BAD_INPUT)
+    for i, rec in enumerate(recs):
+        missing = sorted(RECORD_KEYS - set(rec)) if isinstance(rec, dict) else None
+        if missing is None or missing:
+            what = f"lacks {', '.join(missing)}" if missing else f"is {type(rec).__name__}, not a record"
+            raise Refused(f"{path}: record {i} {what} (each record is an object with {', '.join(sorted(RECORD_KEYS))})", BAD_INPUT)
     return recs
 
 
@@ -46,12 +54,14 @@ def add_records(path: pathlib.Path, records: list[dict]) -> None:
         atomic_write(path, (json.dumps(read_records(path) + records, indent=1) + "\n").encode())
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--json", default="results/benchmarks.json")
-    p.add_argument("--out", default="results")
+    p.add_argument("--out", type=out_path, default="results")
     p.add_argument("--extra", default=None, help="a Markdown file appended to the report")
     a = p.parse_args(argv)
+    refuse_inside_a_run(a.out, a.out)
     path = pathlib.Path(a.json)
     if not path.exists():
         print(f"error: --json {path} does not exist", file=sys.stderr)
@@ -61,7 +71,10 @@ def main(argv=None) -> int:
         extra = read_extra(a.extra)
     except Refused as e:
         return fail(e)
-    text = report(recs, extra)
+    try:
+        text = report(recs, extra)
+    except KeyError as e:  # a record that has the keys of every record but not those of its impl
+        return fail(Refused(f"{path}: a record lacks {e}, which its impl's table shows"))
     out = pathlib.Path(a.out)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:

@@ -37,7 +37,6 @@ written, 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 
@@ -46,15 +45,16 @@ import numpy as np
 from mjx_mips.analysis.blend_step import first_step, table
 from mjx_mips.analysis.learning_curves import switch_of
 from mjx_mips.analysis.switch_timing import switch_runs
-from mjx_mips.commands.common import Refused, check_file_out, fail, write_report
+from mjx_mips.commands.common import Parser, Refused, check_file_out, fail, one_line_refusals, out_path, write_report
 from mjx_mips.commands.switch_timing import add_run_arguments
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     add_run_arguments(p)
     p.add_argument("--label", default="mi_em_blend", help="the run label of the mi_em_blend runs")
-    p.add_argument("--out", default="results/blend_step.md")
+    p.add_argument("--out", type=out_path, default="results/blend_step.md")
     p.add_argument("--header", default="", help="text put above the table (command, machine, date)")
     a = p.parse_args(argv)
     try:

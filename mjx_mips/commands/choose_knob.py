@@ -16,11 +16,10 @@ interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 from mjx_mips.analysis.knob_choice import report
-from mjx_mips.commands.common import write_report
+from mjx_mips.commands.common import Parser, check_file_out, one_line_refusals, out_path, positive, write_report
 from mjx_mips.experiment.results import load_runs
 
 
@@ -32,18 +31,18 @@ def parse_knobs(text: str) -> list[tuple[str, str]]:
     return [(k, v) for k, _, v in pairs]
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--root", required=True, help="results root that sweeps/run.py wrote (out=)")
     p.add_argument("--knobs", required=True, help="<label prefix>=<incumbent value>[,...], e.g. pi2-h=10,cmaes-std_init=1.0")
-    p.add_argument("--at", type=int, default=40, help="iterations after which the reward decides")
+    p.add_argument("--at", type=positive, default=40, help="iterations after which the reward decides")
     p.add_argument("--title", default="Choosing the baselines' knobs (the rule of results/gpu_sweep.md)")
     p.add_argument("--header", default="", help="text put under the title (commands, card, date)")
-    p.add_argument("--out", help="write the Markdown here as well")
+    p.add_argument("--out", type=out_path, help="write the Markdown here as well")
     a = p.parse_args(argv)
-    if a.at < 1:
-        print(f"error: --at {a.at}: must be a positive iteration count", file=sys.stderr)
-        return 2
+    if a.out:
+        check_file_out(a.out)
     try:
         knobs = parse_knobs(a.knobs)
     except ValueError as e:

@@ -1,14 +1,18 @@
-"""What the commands share: a command line whose errors are one line (Parser, Refused, fail), a
-run folder loaded or refused in one line (open_run), and a report printed and written whole
-(print_and_write).
+"""What the commands share: a command line whose errors are one line (Parser and its option
+types, Refused, fail, one_line_refusals), a run folder loaded or refused in one line (open_run),
+an --out checked before the work (check_file_out, check_folder_out, check_prefix_out: never
+inside a run folder, refuse_inside_a_run), and a report printed and written whole
+(print_and_write, write_report).
 
 Exit statuses as sweeps/run.py's: 2 bad input (an option, a folder that is not a run, a run without
-a checkpoint, a task these scripts cannot use), 5 a damaged run folder, 6 a file that could not be
-written.
+a checkpoint, a task these scripts cannot use, an --out inside a run folder), 5 a damaged run
+folder, 6 a file that could not be written.
 """
 from __future__ import annotations
 
 import argparse
+import functools
+import math
 import pathlib
 import sys
 
@@ -35,14 +39,33 @@ class Parser(argparse.ArgumentParser):
         return self.parse_args(argv)
 
 
-def non_negative(text: str) -> int:
+def one_line_refusals(main):
+    """A command's main(argv) -> exit status, a Refused raised anywhere in it (Parser's errors
+    included) returned as its one line and status, so that main can refuse where it finds the
+    bad input."""
+
+    @functools.wraps(main)
+    def checked(argv=None) -> int:
+        try:
+            return main(argv)
+        except Refused as e:
+            return fail(e)
+
+    return checked
+
+
+def _at_least(text: str, least: int) -> int:
     try:
         n = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"{n} must be >= 0")
+    if n < least:
+        raise argparse.ArgumentTypeError(f"{n} must be >= {least}")
     return n
+
+
+def non_negative(text: str) -> int:
+    return _at_least(text, 0)
 
 
 def prng_seed(text: str) -> int:
@@ -57,10 +80,26 @@ def prng_seed(text: str) -> int:
 
 
 def positive(text: str) -> int:
-    n = non_negative(text)
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{n} must be >= 1")
-    return n
+    return _at_least(text, 1)
+
+
+def out_path(text: str) -> str:
+    """An --out path: not empty (pathlib reads "" as the working directory, which the user did
+    not name)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is empty: name the file or folder to write")
+    return text
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (float() takes "nan" and "inf", which no setting here means)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
+    return x
 
 
 def open_run(folder, physics: bool = False):
@@ -106,11 +145,54 @@ def cannot_write(out, why: OSError | str, folder: bool = False) -> Refused:
 
 
 def check_file_out(out) -> None:
-    """Refuse (cannot_write) an --out file that is a folder or whose folder does not exist, before
-    the work that would be lost. Raises Refused."""
+    """Refuse an --out file inside a run folder (refuse_inside_a_run), or one that is a folder or
+    whose folder does not exist (cannot_write), before the work that would be lost. Raises Refused."""
     path = pathlib.Path(out)
+    refuse_inside_a_run(out, path)
     if path.is_dir() or not path.parent.is_dir():
         raise cannot_write(out, "it is a folder" if path.is_dir() else f"{path.parent} is not a folder")
+    if path.exists() and not path.is_file():
+        raise cannot_write(out, "it is not a regular file (a device, pipe or socket is never replaced)")
+
+
+def refuse_inside_a_run(out, where, instead: str = "write beside runs") -> None:
+    """Refuse (status 2) an --out whose file, or the folder it writes into, `where` is a run
+    folder or lies inside one (its kept checkpoints, a staging copy; links followed): the files
+    there are the run's, and a command writes beside runs. instead: what the line advises.
+    Raises Refused."""
+    from mjx_mips.experiment.store import enclosing_run
+
+    if enclosing_run(where) is not None:
+        raise Refused(f"--out={out}: {where} is inside a run folder, whose files are the run's; {instead}")
+
+
+def check_folder_out(out) -> pathlib.Path:
+    """The --out folder a command writes its files into: made, or the command refused
+    (refuse_inside_a_run, cannot_write) before the work that would be lost. -> the Path. Raises
+    Refused."""
+    path = pathlib.Path(out)
+    refuse_inside_a_run(out, path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise cannot_write(out, e, folder=True) from None
+    return path
+
+
+def check_prefix_out(out, suffixes=(".md", ".png")) -> pathlib.Path:
+    """The --out of a command that writes <out>.md and <out>.png: its folder made, or the command
+    refused (refuse_inside_a_run, cannot_write) before the work that would be lost. -> the Path.
+    Raises Refused."""
+    path = pathlib.Path(out)
+    refuse_inside_a_run(out, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise cannot_write(out, e) from None
+    for target in (path.with_suffix(s) for s in suffixes):
+        if target.is_dir():
+            raise cannot_write(out, f"{target} is a folder")
+    return path
 
 
 def print_and_write(text: str, out: str | None) -> None:
@@ -133,3 +215,22 @@ def write_report(text: str, out: str | None) -> int:
     except OSError as e:
         return fail(cannot_write(out, e))
     return 0
+
+
+# The most weight vectors a command draws besides the mean (--samples of export, replay, render).
+# Every sampled array is [1 + n, T, w] float32 (w: joints, qpos, qvel, actuators or 3, per
+# record): with 1 + n <= 2**16 rows and a row of T * w <= 2**15 values (the tasks here have at
+# most 100 records x 7 joints = 700) each stays below 2**31 elements, so JAX's int32 indexing (x64
+# is off) reaches every element, and the export of 2**16 rows is ~0.75 GB (11.4 KB a row on
+# viapoint, ~25 KB a row at the peak of the MJX rollout). Far beyond it the allocation fails
+# inside XLA, which aborts the process (`Check failed: buffer_.IsConcrete()`) instead of raising.
+MAX_SAMPLES = 2**16 - 1
+
+
+def sample_count(text: str) -> int:
+    """--samples: 0 <= n <= MAX_SAMPLES (see there why)."""
+    n = non_negative(text)
+    if n > MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(f"{n} must be <= {MAX_SAMPLES} (1 + n <= 2**16 rows keep each sampled array "
+                                         "int32-indexable and within ~1 GB)")
+    return n

@@ -15,24 +15,26 @@ Prints the Markdown and, with --out, writes it there too (renamed into place who
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 from mjx_mips.analysis.k_comparison import batch_of, mi_noise_table, ranking_tables
-from mjx_mips.commands.common import write_report
+from mjx_mips.commands.common import Parser, check_file_out, one_line_refusals, out_path, write_report
 from mjx_mips.commands.tabulate import known_metric, parse_at
 from mjx_mips.experiment.results import load_runs
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--roots", nargs="+", required=True, help="results roots that sweeps/run.py wrote (out=)")
     p.add_argument("--names", nargs="*", help="a short name per root (default: K=<batch>)")
     p.add_argument("--metric", default="mean_traj_reward")
     p.add_argument("--at", default="40", help="iteration counts to compare, comma-separated (each root's last is added)")
-    p.add_argument("--out", help="write the Markdown here as well")
+    p.add_argument("--out", type=out_path, help="write the Markdown here as well")
     p.add_argument("--header", default="", help="text put above the tables (commands, cards, dates)")
     a = p.parse_args(argv)
+    if a.out:
+        check_file_out(a.out)
     frames = [load_runs(r) for r in a.roots]
     for root, df in zip(a.roots, frames):
         if df.empty:

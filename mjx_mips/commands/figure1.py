@@ -25,7 +25,6 @@ written, 2 bad input (an option), 6 --out cannot be written (a file, not a folde
 """
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 import time
@@ -34,34 +33,35 @@ import jax
 import numpy as np
 
 from mjx_mips import promp as pm
-from mjx_mips.analysis.figure1 import CHOICES, METHODS, loop, loop_row, one_shot, plot, std_profile
-from mjx_mips.commands.common import cannot_write, fail
+from mjx_mips.analysis.figure1 import CHOICES, METHODS, MIN_BATCH, loop, loop_row, one_shot, plot, std_profile
+from mjx_mips.commands.common import (Parser, Refused, cannot_write, check_folder_out, fail, one_line_refusals, out_path,
+                                      positive, positive_float, prng_seed)
 from mjx_mips.experiment import interrupts
 from mjx_mips.mi import MISettings
 from mjx_mips.task import record_at
 from mjx_mips.tasks import synthetic
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--K", type=int, default=500, help="trajectories of the one-shot data set")
-    p.add_argument("--data-seed", type=int, default=1)
-    p.add_argument("--epsilon", type=float, default=0.5, help="REPS KL bound")
-    p.add_argument("--em-iters", type=int, default=20, help="EM iterations of the one-shot fit")
-    p.add_argument("--batch", type=int, default=256, help="samples per iteration of the loop")
-    p.add_argument("--iterations", type=int, default=40)
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--out", default="results")
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--K", type=positive, default=500, help="trajectories of the one-shot data set")
+    p.add_argument("--data-seed", type=prng_seed, default=1, help="the data set's key: PRNGKey(seed), 0 <= seed < 2**32")
+    p.add_argument("--epsilon", type=positive_float, default=0.5, help="REPS KL bound")
+    p.add_argument("--em-iters", type=positive, default=20, help="EM iterations of the one-shot fit")
+    p.add_argument("--batch", type=positive, default=256,
+                   help=f"samples per iteration of the loop (>= {MIN_BATCH}: the n_bins = 16 variant)")
+    p.add_argument("--iterations", type=positive, default=40)
+    p.add_argument("--seeds", type=positive, default=5)
+    p.add_argument("--out", type=out_path, default="results")
     a = p.parse_args(argv)
-    if a.K < 8 or a.batch < 8 or a.epsilon <= 0 or a.em_iters < 1 or a.iterations < 1 or a.seeds < 1:
-        print(f"error: need K >= 8, batch >= 8, epsilon > 0, em_iters, iterations, seeds >= 1 (got {vars(a)})", file=sys.stderr)
-        return 2
+    if a.K < 8:
+        raise Refused(f"argument --K: {a.K} must be >= 8 (the one-shot fit's MI bins)")
+    if a.batch < MIN_BATCH:
+        raise Refused(f"argument --batch: {a.batch} must be >= {MIN_BATCH} (the third table's n_bins = 16 variant needs 2 samples a bin)")
     t0 = time.time()
     out = pathlib.Path(a.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
-    except OSError as e:
-        return fail(cannot_write(out, e, folder=True))
+    check_folder_out(out)  # before the work: a bad --out is said at once
     task = synthetic.TASK
     t_via = record_at(synthetic.VIA_PHASE, task.horizon)
     shot = one_shot(a.K, a.data_seed, a.epsilon, a.em_iters, MISettings())

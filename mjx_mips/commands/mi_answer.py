@@ -7,14 +7,17 @@ Reads the runs with load_runs (switch tasks with S = 100 and 200; the fixed task
 each, e.g. earlier runs of the same configurations, which must not overlap), applies the
 rules written before the runs (mjx_mips/analysis/mi_weighting.py holds them as code) and writes
 <out>.md (the verdict per method, the control each family is compared with, the fixed-task
-table) and <out>.png (every method's late-switch re-success against its fixed-task cost).
+table) and <out>.png (every method's late-switch re-success against its fixed-task cost), each
+renamed into place whole. Exit status: 0 written, 2 bad input (an option, a root without runs,
+a run in two roots, a reference not among the fixed runs), 6 --out cannot be written, 130
+interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 
+from mjx_mips.commands.common import Parser, cannot_write, check_prefix_out, one_line_refusals, out_path
 from mjx_mips.experiment import interrupts
 
 # the methods first, then each control family by value
@@ -23,18 +26,20 @@ GLANCE_ORDER = ["mi_em_cond", "mi_em_cond-threshold0.25", "mi_em_mix-max", "mi_e
                 "mi_em_mix-const0.25", "pi2", "mi_em_blend"]
 
 
+@one_line_refusals
 def main(argv=None) -> int:
     from mjx_mips.analysis import mi_weighting as mw
     from mjx_mips.experiment.results import finished_only, load_runs, mean_ci
     from mjx_mips.experiment.store import atomic_write
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--switch-root", required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
     p.add_argument("--fixed-root", required=True, nargs="+", help="runs of the fixed tasks")
     p.add_argument("--reference", default="reward_em")
-    p.add_argument("--out", default="results/mi_answer", help="writes <out>.md and <out>.png")
+    p.add_argument("--out", type=out_path, default="results/mi_answer", help="writes <out>.md and <out>.png")
     p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
     a = p.parse_args(argv)
+    out = check_prefix_out(a.out)  # said before the runs are read
     import pandas as pd
 
     frames = {}
@@ -78,7 +83,6 @@ def main(argv=None) -> int:
                "kept (root of the trace of the covariance at the last record; mi_em_blend's projection kept 0.977-0.984, "
                "results/blend_step.md).\n\n| task | method | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|\n"
                + "\n".join(kept) + "\n")
-    out = pathlib.Path(a.out)
     text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
             f"The rules (results/mi_weighting.md, written before the runs): the target is the mean re-succeeding within "
             f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at S = 100 and at S = 200, "
@@ -90,9 +94,11 @@ def main(argv=None) -> int:
             "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n"
             + kept_md)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
-    out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(out.with_suffix(".md"), text.encode())
-    mw.front_plot(rows, out.with_suffix(".png"))
+    try:
+        atomic_write(out.with_suffix(".md"), text.encode())
+        mw.front_plot(rows, out.with_suffix(".png"))
+    except OSError as e:
+        raise cannot_write(a.out, e) from None
     print(text)
     return 0
 

@@ -20,7 +20,6 @@ interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
 
-import argparse
 import math
 import pathlib
 import sys
@@ -30,23 +29,21 @@ import jax
 import numpy as np
 
 from mjx_mips.analysis.mi_estimator import BINS, KS, RHOS, binned_truth, estimates, separation_table
-from mjx_mips.commands.common import cannot_write, fail
+from mjx_mips.commands.common import Parser, cannot_write, check_folder_out, fail, one_line_refusals, out_path, positive
 from mjx_mips.experiment import interrupts
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--reps", type=int, default=200, help="independent data sets per cell")
-    p.add_argument("--out", default="results")
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("--reps", type=positive, default=200, help="independent data sets per cell")
+    p.add_argument("--out", type=out_path, default="results")
     a = p.parse_args(argv)
     if a.reps < 2:
         print(f"error: --reps={a.reps}: need at least 2 to measure a spread", file=sys.stderr)
         return 2
     out = pathlib.Path(a.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)  # before the work: a bad --out is said at once
-    except OSError as e:
-        return fail(cannot_write(out, e, folder=True))
+    check_folder_out(out)  # before the work: a bad --out is said at once
     t0 = time.time()
     truth = {(r, B): binned_truth(r, B) for r in RHOS for B in BINS}
     cont = {r: -0.5 * math.log(1 - r**2) for r in RHOS}

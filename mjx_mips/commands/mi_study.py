@@ -20,30 +20,31 @@ run in progress stops as sweeps/run.py stops, resumable).
 """
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 import time
 
 from mjx_mips.analysis.mi_study import CONFIGS, PARTS, command_lines, prune_kept_checkpoints
+from mjx_mips.commands.common import Parser, Refused, one_line_refusals, out_path, positive, prng_seed
 from mjx_mips.experiment import interrupts
 
 INTERRUPTED = "interrupted; rerun the same command to resume"  # as sweeps/run.py says it: the runs resume
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--part", choices=sorted(PARTS), required=True)
-    p.add_argument("--out", required=True, help="the runs' out= root")
-    p.add_argument("--batch", type=int, default=256)
+    p.add_argument("--out", type=out_path, required=True, help="the runs' out= root")
+    p.add_argument("--batch", type=positive, default=256)
     p.add_argument("--configs", default="main,controls", help="groups of CONFIGS, comma-separated")
     p.add_argument("--only", default="", help="these labels alone, comma-separated (default: all)")
     p.add_argument("--task", help="one of the part's tasks alone (e.g. viapoint_switch100)")
-    p.add_argument("--iterations", type=int, help="instead of the part's (a quick try, not the study)")
-    p.add_argument("--seeds", type=int, help="instead of the part's (a quick try, not the study)")
+    p.add_argument("--iterations", type=positive, help="instead of the part's (a quick try, not the study)")
+    p.add_argument("--seeds", type=positive, help="instead of the part's (a quick try, not the study)")
     p.add_argument("--seeds-apart", action="store_true", help="each seed a program of its own (n_seeds=1): on jaxlib "
                    "0.10's CPU, mi_em_cond's vmapped update deadlocked (docs/method.md)")
-    p.add_argument("--first-seed", type=int, default=0, help="seeds from this one on (fresh seeds for a confirmation)")
+    p.add_argument("--first-seed", type=prng_seed, default=0, help="seeds from this one on (fresh seeds for a confirmation)")
     p.add_argument("--dry-run", action="store_true", help="print the command lines, run nothing")
     a = p.parse_args(argv)
     groups = [g for g in a.configs.split(",") if g]
@@ -51,14 +52,22 @@ def main(argv=None) -> int:
     if bad:
         print(f"error: --configs={a.configs!r}: choose among {', '.join(CONFIGS)}", file=sys.stderr)
         return 2
-    if a.first_seed < 0:
-        print(f"error: --first-seed={a.first_seed}: need a seed >= 0", file=sys.stderr)
-        return 2
+    only = [o for o in a.only.split(",") if o]
+    labels = [label for g in groups for label, _ in CONFIGS[g]]
+    if set(only) - set(labels):
+        raise Refused(f"--only: {', '.join(sorted(set(only) - set(labels)))} is not a label of --configs={a.configs}; "
+                      f"choose among {', '.join(labels)}")
+    from mjx_mips.experiment.cli import check_out
+    from mjx_mips.validation import ConfigError
+
+    try:
+        check_out(a.out)  # a run folder, or a file, said now: --dry-run's lines would be refused by every run
+    except ConfigError as e:
+        raise Refused("--" + str(e).splitlines()[0]) from None  # "--out='<path>': ... is a run's folder: ..."
     if a.task is not None and a.task not in [t for t, _, _ in PARTS[a.part]]:
         print(f"error: --task={a.task!r}: the part {a.part} has {', '.join(t for t, _, _ in PARTS[a.part])}", file=sys.stderr)
         return 2
-    lines = command_lines(a.part, a.out, a.batch, groups, [o for o in a.only.split(",") if o], a.iterations, a.seeds, a.task, a.seeds_apart,
-                          a.first_seed)
+    lines = command_lines(a.part, a.out, a.batch, groups, only, a.iterations, a.seeds, a.task, a.seeds_apart, a.first_seed)
     if a.dry_run:
         for line in lines:
             print("python sweeps/run.py " + " ".join(f"'{x}'" if "$" in x else x for x in line))

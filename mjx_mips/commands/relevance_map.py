@@ -14,26 +14,27 @@ without kept checkpoints or remembered relevance), 6 --out cannot be written, 13
 """
 from __future__ import annotations
 
-import argparse
 import pathlib
 import shutil
 import sys
 import tempfile
 
-from mjx_mips.commands.common import Refused, cannot_write, check_file_out, fail, open_run
+from mjx_mips.commands.common import (Parser, Refused, cannot_write, check_file_out, fail, one_line_refusals, open_run, out_path,
+                                      positive, prng_seed)
 from mjx_mips.experiment import interrupts
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--run", help="an existing run folder (its kept checkpoints)")
     p.add_argument("--task", default="viapoint")
     p.add_argument("--method", default="mi_em_cond")
-    p.add_argument("--iterations", type=int, default=40)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch", type=int, default=256)
+    p.add_argument("--iterations", type=positive, default=40)
+    p.add_argument("--seed", type=prng_seed, default=0)
+    p.add_argument("--batch", type=positive, default=256)
     p.add_argument("--runs", help="where to make the run (default: a temporary folder, removed)")
-    p.add_argument("--out", required=True, help="the PNG to write")
+    p.add_argument("--out", type=out_path, required=True, help="the PNG to write")
     a = p.parse_args(argv)
     from mjx_mips.analysis.relevance_map import heat_map, relevance_history
 

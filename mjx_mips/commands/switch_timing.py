@@ -26,7 +26,10 @@ the same via-point task whose goal at the end starts to count at search iteratio
   centroid and of the mean trajectory's end point from the new goal, the samples' median
   distance from it, and the share of samples within 1 cm and 5 cm of it.
 
-Writes <out>.md (tables) and <out>.png (the gain against S, 95% CIs; the end spread against S).
+Writes <out>.md (tables) and <out>.png (the gain against S, 95% CIs; the end spread against S),
+each renamed into place whole. Exit status: 0 written, 2 bad input (an option, a root without
+switch runs, a task's label in two roots, a reference not among the runs), 6 --out cannot be
+written, 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
 
@@ -35,6 +38,7 @@ import pathlib
 import sys
 
 from mjx_mips.analysis.switch_timing import endpoint_stats, plot, switch_runs, tables
+from mjx_mips.commands.common import Parser, cannot_write, check_prefix_out, one_line_refusals, out_path
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import finished_only
 from mjx_mips.experiment.store import atomic_write
@@ -46,17 +50,18 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoints", default="results/switch_checkpoints", help="<task>/<label>/seed<k>.npz at the switch")
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     add_run_arguments(p)
-    p.add_argument("--out", default="results/switch_timing", help="writes <out>.md and <out>.png")
+    p.add_argument("--out", type=out_path, default="results/switch_timing", help="writes <out>.md and <out>.png")
     p.add_argument("--reference", default="reward_em")
     p.add_argument("--header", default="", help="text put above the tables (command, machine, date)")
     p.add_argument("--also", nargs="*", default=[], help="further roots of switch runs (a task's label in one root only)")
     p.add_argument("--tasks", default="", help="these switch tasks alone, comma-separated (default: every one found)")
     a = p.parse_args(argv)
     only = [t for t in a.tasks.split(",") if t]
-    ckpts, out = pathlib.Path(a.checkpoints), pathlib.Path(a.out)
+    ckpts, out = pathlib.Path(a.checkpoints), check_prefix_out(a.out)  # said before the runs are read
     import pandas as pd
 
     frames, where = [], {}
@@ -85,15 +90,17 @@ def main(argv=None) -> int:
         else:
             endpoints[(task, label)] = ep
     md, data = tables(df, a.reference, endpoints)
-    out.parent.mkdir(parents=True, exist_ok=True)
     text = (f"# When does kept exploration pay? (viapoint_switch at several switch times)\n\n{a.header}\n\n"
             f"Gain = {a.reference}'s mean iterations to re-succeed minus the method's (positive: the method re-learns "
             "faster), ± the 95% Welch CI; a seed that never re-succeeded counts as the horizon + 1 (a lower bound: "
             "such gains are marked censored). Iterations are counted from the first batch scored with the goal "
             "(1 = that batch already succeeds); rollouts = iterations x K.\n\n" + md)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
-    atomic_write(out.with_suffix(".md"), text.encode())
-    plot(data, a.reference, out.with_suffix(".png"))
+    try:
+        atomic_write(out.with_suffix(".md"), text.encode())
+        plot(data, a.reference, out.with_suffix(".png"))
+    except OSError as e:
+        raise cannot_write(a.out, e) from None
     print(text)
     return 0
 

@@ -12,12 +12,11 @@ notebook can use too.
 """
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 
 from mjx_mips.analysis.learning_curves import plot_task, switch_of, switch_table, task_table
-from mjx_mips.commands.common import cannot_write, fail
+from mjx_mips.commands.common import Parser, cannot_write, fail, one_line_refusals, out_path, refuse_inside_a_run
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import load_runs
 
@@ -35,23 +34,26 @@ def parse_at(text: str) -> tuple[int, ...] | None:
 
 
 def known_metric(df, metric: str) -> bool:
-    """Whether the runs log `metric`; if not, the one-line error naming those they do log."""
-    if metric in df.columns:
+    """Whether the runs log `metric` as a number (a table averages it: run_id or task are
+    columns too, but text); if not, the one-line error naming those they do log."""
+    if metric in df.columns and df[metric].dtype.kind in "biuf":
         return True
     print(f"error: --metric={metric!r}: the runs have {', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}", file=sys.stderr)
     return False
 
 
+@one_line_refusals
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--root", default="runs", help="results root that sweeps/run.py wrote (out=)")
-    p.add_argument("--out", default="results/tables", help="folder for the .md tables and .png curves")
+    p.add_argument("--out", type=out_path, default="results/tables", help="folder for the .md tables and .png curves")
     p.add_argument("--metric", default="mean_traj_reward")
     p.add_argument("--at", default="10,25,50", help="iterations to tabulate, comma-separated")
     p.add_argument("--threshold", type=float, default=0.5, help="success-rate threshold")
     p.add_argument("--header", default="", help="text put above every table (command, card, date)")
     a = p.parse_args(argv)
     root, out = pathlib.Path(a.root), pathlib.Path(a.out)
+    refuse_inside_a_run(a.out, out)
     df = load_runs(root)
     if df.empty:
         print(f"error: no */*/seed*/metrics.jsonl under {root}", file=sys.stderr)

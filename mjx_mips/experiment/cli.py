@@ -34,7 +34,7 @@ from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
                                         register_hydra_configs)
 from mjx_mips.experiment.runner import RunError, check_folders, execute
-from mjx_mips.experiment.store import RUN_FILES, SEED_FOLDER, STAGING_SUFFIXES, RunFolder, Unwritable
+from mjx_mips.experiment.store import RunFolder, Unwritable, is_run_folder
 from mjx_mips.validation import ConfigError
 
 # Exit statuses of sweeps/run.py (a multirun exits with the largest of its runs').
@@ -217,12 +217,6 @@ def _existing(path: pathlib.Path, out: str) -> pathlib.Path:
     if not os.path.isdir(probe):
         raise ConfigError("out", out, f"{probe} is a file, not a folder")
     return probe
-
-
-def is_run_folder(path: pathlib.Path) -> bool:
-    """A run's folder (or its staging or swapped-out folder): seed<k> holding a run's file."""
-    name = next((path.name.removesuffix(x) for x in STAGING_SUFFIXES if path.name.endswith(x)), path.name)
-    return bool(SEED_FOLDER.match(name)) and path.is_dir() and any((path / f).exists() for f in RUN_FILES)
 
 
 def check_out(out: str) -> None:

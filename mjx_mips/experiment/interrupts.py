@@ -102,12 +102,19 @@ def leave(status: int) -> NoReturn:
 def run_main(main, message: str = "interrupted") -> NoReturn:
     """sys.exit(main()) for a command that called install() first: a Ctrl-C or SIGTERM at any
     instant (its imports included: recorded there, noticed here) ends it with `message` on one
-    line and status 130, any error after an interrupt counting as the interrupt."""
+    line and status 130, any error after an interrupt counting as the interrupt. Warnings print
+    as one line each; a reader that closes stdout early (`| head`) ends it quietly (141)."""
+    import warnings
+
+    warnings.formatwarning = _one_line_warning
     try:
         check()
         status = main()
     except SystemExit:
         raise
+    except BrokenPipeError:  # stdout closed by its reader (`| head`): nothing more can reach it
+        _quiet_stdout()
+        sys.exit(141)  # what a process killed by SIGPIPE reports (128 + 13), as the shell's own tools do
     except BaseException as e:
         if not (isinstance(e, KeyboardInterrupt) or interrupted()):
             raise
@@ -117,4 +124,29 @@ def run_main(main, message: str = "interrupted") -> NoReturn:
         if status != 130:
             print(message, file=sys.stderr)
         leave(130)
+    finish(status)
+
+
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """A warning as the commands print it: "<Category>: <message>", one line (a skipped run folder
+    is named in its message), without the source line Python's default format adds."""
+    return f"{category.__name__}: {message}\n"
+
+
+def finish(status: int) -> NoReturn:
+    """sys.exit(status) for a command whose work is done and written: SIGINT and SIGTERM are
+    ignored from here on, through Python's exit. A handler of ours would no longer run there
+    (finalisation restores the default disposition), so a signal in that window would kill the
+    finished command without a word (status -15); ignored, it exits with its work's status."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     sys.exit(status)
+
+
+def _quiet_stdout() -> None:
+    """stdout pointed at /dev/null, so that the interpreter's exit flush does not fail on the
+    broken pipe again (Python's documented remedy for SIGPIPE)."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass

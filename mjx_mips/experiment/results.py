@@ -12,9 +12,10 @@ estimator's), then iteration, rollouts and every metric of metrics.jsonl. Folder
 runs (the runner's own `.partial` / `.old` staging folders, folders whose seed part is not a
 number) and runs the runner would refuse (`store.read_run`: a file that does not parse, a
 config.yaml edited since the checkpoint or of another folder, a summary or rows of another run,
-edited rows, rows short of the checkpoint, a finished run that is not whole) are skipped, each
-with one warning naming it and why (`strict=True` raises Damaged instead). `mean_ci`, `value_at` and `iterations_to` are
-the statistics the tables use.
+edited rows, rows short of the checkpoint or past the configured iterations, a setting of a type
+or value this version refuses, a finished run that is not whole or whose summary's final values are
+not its last row's) are skipped, each with one warning naming it and why (`strict=True` raises
+Damaged instead). `mean_ci`, `value_at` and `iterations_to` are the statistics the tables use.
 """
 from __future__ import annotations
 
@@ -67,6 +68,17 @@ def _flatten(config: dict) -> dict:
     return out
 
 
+def _constant_column(value, n: int):
+    """A column of n rows that all hold `value`. A scalar broadcasts as it is; a list, tuple or
+    mapping (an unknown method's setting, which `store.check_settings` cannot check) is one value
+    per row, not spread over the rows (pandas would, or fail on a length that differs)."""
+    if isinstance(value, (list, tuple, dict, set)):
+        import pandas as pd
+
+        return pd.Series([value] * n, dtype=object)
+    return value
+
+
 def load_run(folder) -> Run:
     """Load one run folder <out>/<task>/<label>/seed<k> (see `Run`), checked as the runner checks
     it (`store.read_run`). Raises NotARun for a folder that is not a run or has no checkpoint yet,
@@ -115,7 +127,7 @@ def _run_frames(root: pathlib.Path, strict: bool):
             continue
         df = pd.DataFrame(files.rows)
         for k, v in ({k: v for k, v in _flatten(files.config).items() if k not in _FOLDER} | files.identity).items():
-            df[k] = v
+            df[k] = _constant_column(v, len(df))
         yield df
 
 

@@ -49,11 +49,13 @@ import glob
 import hashlib
 import io
 import json
+import math
 import os
 import pathlib
 import re
 import shutil
 import socket
+import stat
 import time
 import uuid
 import zipfile
@@ -132,7 +134,15 @@ def remove_stale_temporaries(path: pathlib.Path) -> None:
 
 def atomic_write(path: pathlib.Path, data: bytes) -> None:
     """Write data to path so that readers see the old or the new file, never a partial one (a
-    temporary file in the same folder, fsync, rename); what a killed earlier write left is removed."""
+    temporary file in the same folder, fsync, rename); what a killed earlier write left is removed.
+    A path that is a device, a pipe or a socket is refused (OSError), not renamed over: `--out
+    /dev/full` must not replace the device node."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        mode = None
+    if mode is not None and not (stat.S_ISREG(mode) or stat.S_ISLNK(mode) or stat.S_ISDIR(mode)):  # a folder: rename's own error
+        raise OSError(errno.EEXIST, f"{path} is not a regular file (a device, pipe or socket is never replaced)")
     if path.parent.is_dir():
         remove_stale_temporaries(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
@@ -337,6 +347,19 @@ SEED_FOLDER = re.compile(r"^seed(\d+)$")  # a run's folder name
 STAGING_SUFFIXES = (".partial", ".old")  # seed<k>.partial: a fresh run before its first checkpoint; .old: swapped out
 
 
+def is_run_folder(path: pathlib.Path) -> bool:
+    """A run's folder (or its staging or swapped-out folder): seed<k> holding a run's file."""
+    name = next((path.name.removesuffix(x) for x in STAGING_SUFFIXES if path.name.endswith(x)), path.name)
+    return bool(SEED_FOLDER.match(name)) and path.is_dir() and any((path / f).exists() for f in RUN_FILES)
+
+
+def enclosing_run(path) -> pathlib.Path | None:
+    """The run folder that path is or lies inside (its kept checkpoints' folder too), links
+    followed, or None: where a file written would be among a run's own."""
+    real = pathlib.Path(os.path.realpath(os.path.abspath(path)))
+    return next((folder for folder in (real, *real.parents) if is_run_folder(folder)), None)
+
+
 class NotARun(RunError):
     """A folder that is not a run folder, or lacks what was asked of it; the message names it."""
 
@@ -376,7 +399,8 @@ def check_rows(rows: list[dict], ckpt: Checkpoint, path: pathlib.Path) -> list[d
 def check_finished(folder: pathlib.Path, config: dict, summary: dict, ckpt: Checkpoint | None, rows: list[dict]) -> None:
     """A finished run is whole: its summary of this run, its checkpoint at the last iteration and
     exactly one row per iteration, those the summary was written after (summaries with a
-    rows_digest). ckpt None: a finished run whose checkpoint was removed (most runs committed in
+    rows_digest), and the summary's final values those of the last row (`check_summary_final`,
+    which the runner's skip of a finished run makes too). ckpt None: a finished run whose checkpoint was removed (most runs committed in
     results/ keep only their rows), which a reader accepts and the runner does not. Raises Damaged."""
     n = config.get("iterations")
     if summary.get("run_id") != config.get("run_id"):
@@ -390,6 +414,72 @@ def check_finished(folder: pathlib.Path, config: dict, summary: dict, ckpt: Chec
         check_rows(rows, ckpt, folder / "metrics.jsonl")
     if "rows_digest" in summary and rows_digest(rows) != summary["rows_digest"]:
         raise _damaged(folder / "metrics.jsonl", "holds other rows than those its summary.json was written after (edited?)")
+    check_summary_final(summary, rows, folder / "summary.json")
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    """a == b, NaN equal to NaN: JSON spells a float as it parses back, so a value copied from
+    one file to another is equal exactly, NaN included."""
+    a_nan, b_nan = (isinstance(x, float) and math.isnan(x) for x in (a, b))
+    return a_nan and b_nan if a_nan or b_nan else a == b
+
+
+def check_summary_final(summary: dict, rows: list[dict], path: pathlib.Path) -> None:
+    """summary.json's `final` holds the last metrics row's values (the runner copies them, its
+    timings and run id left out), each exactly: the digests cover the rows, not the summary, so an
+    edited final value (or NaN where the row is finite) would otherwise be read as the run's result.
+    Raises Damaged naming the first value that differs."""
+    last = rows[-1] if rows else {}
+    for key, value in summary["final"].items():
+        if key not in last:
+            raise _damaged(path, f"is damaged (its final {key}={value!r} is no value of the last metrics row)")
+        if not _same_value(value, last[key]):
+            raise _damaged(path, f"is damaged (its final {key}={value!r} is not the last metrics row's {last[key]!r}: edited?)")
+
+
+def check_rows_within(rows: list[dict], config: dict, path: pathlib.Path) -> None:
+    """No metrics row of an iteration at or past config.yaml's `iterations`: the runner writes
+    rows 0 .. iterations - 1 only, so one more is made up or appended (rows in order without
+    duplicates are `parse_metrics`' check). A config.yaml without `iterations` (hand-written
+    fixtures) has nothing to check against. Raises Damaged."""
+    total = config.get("iterations")
+    if isinstance(total, (int, float)) and not isinstance(total, bool) and len(rows) > total:
+        raise _damaged(path, f"holds a row of iteration {len(rows) - 1}, past the {total} iterations of its configuration")
+
+
+def _experiment(config: dict, path: pathlib.Path) -> Experiment:
+    """experiment_from_saved(config); what it refuses (a ConfigError, or the TypeError of a value
+    it cannot even compare, such as a method name that is a list) raised as Damaged, one line."""
+    from mjx_mips.experiment.config import experiment_from_saved
+    from mjx_mips.validation import ConfigError
+
+    try:
+        return experiment_from_saved(config)
+    except ConfigError as e:
+        raise Damaged(f"{path} holds a setting this version does not accept: {e}") from None
+    except (TypeError, ValueError, KeyError, AttributeError) as e:
+        raise _damaged(path, _why(e)) from None
+
+
+def check_settings(config: dict, path: pathlib.Path) -> None:
+    """Every setting of config.yaml is one this version has, of an allowed type and value, as
+    `experiment_of` (load_run) builds the run's Experiment: so a loader of rows alone (load_runs)
+    refuses what load_run refuses, and a value like `chunk: abc` or `log: [1]` never reaches a
+    table as data. A task or method name (a string) this version does not register is not refused
+    here: a table needs the names, not their code (load_run, which needs the code, refuses it);
+    the other settings are checked with the default task and method in their place (an unknown
+    method's own settings then go unchecked). Raises Damaged."""
+    from mjx_mips.experiment.config import DEFAULT_METHOD, RunSettings
+    from mjx_mips.methods import method_names
+    from mjx_mips.tasks import task_names
+
+    probe = dict(config)
+    if isinstance(probe.get("task"), str) and probe["task"] not in task_names():
+        probe["task"] = RunSettings.task
+    method = probe.get("method")
+    if isinstance(method, dict) and isinstance(method.get("name"), str) and method["name"] not in method_names():
+        probe["method"] = {"name": DEFAULT_METHOD}
+    _experiment(probe, path)
 
 
 def run_identity(config: dict, folder: pathlib.Path, in_place: bool = True) -> dict:
@@ -426,11 +516,14 @@ class RunFiles(NamedTuple):
 def read_run(folder, in_place: bool = True) -> RunFiles:
     """Read a run folder <out>/<task>/<label>/seed<k> and check it as the runner does before it
     resumes or skips a run, without its lock and writing nothing (a run being written may be
-    read): config.yaml parses and (in_place) names this folder's run (`run_identity`; a run
-    copied elsewhere on its own is read with in_place=False); the checkpoint's digest holds, and it was written by this configuration and run; the
-    metrics rows are this run's, in order, unedited, and cover the iterations before the
-    checkpoint; a finished run is whole (`check_finished`). Raises NotARun (no folder, no
-    config.yaml) or Damaged, one line naming the file and why."""
+    read): config.yaml parses, its settings are of allowed types and values (`check_settings`)
+    and (in_place) it names this folder's run (`run_identity`; a run copied elsewhere on its own
+    is read with in_place=False); the checkpoint's digest holds, and it was written by this
+    configuration and run; the metrics rows are this run's, in order, unedited, cover the
+    iterations before the checkpoint and none past the configured iterations
+    (`check_rows_within`); a finished run is whole and its summary's final values are its last
+    row's (`check_finished`). Raises NotARun (no folder, no config.yaml) or Damaged, one line
+    naming the file and why."""
     folder = pathlib.Path(folder)
     if not folder.is_dir():
         raise NotARun(f"{folder} is not a run folder (not a directory)")
@@ -438,12 +531,14 @@ def read_run(folder, in_place: bool = True) -> RunFiles:
     if not path.is_file():
         raise NotARun(f"{folder} is not a run folder (no config.yaml)")
     config = _read_parsed(path, _parse_yaml_mapping)
+    check_settings(config, path)
     identity = run_identity(config, folder, in_place)
     summary = _read_parsed(folder / "summary.json", _parse_summary) if (folder / "summary.json").exists() else None
     ckpt = None
     if (folder / "checkpoint.npz").exists():
         ckpt = check_checkpoint(read_checkpoint(folder / "checkpoint.npz"), config, folder / "checkpoint.npz", need_identity=False)
     rows = parse_metrics(folder / "metrics.jsonl", config.get("run_id"), torn_tail_ok=summary is None)
+    check_rows_within(rows, config, folder / "metrics.jsonl")
     if summary is not None:
         check_finished(folder, config, summary, ckpt, rows)
     elif ckpt is not None:
@@ -456,13 +551,7 @@ def experiment_of(files: RunFiles) -> Experiment:
     naming the value, where a setting is of the wrong type or not one this version accepts."""
     import dataclasses
 
-    from mjx_mips.experiment.config import experiment_from_saved
-    from mjx_mips.validation import ConfigError
-
-    try:
-        exp = experiment_from_saved(files.config)
-    except ConfigError as e:
-        raise Damaged(f"{files.folder / 'config.yaml'} holds a setting this version does not accept: {e}") from None
+    exp = _experiment(files.config, files.folder / "config.yaml")
     return dataclasses.replace(exp, run=dataclasses.replace(exp.run, out=str(files.folder.parent.parent.parent)))
 
 
