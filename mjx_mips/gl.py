@@ -3,7 +3,12 @@
 MuJoCo reads MUJOCO_GL once, when `import mujoco` runs, and a wrong one ends in a FatalError
 traceback at the first frame. A stock Debian image has Mesa's EGL (libEGL.so.1, software
 rendering) but no OSMesa, so nothing is assumed: each backend is tried in a child Python that
-opens a 16 x 16 offscreen context, and the first that works is used.
+renders a 16 x 16 frame with mujoco.Renderer (the GL context and MuJoCo's rendering context on
+it, as the command makes them), and the first that works is used. Making the context alone is
+not enough: with glfw, a DISPLAY that cannot be opened (no X server there) makes glfw.init() and
+the window fail with warnings only (pyGLFW's ERROR_REPORTING is 'warn'), so mujoco.GLContext
+"succeeds" without a context and only mjr_makeContext fails, in the command. The probe makes
+pyGLFW raise instead, so the failure's line is GLFW's own ("X11: Failed to open display :77").
 
     backend = choose()   # 'egl', 'osmesa' or 'glfw'; also os.environ["MUJOCO_GL"]
 
@@ -19,7 +24,14 @@ import sys
 CANDIDATES = ("egl", "osmesa")
 INSTALL = ("install Mesa's EGL (Debian/Ubuntu: apt install libegl1 libgl1-mesa-dri) or OSMesa "
            "(apt install libosmesa6), or set MUJOCO_GL to a backend that works here")
-_PROBE = "import mujoco; c = mujoco.GLContext(16, 16); c.make_current(); c.free()"
+_PROBE = ("import sys\n"
+          "if sys.argv[1] == 'glfw':\n"
+          "    import glfw\n"
+          "    glfw.ERROR_REPORTING = 'raise'\n"  # its errors as exceptions, not warnings (see above)
+          "import mujoco\n"
+          "r = mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 16, 16)\n"
+          "r.render()\n"
+          "r.close()\n")
 
 
 class NoGL(RuntimeError):
@@ -27,11 +39,11 @@ class NoGL(RuntimeError):
 
 
 def probe(backend: str, timeout: float = 60.0) -> str | None:
-    """None if a child Python opens an offscreen context with MUJOCO_GL=backend, else why not
-    (the exception's line of its error output)."""
+    """None if a child Python renders a frame offscreen with MUJOCO_GL=backend, else why not (the
+    exception's line of its error output)."""
     env = dict(os.environ, MUJOCO_GL=backend)  # everything else as the command will have it
     try:
-        r = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=timeout)
+        r = subprocess.run([sys.executable, "-c", _PROBE, backend], env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return f"no context within {timeout:.0f} s"
     if r.returncode == 0:

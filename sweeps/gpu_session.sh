@@ -78,7 +78,7 @@ study() {
     echo "== python sweeps/mi_study.py $args --out $RUNS/$name (${left} s left)" | tee -a "$OUT/$name.log"
     timeout "$left" python3 sweeps/mi_study.py $args --out "$RUNS/$name" 2>&1 | tee -a "$OUT/$name.log"
   done
-  python3 -c "import sys, pathlib; sys.path.insert(0, 'sweeps'); import mi_study; print('pruned', mi_study.prune_kept_checkpoints(pathlib.Path(sys.argv[1])))" "$RUNS/$name"
+  python3 -c "import sys, pathlib; from mjx_mips.analysis.mi_study import prune_kept_checkpoints; print('pruned', prune_kept_checkpoints(pathlib.Path(sys.argv[1])))" "$RUNS/$name"
   tar czf "$OUT/$name.tgz" -C "$RUNS" "$name"
   ls -la "$OUT"
 }

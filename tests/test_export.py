@@ -91,7 +91,7 @@ def test_an_export_never_replaces_a_run_file(run_folder, tmp_path, capsys):
     before = {p.name: p.read_bytes() for p in run_folder.iterdir() if p.is_file()}
     for argv in ([str(run_folder / "checkpoint")], [str(run_folder / "checkpoint.npz")],
                  [str(run_folder / "summary"), "--format", "csv"], [str(run_folder / "config.yaml"), "--format", "csv"],
-                 [str(run_folder / "checkpoints" / "it1")]):
+                 [str(run_folder / "checkpoints" / "it1")], [str(run_folder / "new-folder" / "motion")]):
         assert export_command.main([str(run_folder), "--out", *argv]) == 2, argv
         err = capsys.readouterr().err.strip()
         assert "is inside a run folder, whose files are the run's; export writes beside runs" in err and "\n" not in err, err
@@ -166,3 +166,41 @@ def test_the_csv_sidecar_states_the_servo_law(run_folder, tmp_path):
     assert side["csv_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()  # the pair matches
     df = pd.read_csv(path)
     assert [c for c in df.columns if c.startswith("ctrl_")] == [f"ctrl_{a}" for a in side["actuators"]]
+
+
+class _Began(Exception):
+    """Raised by a stand-in for the export: the command got past its checks."""
+
+
+def test_samples_beyond_the_bound_are_one_line_before_any_work(run_folder, tmp_path, capsys, monkeypatch):
+    """--samples 1000000000000 aborted the process in XLA (rc 134, `Check failed:
+    buffer_.IsConcrete()`): above MAX_SAMPLES it is one line, status 2, before anything is drawn."""
+    from mjx_mips.commands.common import MAX_SAMPLES
+
+    def began(*args, **kwargs):
+        raise _Began
+
+    monkeypatch.setattr(export_command, "export_arrays", began)
+    for n in (10**12, MAX_SAMPLES + 1):
+        assert export_command.main([str(run_folder), "--samples", str(n), "--out", str(tmp_path / "m.npz")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith(f"error: argument --samples: {n} must be <= {MAX_SAMPLES} ("), err
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(_Began):  # the bound itself is taken
+        export_command.main([str(run_folder), "--samples", str(MAX_SAMPLES), "--out", str(tmp_path / "m.npz")])
+
+
+def test_the_samples_bound_keeps_every_tasks_sampled_arrays_int32_indexable():
+    """MAX_SAMPLES's derivation (commands/common.py): 1 + n <= 2**16 rows, each task's row of a
+    sampled array T * w <= 2**15 values (w: joints, qpos, qvel, actuators, the end effector's 3;
+    and the M weights), so every array stays below 2**31 elements."""
+    from mjx_mips.commands.common import MAX_SAMPLES
+    from mjx_mips.tasks import task_names
+
+    assert MAX_SAMPLES + 1 == 2**16
+    for name in task_names():
+        task = get_task(name)
+        m = task.load_model()
+        w = max(len(task.joints), 3, *((m.nq, m.nv, m.nu) if m is not None else ()))
+        assert task.horizon * w <= 2**15 and task.n_weights <= 2**15, name
+        assert (1 + MAX_SAMPLES) * task.horizon * w < 2**31, name

@@ -189,3 +189,140 @@ def test_a_frame_really_renders_and_matches_the_stored_picture(tmp_path):
     assert (arm & flat).sum() > 100  # the comparison covers the arm itself, not only the background
     worst = np.abs(got - want).max(-1)[flat]
     assert worst.max() <= 3, f"{(worst > 3).sum()} pixels away from edges differ by up to {worst.max()} levels"
+
+
+# ---- bounds the run's task sets, the mp4 through its temporary, a display that cannot be opened ----
+class _Began(Exception):
+    """Raised by a stand-in for the work: the command got past its checks."""
+
+
+def _no_work(*args, **kwargs):
+    raise _Began
+
+
+def test_every_frames_and_samples_beyond_the_task_are_one_line_before_any_work(tmp_path, capsys, monkeypatch):
+    """--every 100000 ended in a GIF OverflowError, --frames 100000 in a 48 GiB allocation,
+    --samples 100000000 in an XLA abort: each is refused in one line, status 2, before anything
+    is simulated or rendered."""
+    from mjx_mips import gl
+    from test_replay import fabricate_run
+
+    run = str(fabricate_run(tmp_path / "runs", "viapoint"))
+    for name in ("trajectories", "render_frames", "rerun"):
+        monkeypatch.setattr(render_command, name, _no_work)
+    monkeypatch.setattr(gl, "choose", lambda *args, **kwargs: "egl")  # no backend is needed to check options
+    cases = [
+        (["--every", "100000"], "error: argument --every: 100000 must be <= 99 (viapoint has 100 records, 0 .. 99"),
+        (["--every", "100"], "error: argument --every: 100 must be <= 99"),
+        (["--frames", "100000"], "error: argument --frames: 100000 must be <= 50 (the frames a row has"),
+        (["--every", "40", "--frames", "4"], "error: argument --frames: 4 must be <= 3"),  # records 0, 40, 80
+        (["--samples", "100000000"], "error: argument --samples: 100000000 must be <= 65535"),
+    ]
+    for k in range(len(cases) + 1):
+        if k == len(cases):  # last: the bound of the scene
+            room = render.sample_room(get_task("viapoint"))
+            assert 100 < room < 10000 // 6  # the planar arm's 6 geoms an arm, in a scene of 10000
+            cases.append((["--samples", str(room + 1)],
+                          f"error: argument --samples: {room + 1} must be <= {room} (the sampled arms that fit"))
+        argv, message = cases[k]
+        assert render_command.main([run, *argv, "--out", str(tmp_path / "out")]) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith(message), (argv, err)
+    assert not list((tmp_path / "out").iterdir())
+    for argv in (["--every", "99", "--frames", "2"], ["--samples", str(room)]):  # the bounds themselves are taken
+        with pytest.raises(_Began):
+            render_command.main([run, *argv, "--out", str(tmp_path / "out")])
+    from types import SimpleNamespace
+
+    a = SimpleNamespace(every=50, frames=None)  # the default --frames 6 shrinks to the 2 frames there are
+    render_command.check_steps(a, get_task("viapoint"))
+    assert a.frames == 2
+
+
+def test_the_mp4_is_written_whole_through_its_temporary_without_a_fork_warning(tmp_path):
+    """write_outputs makes the mp4 in .<stem>.mp4.tmp<pid> (the name remove_stale_temporaries
+    cleans after a kill) and renames it; that name has no .mp4 ending, so ffmpeg must be told the
+    format (it failed: 'Error opening output files: Invalid argument', status 6). Neither older
+    test wrote through it: test_mp4_holds_the_frames_written gives save_mp4 a name ending in .mp4,
+    test_outputs_are_renamed_into_place_whole replaces save_mp4. And with JAX up (its at-fork hook
+    warns when a fork runs Python in the child, as imageio-ffmpeg's preexec_fn=os.setpgrp did)
+    no RuntimeWarning."""
+    import warnings
+
+    import imageio_ffmpeg
+    import jax
+
+    jax.numpy.zeros(1).block_until_ready()  # JAX's backend up: its at-fork warning installed
+    frames = [np.full((36, 50, 3), c, np.uint8) for c in (0, 120, 240)] * 2
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        render.write_outputs(tmp_path, "a", frames, frames[0], ms=40, mp4_fps=25.0)
+    assert not [w for w in caught if "fork" in str(w.message)], [str(w.message) for w in caught]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif", "a.mp4", "a.png"]  # no temporary left
+    with warnings.catch_warnings():  # imageio-ffmpeg's reader forks with preexec_fn: its warning, not the command's
+        warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
+        reader = imageio_ffmpeg.read_frames(str(tmp_path / "a.mp4"))
+        meta = next(reader)
+        back = [np.frombuffer(f, np.uint8).reshape(36, 50, 3) for f in reader]
+    assert tuple(meta["size"]) == (50, 36) and meta["fps"] == pytest.approx(25.0)
+    assert len(back) == len(frames)
+    for got, want in zip(back, frames):
+        assert abs(got.astype(int).mean() - int(want[0, 0, 0])) < 12  # flat greys survive H.264 closely
+
+
+def test_a_failing_ffmpeg_is_an_oserror_of_one_line(tmp_path):
+    """ffmpeg's own failure (here: a folder that does not exist) comes back as one OSError line,
+    which the command prints with status 6."""
+    frames = [np.zeros((16, 16, 3), np.uint8)]
+    with pytest.raises(OSError) as e:
+        render.save_mp4(frames, tmp_path / "missing" / "clip.mp4", fps=10.0)
+    assert "ffmpeg exit status" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_the_probe_fails_glfw_on_a_display_that_cannot_be_opened(monkeypatch):
+    """With DISPLAY=:77 (no X server) glfw fails with warnings only and mujoco.GLContext 'succeeds'
+    without a context: the probe must see the failure (it renders a frame, GLFW's errors raised)."""
+    from mjx_mips import gl
+
+    monkeypatch.setenv("DISPLAY", ":77")
+    why = gl.probe("glfw")
+    assert why is not None and "\n" not in why
+
+
+def test_a_display_that_cannot_be_opened_falls_back_to_another_backend(tmp_path, monkeypatch):
+    """A child with DISPLAY=:77 and no MUJOCO_GL renders a frame (on EGL where Mesa's is, as on CI;
+    else OSMesa) and prints no GLFW warning; it rendered nothing before (glfw chosen, then a
+    mujoco.FatalError traceback). Skipped only where there is no GL at all."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    env["DISPLAY"] = ":77"
+    out = tmp_path / "frame.npy"
+    r = subprocess.run([sys.executable, str(HERE / "_render_frame.py"), str(out)], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode == 77:
+        assert "glfw: " in r.stderr and "\n" not in r.stderr.strip(), r.stderr  # the display's backend was tried
+        monkeypatch.delenv("DISPLAY", raising=False)  # the child's display was a fake one: only GL libraries count
+        skip_only_without_gl(r.stderr.strip())
+    assert r.returncode == 0, r.stderr
+    assert "GLFW" not in r.stderr, r.stderr
+    frame = np.load(out)
+    assert frame.shape == (192, 256, 3) and frame.std() > 0
+
+
+def test_no_working_backend_with_a_bad_display_is_status_7_and_one_line(tmp_path):
+    """MUJOCO_GL=glfw (only that one is tried) and DISPLAY=:77: exit status 7, one line naming
+    GLFW's failure and what to install; it was status 1, GLFW warnings and a traceback."""
+    import os
+
+    from test_replay import fabricate_run
+
+    run = fabricate_run(tmp_path / "runs", "viapoint")
+    env = dict(os.environ, DISPLAY=":77", MUJOCO_GL="glfw")
+    r = subprocess.run([sys.executable, str(HERE.parent / "sweeps" / "render.py"), str(run), "--out", str(tmp_path / "out")],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 7, r.stderr
+    err = r.stderr.strip()
+    assert "\n" not in err and "install" in err, err
+    assert err.startswith("error: no OpenGL backend opens an offscreen context (glfw: "), err
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())

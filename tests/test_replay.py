@@ -177,3 +177,25 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         assert replay_command.main(argv) == 2, argv
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and err.strip().startswith(message), (argv, err)
+
+
+class _Began(Exception):
+    """Raised by a stand-in for the replay: the command got past its checks."""
+
+
+def test_samples_beyond_the_bound_are_one_line_before_any_work(tmp_path, capsys, monkeypatch):
+    """--samples 1000000000000 aborted the process in XLA (rc 134): above MAX_SAMPLES it is one
+    line, status 2, before anything is simulated."""
+    from mjx_mips.commands.common import MAX_SAMPLES
+
+    def began(*args, **kwargs):
+        raise _Began
+
+    run = str(fabricate_run(tmp_path / "runs", "viapoint"))
+    monkeypatch.setattr(replay_command, "replay", began)
+    for n in (10**12, MAX_SAMPLES + 1):
+        assert replay_command.main([run, "--samples", str(n)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith(f"error: argument --samples: {n} must be <= {MAX_SAMPLES} ("), err
+    with pytest.raises(_Began):  # the bound itself is taken
+        replay_command.main([run, "--samples", str(MAX_SAMPLES)])

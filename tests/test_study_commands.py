@@ -491,8 +491,8 @@ def test_bench_killed_at_its_write_keeps_every_record(tmp_path, name):
 def test_an_out_that_cannot_be_written_is_one_line_and_status_6_before_the_work(tmp_path, capsys):
     """A file where --out's folder goes: one line naming --out, status 6, nothing written; said
     before the work (no simulation, no benchmark is run for it)."""
-    from mjx_mips.commands import (bench, bench_default_run, bench_report, blend_step, choose_knob, compare_k, figure1, mi_answer, mi_estimator,
-                                   relevance_map, switch_timing)
+    from mjx_mips.commands import (bench, bench_default_run, bench_report, blend_step, choose_knob, compare_k, figure1, mi_answer,
+                                   mi_estimator, relevance_map, switch_timing)
 
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder\n")
@@ -553,7 +553,8 @@ def test_an_out_inside_a_run_folder_is_one_line_and_status_2_and_the_run_is_left
         assert module.main([str(x) for x in argv]) == 2, name
         err = stderr_lines(capsys.readouterr().err)
         out = str(argv[-1])
-        assert len(err) == 1 and err[0].startswith(f"error: --out={out}: ") and "is inside a run folder, whose files are the run's" in err[0], (name, err)
+        assert len(err) == 1 and err[0].startswith(f"error: --out={out}: "), (name, err)
+        assert "is inside a run folder, whose files are the run's" in err[0], (name, err)
         assert {p: p.read_bytes() if p.is_file() else None for p in sorted(runs.rglob("*"))} == before, name
     # mi_study's --out is its runs' out=, refused as sweeps/run.py refuses it, --dry-run too
     from mjx_mips.commands import mi_study
@@ -587,9 +588,11 @@ BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out
     ("mi_estimator", ["--reps", "x"], "error: argument --reps: 'x' is not an integer"),
     ("mi_estimator", ["--reps", "1"], "error: --reps=1: need at least 2 to measure a spread"),
     ("figure1", ["--epsilon", "nan"], "error: argument --epsilon: nan must be a finite number > 0"),
-    ("figure1", ["--batch", "16"], "error: argument --batch: 16 must be >= 32 (the third table's n_bins = 16 variant needs 2 samples a bin)"),
+    ("figure1", ["--batch", "16"],
+     "error: argument --batch: 16 must be >= 32 (the third table's n_bins = 16 variant needs 2 samples a bin)"),
     ("figure1", ["--seeds", "0"], "error: argument --seeds: 0 must be >= 1"),
-    ("figure1", ["--data-seed", str(2**32)], "error: argument --data-seed: 4294967296 must be < 2**32 = 4294967296 (PRNGKey keeps 32 bits: it would repeat seed 0)"),
+    ("figure1", ["--data-seed", str(2**32)],
+     "error: argument --data-seed: 4294967296 must be < 2**32 = 4294967296 (PRNGKey keeps 32 bits: it would repeat seed 0)"),
     ("bench", ["--skip", "gpu"], "error: --skip: gpu is not a part; choose from mjx,cpu,iteration,fused,em"),
     ("bench", ["--repeats", "0"], "error: argument --repeats: 0 must be >= 1"),
     ("bench", ["--method", "nope"], "error: --method='nope': choose from mi_em, reward_em, pi2, cmaes, mi_em_tempered, mi_em_blend, "
@@ -673,7 +676,8 @@ def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
         (bench_report, ["--json", str(benchmark_records(tmp_path / "b.json", 1)), "--extra", str(tmp_path / "none.md"), "--out", str(out)],
          f"error: --extra {tmp_path / 'none.md'}: No such file or directory"),
         (bench_report, ["--json", str(numbers), "--out", str(out)],
-         f"error: {numbers}: record 0 is int, not a record (each record is an object with K, T, command, date, device, impl, task, versions)"),
+         f"error: {numbers}: record 0 is int, not a record (each record is an object with K, T, command, date, device, impl, task, "
+         "versions)"),
         (bench_report, ["--json", str(partial), "--out", str(out)],
          f"error: {partial}: record 1 lacks K, T (each record is an object with K, T, command, date, device, impl, task, versions)"),
         (bench_report, ["--json", str(em_like), "--out", str(out)], f"error: {em_like}: a record lacks 'em_ms', which its impl's table shows"),

@@ -42,52 +42,54 @@ between them leaves a new table beside the old JSON, which that digest tells.
 
 A task without physics exports q_sim = q_des, qd_sim = qd_des and ee_sim = its first three
 dimensions, as its rollout defines them. Bad input (a folder that is not a run, a run without a
-checkpoint, a negative --samples, an unknown --format, an --out inside a run folder other than
-its export.<format>) is one line on stderr and exit status 2; a damaged run folder 5; a file that could
-not be written 6; Ctrl-C 130. Every file is renamed into place whole, so a kill leaves the
-previous export or the new one.
+checkpoint, a --samples outside 0 .. 65535, an unknown --format, an --out inside a run folder other
+than its export.<format>) is one line on stderr and exit status 2; a damaged run folder 5; a file
+that could not be written (a device, pipe or socket named by --out among them) 6; Ctrl-C 130. Every
+file is renamed into place whole, so a kill leaves the previous export or the new one.
 """
 from __future__ import annotations
 
+import os
 import pathlib
 import sys
 
-from mjx_mips.commands.common import Parser, Refused, fail, non_negative, open_run, prng_seed, run_name
+from mjx_mips.commands.common import (Parser, Refused, cannot_write, fail, open_run, out_path, prng_seed, refuse_inside_a_run,
+                                      run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.export import FORMATS, export_arrays, write_csv, write_npz
 
 
 def output_path(out: str | None, run_folder: pathlib.Path, stem: str, fmt: str) -> pathlib.Path:
     """Where the export goes: --out (the format's suffix added if missing; an existing folder gets
-    <stem>.<fmt> inside it), by default <run>/export.<fmt>. Raises Refused for a path inside a run
-    folder other than its export.<fmt> (and the csv's export.json): the run's own files (its
-    checkpoint, summary, config, metrics, kept checkpoints) are never replaced, nor anything
-    else written among them."""
+    <stem>.<fmt> inside it), by default <run>/export.<fmt>. Raises Refused for a path in any run
+    folder (or below it) but the exported run's own export.<fmt> (and the csv's export.json): a
+    run's own files (its checkpoint, summary, config, metrics, kept checkpoints) are never
+    replaced, nor anything else written among them."""
     if out is None:
         path = run_folder / f"export.{fmt}"
     elif pathlib.Path(out).is_dir():
         path = pathlib.Path(out) / f"{stem}.{fmt}"
+    elif pathlib.Path(out).exists() and not pathlib.Path(out).is_file():
+        raise cannot_write(out, "it is not a regular file (a device, pipe or socket is never replaced)")
     else:
         path = pathlib.Path(out)
         if path.suffix != f".{fmt}":
             path = path.with_name(path.name + f".{fmt}")
     for target in [path] + ([path.with_suffix(".json")] if fmt == "csv" else []):
-        here = target.resolve().parent
-        in_run = (here / "config.yaml").exists() and not target.name.startswith("export.")
-        kept = here.name == "checkpoints" and (here.parent / "config.yaml").exists()
-        if in_run or kept or here.name.endswith((".partial", ".old")):
-            raise Refused(f"--out={out}: {target} is inside a run folder, whose files are the run's; export writes "
-                          f"beside runs (or <run>/export.{fmt}, the default)")
+        if target.name.startswith("export.") and os.path.realpath(target.parent) == os.path.realpath(run_folder):
+            continue  # the run's own export, the default
+        refuse_inside_a_run(out, target, f"export writes beside runs (or <run>/export.{fmt}, the default)")
     return path
 
 
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
-    p.add_argument("--samples", type=non_negative, default=0, help="weight vectors drawn besides the mean (default 0)")
+    p.add_argument("--samples", type=sample_count, default=0,
+                   help="weight vectors drawn besides the mean (default 0, at most 65535)")
     p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")
     p.add_argument("--format", choices=FORMATS, default="npz", help="npz (named arrays) or csv (a tidy table + .json)")
-    p.add_argument("--out", default=None, help="the file to write (default: <run>/export.<format>)")
+    p.add_argument("--out", type=out_path, default=None, help="the file to write (default: <run>/export.<format>)")
     try:
         a = p.parse(argv)
         run = open_run(a.run)

@@ -12,7 +12,9 @@ as rows of `--frames` stills. Rendering is MuJoCo's offscreen `mujoco.Renderer`,
 backend mjx_mips.gl finds (MUJOCO_GL if set, else a display's, else EGL, then OSMesa; none: exit
 status 7 and one line naming what to install). With --out the files are named
 <task>-<label>-seed<k>.*, so runs rendered into one folder keep theirs; every file is renamed
-into place whole once all are made.
+into place whole once all are made. Bounds the run's task sets (each refused in one line, status
+2, before anything is rendered): --every below its records, --frames at most the frames a row has
+(default 6 or fewer), --samples at most the arms the renderer's scene holds (~1600 on the planar arm).
 
 --mp4 also writes <stem>.mp4 (H.264, yuv420p, at the control rate / --every) through
 imageio-ffmpeg (`pip install -e ".[video]"`), whose wheel carries its own ffmpeg binary, so no
@@ -35,25 +37,56 @@ import pathlib
 import sys
 
 from mjx_mips import gl
-from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, fail, non_negative, open_run, positive, require_physics,
-                                      run_name)
+from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, check_folder_out, fail, open_run, out_path, positive,
+                                      require_physics, run_name, sample_count)
 from mjx_mips.experiment import interrupts
-from mjx_mips.motion.render import MAX_SIZE, checkpoints, filmstrip, render_frames, rerun, trajectories, write_outputs
+from mjx_mips.motion.render import (MAX_GEOM, MAX_SIZE, checkpoints, filmstrip, frames_per_row, render_frames, rerun,
+                                    sample_room, trajectories, write_outputs)
 
 NO_GL = 7  # exit status: no OpenGL backend works here (the line names what to install)
+FRAMES = 6  # stills per filmstrip row unless --frames says (fewer where --every leaves fewer)
+
+
+def check_steps(a, task) -> None:
+    """--every and --frames against the run's task, once the run is known and before anything is
+    rendered: --every below the task's T records (records 0, every, ...: a step of T or more
+    draws record 0 alone; 100000 overflowed the GIF's 16-bit frame time), --frames at most the
+    frames a row has (more would repeat frames, and the filmstrip's width grows with --frames:
+    100000 asked for 48 GiB). Sets a.frames where it was not given. Raises Refused."""
+    T = task.horizon
+    if a.every >= T:
+        raise Refused(f"argument --every: {a.every} must be <= {T - 1} ({task.name} has {T} records, 0 .. {T - 1}: "
+                      "a larger step draws record 0 alone)")
+    have = frames_per_row(T, a.every)
+    if a.frames is None:
+        a.frames = min(FRAMES, have)
+    elif a.frames > have:
+        raise Refused(f"argument --frames: {a.frames} must be <= {have} (the frames a row has: records 0, {a.every}, "
+                      f"{2 * a.every}, ... of {task.name}'s {T})")
+
+
+def check_samples(a, task) -> None:
+    """--samples at most the sampled arms the renderer's scene holds (sample_room: beyond it
+    arms would be dropped). Needs mujoco imported, so after gl.choose(). Raises Refused."""
+    room = sample_room(task)
+    if a.samples > room:
+        raise Refused(f"argument --samples: {a.samples} must be <= {room} (the sampled arms that fit, with the mean, the "
+                      f"targets and the path, in the renderer's scene of {MAX_GEOM} geoms for {task.name})")
 
 
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
-    p.add_argument("--samples", type=non_negative, default=4, help="sampled trajectories drawn besides the mean")
-    p.add_argument("--frames", type=positive, default=6, help="stills per row of the filmstrip")
-    p.add_argument("--every", type=positive, default=2, help="render every n-th record")
+    p.add_argument("--samples", type=sample_count, default=4,
+                   help="sampled trajectories drawn besides the mean (at most what the renderer's scene holds)")
+    p.add_argument("--frames", type=positive, default=None,
+                   help=f"stills per row of the filmstrip (default {FRAMES}; at most the frames a row has)")
+    p.add_argument("--every", type=positive, default=2, help="render every n-th record (below the task's records)")
     p.add_argument("--size", type=int, nargs=2, default=(360, 480), metavar=("H", "W"), help="frame size in pixels")
     p.add_argument("--iterations", type=positive, default=None, metavar="N",
                    help="draw the distribution every N iterations (re-running the search), not only start and end")
     p.add_argument("--mp4", action="store_true", help="also write <stem>.mp4 (needs imageio-ffmpeg: pip install -e '.[video]')")
-    p.add_argument("--out", default=None, help="folder of render.gif / render.png (default: the run folder)")
+    p.add_argument("--out", type=out_path, default=None, help="folder of render.gif / render.png (default: the run folder)")
     try:
         a = p.parse(argv)
         if min(a.size) < 16:
@@ -65,9 +98,13 @@ def main(argv=None) -> int:
                 raise Refused("--mp4 needs imageio-ffmpeg: pip install -e '.[video]' (or pip install imageio-ffmpeg)") from None
         if max(a.size) > MAX_SIZE:
             raise Refused(f"argument --size: need H and W <= {MAX_SIZE} (got {a.size[0]} {a.size[1]})")
+        if a.out:
+            check_folder_out(a.out)  # before the work: a bad --out is said at once
         run = open_run(a.run)  # imports no mujoco: its GL backend is still open
+        check_steps(a, run.task)
         gl.choose()  # before mujoco is imported (MuJoCo reads MUJOCO_GL then)
         require_physics(run, a.run)
+        check_samples(a, run.task)
     except gl.NoGL as e:
         return fail(Refused(str(e), NO_GL))
     except Refused as e:
@@ -82,7 +119,11 @@ def main(argv=None) -> int:
         agree = "bitwise" if diff == 0.0 else f"to max |d mu_w| = {diff:.2g}"
         print(f"re-ran {run.iteration} iterations of {run_name(run)}: the distribution at the checkpoint agrees {agree}; "
               f"mean-trajectory rewards {'equal' if same_rewards else 'differ from'} metrics.jsonl's", file=sys.stderr)
-    rows = [render_frames(task.at_iteration(i), trajectories(task, promps[i], a.samples), a.every, tuple(a.size)) for i in wanted]
+    try:
+        rows = [render_frames(task.at_iteration(i), trajectories(task, promps[i], a.samples), a.every, tuple(a.size))
+                for i in wanted]
+    except gl.NoGL as e:  # the backend chosen opened no context in this process after all
+        return fail(Refused(str(e), NO_GL))
     out = pathlib.Path(a.out) if a.out else folder
     stem = run_name(run).replace("/", "-") if a.out else "render"  # <task>-<label>-seed<k>: one name per run
     frames = [f for row in rows for f in row]

@@ -23,7 +23,8 @@ contacts summed over its physics steps. The table goes to stdout, and with --out
 file headed by the command, the machine and the date.
 
 Bad input (a folder that is not a run, a run without a checkpoint, a task without physics, a
-negative --samples) is one line on stderr and exit status 2; a damaged run folder 5.
+--samples outside 0 .. 65535, an --out inside a run folder) is one line on stderr and exit status
+2; a damaged run folder 5; an --out that cannot be written 6.
 """
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ import sys
 
 import numpy as np
 
-from mjx_mips.commands.common import Parser, Refused, fail, non_negative, open_run, prng_seed, run_name
+from mjx_mips.commands.common import (Parser, Refused, fail, open_run, out_path, prng_seed, refuse_inside_a_run, run_name,
+                                      sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.replay import machine, replay, table
 
@@ -40,11 +42,14 @@ from mjx_mips.motion.replay import machine, replay, table
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="run folders <out>/<task>/<label>/seed<k> with a checkpoint")
-    p.add_argument("--samples", type=non_negative, default=0, help="weight vectors drawn besides the mean (default 0)")
+    p.add_argument("--samples", type=sample_count, default=0,
+                   help="weight vectors drawn besides the mean (default 0, at most 65535)")
     p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")
-    p.add_argument("--out", default=None, help="also write the table to this Markdown file")
+    p.add_argument("--out", type=out_path, default=None, help="also write the table to this Markdown file")
     try:
         a = p.parse(argv)
+        if a.out:
+            refuse_inside_a_run(a.out, a.out)
         runs = [open_run(f, physics=True) for f in a.runs]
     except Refused as e:
         return fail(e)

@@ -400,8 +400,9 @@ def check_finished(folder: pathlib.Path, config: dict, summary: dict, ckpt: Chec
     """A finished run is whole: its summary of this run, its checkpoint at the last iteration and
     exactly one row per iteration, those the summary was written after (summaries with a
     rows_digest), and the summary's final values those of the last row (`check_summary_final`,
-    which the runner's skip of a finished run makes too). ckpt None: a finished run whose checkpoint was removed (most runs committed in
-    results/ keep only their rows), which a reader accepts and the runner does not. Raises Damaged."""
+    which the runner's skip of a finished run makes too). ckpt None: a finished run whose
+    checkpoint was removed (most runs committed in results/ keep only their rows), which a reader
+    accepts and the runner does not. Raises Damaged."""
     n = config.get("iterations")
     if summary.get("run_id") != config.get("run_id"):
         raise _damaged(folder / "summary.json", f"belongs to another run (run_id {summary.get('run_id')!r}, "

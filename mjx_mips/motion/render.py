@@ -13,6 +13,7 @@ import pathlib
 import numpy as np
 
 MAX_SIZE = 4096  # pixels per side: MuJoCo's offscreen buffer is sized to the frame, up to what GL drivers commonly allow
+MAX_GEOM = 10000  # the renderer's scene holds this many geoms (mujoco.Renderer's default): every arm of a frame goes in it
 
 
 def rerun(run, iterations: list[int]):
@@ -48,20 +49,47 @@ def rerun(run, iterations: list[int]):
 
 
 def save_mp4(frames: list[np.ndarray], path: pathlib.Path, fps: float) -> None:
-    """H.264 mp4 (yuv420p, which players expect) of frames [H, W, 3] uint8 through imageio-ffmpeg;
-    odd sizes are padded by one row / column of the edge pixels (yuv420p needs even ones)."""
+    """H.264 mp4 (yuv420p, which players expect; crf 10) of frames [H, W, 3] uint8, piped to the
+    ffmpeg binary imageio-ffmpeg carries; odd sizes are padded by one row / column of the edge
+    pixels (yuv420p needs even ones). Raises OSError (ffmpeg's last line).
+
+    The container is named (-f mp4), not left to ffmpeg's guess from the suffix: write_outputs
+    writes into .<stem>.mp4.tmp<pid> (the name remove_stale_temporaries cleans), whose suffix
+    names no format. ffmpeg is started here, not by imageio_ffmpeg.write_frames: that one puts it
+    in a process group of its own (so that Ctrl-C at the terminal reaches this process, which
+    then stops ffmpeg) with preexec_fn=os.setpgrp, Python code run in the forked child before
+    exec, which is what JAX's fork RuntimeWarning is about (such a child of a multithreaded
+    process can deadlock); process_group=0 does the same setpgid in C between fork and exec,
+    no Python in the child, and so no warning."""
+    import subprocess
+    import tempfile
+
     import imageio_ffmpeg
 
     h, w = frames[0].shape[:2]
     H, W = h + h % 2, w + w % 2
-    writer = imageio_ffmpeg.write_frames(str(path), (W, H), fps=fps, codec="libx264", pix_fmt_in="rgb24",
-                                         pix_fmt_out="yuv420p", macro_block_size=2, quality=8)
-    writer.send(None)
-    try:
-        for f in frames:
-            writer.send(np.ascontiguousarray(np.pad(f, ((0, H - h), (0, W - w), (0, 0)), mode="edge")))
-    finally:
-        writer.close()
+    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-v", "error", "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{W}x{H}",
+           "-pix_fmt", "rgb24", "-r", f"{fps:.6g}", "-i", "-", "-an", "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", "10",
+           "-f", "mp4", str(path)]
+    with tempfile.TemporaryFile() as log:
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log, bufsize=0, process_group=0)
+        try:
+            try:
+                for f in frames:
+                    proc.stdin.write(np.ascontiguousarray(np.pad(f, ((0, H - h), (0, W - w), (0, 0)), mode="edge")).tobytes())
+            except BrokenPipeError:
+                pass  # ffmpeg stopped: its status and last line say why
+            finally:
+                proc.stdin.close()
+            status = proc.wait()
+        finally:
+            if proc.poll() is None:  # interrupted while writing: ffmpeg is not left behind
+                proc.kill()
+                proc.wait()
+        if status != 0:
+            log.seek(0)
+            lines = log.read().decode(errors="replace").strip().splitlines()
+            raise OSError(f"ffmpeg exit status {status}: {lines[-1].strip() if lines else 'no message'}")
 
 
 def trajectories(task, promp, n_samples: int, seed: int = 0) -> np.ndarray:
@@ -91,8 +119,32 @@ def camera_for(task):
     return cam
 
 
+def frames_per_row(records: int, every: int) -> int:
+    """How many frames render_frames makes of `records` records: records 0, every, 2 every, ..."""
+    return len(range(0, records, every))
+
+
+def sample_room(task) -> int:
+    """The most sampled arms render_frames can draw besides the mean in a scene of MAX_GEOM geoms,
+    with the floor, the targets and a path mark per record: counted by building the scene as
+    render_frames does (mjv_updateScene and mjv_addGeoms need no OpenGL context)."""
+    import mujoco
+
+    m = task.load_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    scn, opt, pert, cam = mujoco.MjvScene(m, maxgeom=MAX_GEOM), mujoco.MjvOption(), mujoco.MjvPerturb(), mujoco.MjvCamera()
+    mujoco.mjv_updateScene(m, d, opt, pert, cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+    base = scn.ngeom
+    mujoco.mjv_addGeoms(m, d, opt, pert, mujoco.mjtCatBit.mjCAT_DYNAMIC, scn)
+    arm = max(scn.ngeom - base, 1)
+    return max((MAX_GEOM - base - 1 - len(task.targets) - task.horizon) // arm, 0)
+
+
 def render_frames(task, qs: np.ndarray, every: int = 2, size=(360, 480)) -> list[np.ndarray]:
-    """Frames [H, W, 3] uint8: record 0, every, 2 every, ... of trajectories qs [1 + n, T, nq]."""
+    """Frames [H, W, 3] uint8: record 0, every, 2 every, ... of trajectories qs [1 + n, T, nq]
+    (n <= sample_room(task): every arm is drawn). Raises mjx_mips.gl.NoGL when MuJoCo cannot make
+    its OpenGL context (mujoco.FatalError), as one line."""
     import mujoco
 
     m = task.load_model()
@@ -102,7 +154,12 @@ def render_frames(task, qs: np.ndarray, every: int = 2, size=(360, 480)) -> list
     data = [mujoco.MjData(m) for _ in qs]
     site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, task.ee_site)
     opt, pert, cam = mujoco.MjvOption(), mujoco.MjvPerturb(), camera_for(task)
-    renderer = mujoco.Renderer(m, *size)
+    try:
+        renderer = mujoco.Renderer(m, *size, max_geom=MAX_GEOM)
+    except mujoco.FatalError as e:  # the backend mjx_mips.gl.choose() found opens no context after all
+        from mjx_mips import gl
+
+        raise gl.NoGL(f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}: {str(e).splitlines()[0]}; {gl.INSTALL}") from None
     frames, path = [], []
     try:
         for t in range(0, qs.shape[1], every):
@@ -118,9 +175,10 @@ def render_frames(task, qs: np.ndarray, every: int = 2, size=(360, 480)) -> list
                 for g in range(start, scn.ngeom):
                     scn.geoms[g].rgba[3] = 0.25
             floor = np.array([1.5, 1.5, 0.01])  # a light ground below the arm: MJCFs here have none
-            mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_BOX, floor, np.array([0.3, 0.2, -0.06]),
-                                np.eye(3).ravel(), np.array([0.92, 0.92, 0.9, 1.0], np.float32))
-            scn.ngeom += 1
+            if scn.ngeom < scn.maxgeom:  # sample_room leaves room for it
+                mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_BOX, floor, np.array([0.3, 0.2, -0.06]),
+                                    np.eye(3).ravel(), np.array([0.92, 0.92, 0.9, 1.0], np.float32))
+                scn.ngeom += 1
             marks = [(tg.point, 0.025, (0.9, 0.1, 0.1, 1.0)) for tg in task.targets]
             marks += [(p, 0.006, (0.1, 0.3, 0.9, 0.8)) for p in path]  # the mean's end-effector path
             for pos, radius, rgba in marks:
