@@ -28,7 +28,7 @@ import time
 from mjx_mips import backend
 from mjx_mips.analysis.benchmarks import DEFAULT_TASKS, bench_cpu, bench_em, bench_iteration, bench_mjx, peak_memory_bytes
 from mjx_mips.commands.bench_report import add_records, read_records
-from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, fail, one_line_refusals,
+from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, one_line_refusals,
                                       out_path, positive)
 from mjx_mips.experiment import interrupts
 
@@ -87,17 +87,11 @@ def main(argv=None) -> int:
     if a.method not in method_names():
         raise Refused(f"--method={a.method!r}: choose from {', '.join(method_names())}")
     out = pathlib.Path(a.out)
-    try:
-        Ks = _parse_ints("--K", a.K)
-        read_records(out / "benchmarks.json")  # one that is not a list of records: said before the work
-    except Refused as e:
-        return fail(e)
+    Ks = _parse_ints("--K", a.K)
+    read_records(out / "benchmarks.json")  # one that is not a list of records: said before the work
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     check_folder_out(out)  # before the work: a bad --out is said at once
-    try:
-        return measure(a, argv, names, Ks, skip, out)
-    except Refused as e:  # a file that could not be written
-        return fail(e)
+    return measure(a, argv, names, Ks, skip, out)  # a file that could not be written: Refused, one line
 
 
 def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathlib.Path) -> int:

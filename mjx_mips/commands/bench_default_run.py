@@ -97,10 +97,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     args = a.run
     out = pathlib.Path(a.out)
-    try:
-        read_records(out / "benchmarks.json")  # one that is not a list of records: said before the runs
-    except Refused as e:
-        return fail(e)
+    read_records(out / "benchmarks.json")  # one that is not a list of records: said before the runs
     interrupts.check()  # a signal recorded during a lazy import: stop before starting or writing anything
     check_folder_out(out)  # before the work: a bad --out is said at once
     records = []
@@ -116,8 +113,6 @@ def main(argv=None) -> int:
     interrupts.check()
     try:
         add_records(out / "benchmarks.json", records)
-    except Refused as e:
-        return fail(e)
     except OSError as e:
         return fail(cannot_write(out, e, folder=True))
     return 0

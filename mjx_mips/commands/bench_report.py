@@ -66,11 +66,8 @@ def main(argv=None) -> int:
     if not path.exists():
         print(f"error: --json {path} does not exist", file=sys.stderr)
         return 2
-    try:
-        recs = read_records(path)
-        extra = read_extra(a.extra)
-    except Refused as e:
-        return fail(e)
+    recs = read_records(path)
+    extra = read_extra(a.extra)
     try:
         text = report(recs, extra)
     except KeyError as e:  # a record that has the keys of every record but not those of its impl

@@ -57,10 +57,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=out_path, default="results/blend_step.md")
     p.add_argument("--header", default="", help="text put above the table (command, machine, date)")
     a = p.parse_args(argv)
-    try:
-        check_file_out(a.out)  # said before the re-simulation, not after
-    except Refused as e:
-        return fail(e)
+    check_file_out(a.out)  # said before the re-simulation, not after
     root, ckpts = pathlib.Path(a.root), pathlib.Path(a.checkpoints)
     df = switch_runs(root)
     df = df[df.label == a.label] if not df.empty else df

@@ -19,7 +19,7 @@ import shutil
 import sys
 import tempfile
 
-from mjx_mips.commands.common import (Parser, Refused, cannot_write, check_file_out, fail, one_line_refusals, open_run, out_path,
+from mjx_mips.commands.common import (Parser, cannot_write, check_file_out, fail, one_line_refusals, open_run, out_path,
                                       positive, prng_seed)
 from mjx_mips.experiment import interrupts
 
@@ -39,10 +39,7 @@ def main(argv=None) -> int:
     from mjx_mips.analysis.relevance_map import heat_map, relevance_history
 
     interrupts.check()  # a signal recorded during a lazy import: stop before making or writing anything
-    try:
-        check_file_out(a.out)  # said before the run is made, not after
-    except Refused as e:
-        return fail(e)
+    check_file_out(a.out)  # said before the run is made, not after
     made = None
     try:
         if a.run is None:
@@ -63,8 +60,6 @@ def main(argv=None) -> int:
         try:
             info = open_run(run)  # a folder that is not a run: one line, status 2 (damaged: 5)
             its, e = relevance_history(run)
-        except Refused as err:
-            return fail(err)
         except ValueError as err:
             print(f"error: {str(err).splitlines()[0]}", file=sys.stderr)
             return 2
