@@ -151,7 +151,14 @@ def check_file_out(out) -> None:
     refuse_inside_a_run(out, path)
     if path.is_dir() or not path.parent.is_dir():
         raise cannot_write(out, "it is a folder" if path.is_dir() else f"{path.parent} is not a folder")
-    if path.exists() and not path.is_file():
+    refuse_special_file(out, path)
+
+
+def refuse_special_file(out, path) -> None:
+    """Refuse (cannot_write) an --out that names a device, a pipe or a socket, before the work:
+    store.atomic_write refuses to rename over one, but only when the work is done. Raises Refused."""
+    path = pathlib.Path(path)
+    if path.exists() and not (path.is_file() or path.is_dir()):
         raise cannot_write(out, "it is not a regular file (a device, pipe or socket is never replaced)")
 
 

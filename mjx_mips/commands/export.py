@@ -53,7 +53,7 @@ import os
 import pathlib
 import sys
 
-from mjx_mips.commands.common import (Parser, Refused, cannot_write, fail, open_run, out_path, prng_seed, refuse_inside_a_run,
+from mjx_mips.commands.common import (Parser, Refused, fail, open_run, out_path, prng_seed, refuse_inside_a_run, refuse_special_file,
                                       run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.export import FORMATS, export_arrays, write_csv, write_npz
@@ -69,9 +69,8 @@ def output_path(out: str | None, run_folder: pathlib.Path, stem: str, fmt: str) 
         path = run_folder / f"export.{fmt}"
     elif pathlib.Path(out).is_dir():
         path = pathlib.Path(out) / f"{stem}.{fmt}"
-    elif pathlib.Path(out).exists() and not pathlib.Path(out).is_file():
-        raise cannot_write(out, "it is not a regular file (a device, pipe or socket is never replaced)")
     else:
+        refuse_special_file(out, out)
         path = pathlib.Path(out)
         if path.suffix != f".{fmt}":
             path = path.with_name(path.name + f".{fmt}")

@@ -34,7 +34,7 @@ from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
                                         register_hydra_configs)
 from mjx_mips.experiment.runner import RunError, check_folders, execute
-from mjx_mips.experiment.store import RunFolder, Unwritable, is_run_folder
+from mjx_mips.experiment.store import RunFolder, Unwritable, enclosing_run
 from mjx_mips.validation import ConfigError
 
 # Exit statuses of sweeps/run.py (a multirun exits with the largest of its runs').
@@ -225,11 +225,10 @@ def check_out(out: str) -> None:
     another). Raises ConfigError."""
     path = pathlib.Path(os.path.abspath(out))
     _existing(path, out)
-    real = pathlib.Path(os.path.realpath(path))
-    for folder in (real, *real.parents):
-        if is_run_folder(folder):
-            where = str(folder) if real == path else f"{folder} (where {path} leads)"
-            raise ConfigError("out", out, f"{where} is a run's folder: out= must be a results root, not a run or inside one")
+    folder = enclosing_run(path)
+    if folder is not None:
+        where = str(folder) if pathlib.Path(os.path.realpath(path)) == path else f"{folder} (where {path} leads)"
+        raise ConfigError("out", out, f"{where} is a run's folder: out= must be a results root, not a run or inside one")
 
 
 def _longest_paths(exp: Experiment) -> list[str]:
