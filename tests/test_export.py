@@ -102,6 +102,26 @@ def test_an_export_never_replaces_a_run_file(run_folder, tmp_path, capsys):
     assert [p.name for p in folder.iterdir()] == ["viapoint-mi_em-seed0.npz"]
 
 
+def test_an_out_that_is_a_pipe_or_a_device_is_never_replaced(run_folder, tmp_path, capsys):
+    """--out naming a named pipe (as /dev/full names a device): one line, status 6, before the
+    work, and the pipe is still a pipe; store.atomic_write itself refuses to rename over it (it
+    used to replace the node with a regular file)."""
+    import os
+    import stat
+
+    from mjx_mips.experiment.store import atomic_write
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    for fmt in ("npz", "csv"):
+        assert export_command.main([str(run_folder), "--format", fmt, "--out", str(fifo)]) == 6, fmt
+        err = capsys.readouterr().err.strip()
+        assert err == f"error: cannot write --out={fifo}: it is not a regular file (a device, pipe or socket is never replaced)", err
+    with pytest.raises(OSError, match="is not a regular file"):
+        atomic_write(fifo, b"new")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode) and sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+
+
 def _replay_from_the_file(npz, shift: int = 0) -> np.ndarray:
     """q of the controlled joints [S, T, D], simulated in MuJoCo C from the export alone and the
     MJCF it names, by the hold convention it states (shift = 1: each command one record late)."""

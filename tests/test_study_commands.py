@@ -564,6 +564,23 @@ def test_an_out_inside_a_run_folder_is_one_line_and_status_2_and_the_run_is_left
     assert line.startswith(f"error: --out='{link}': {run} (where {link} leads) is a run's folder"), line
 
 
+def test_an_out_file_that_is_a_pipe_is_one_line_and_status_6_before_the_work(tmp_path, capsys):
+    """check_file_out's commands (choose_knob, compare_k, blend_step, relevance_map): an --out
+    naming a named pipe (or a device, as /dev/full) is refused before the work, and stays a pipe."""
+    import stat
+
+    from mjx_mips.commands import blend_step, choose_knob, compare_k, relevance_map
+
+    runs, fifo = tuning_root(tmp_path / "runs"), tmp_path / "pipe"
+    os.mkfifo(fifo)
+    for module, argv in ((choose_knob, ["--root", runs, "--knobs", "pi2-h=10", "--at", "2"]), (compare_k, ["--roots", runs, "--at", "2"]),
+                         (blend_step, ["--root", runs]), (relevance_map, ["--run", runs])):
+        assert module.main([*map(str, argv), "--out", str(fifo)]) == 6, module.__name__
+        assert stderr_lines(capsys.readouterr().err) == [
+            f"error: cannot write --out={fifo}: it is not a regular file (a device, pipe or socket is never replaced)"], module.__name__
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
 def test_two_processes_adding_benchmark_records_at_once_lose_none(tmp_path):
     """bench.py and bench_default_run.py add their records to one benchmarks.json (read, extend,
     rename): two at once, each adding 30 records one by one from the same instant, keep all 60."""
