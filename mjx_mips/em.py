@@ -41,6 +41,7 @@ from jax import Array
 from jax.scipy.linalg import solve_triangular
 
 from mjx_mips.linalg import make_spd, symmetrize
+from mjx_mips.numerics import at_precision
 from mjx_mips.promp import ProMP, trajectories
 
 ESTEPS = ("trajectory", "weighted")  # the E-step variants; see the module docstring
@@ -148,6 +149,7 @@ def _posterior_factors(promp: ProMP, Y: Array, c: Array | None) -> tuple[Array, 
 
 
 @jax.jit
+@at_precision("em")
 def posterior(promp: ProMP, Y: Array, c: Array | None = None) -> tuple[Array, Array]:
     """E-step: p(w | Y^k) = N(mu_k, Sigma_k) for each trajectory (eqs 2-3, square-root information form).
 
@@ -163,6 +165,7 @@ def posterior(promp: ProMP, Y: Array, c: Array | None = None) -> tuple[Array, Ar
 
 
 @functools.partial(jax.jit, static_argnames="estep")
+@at_precision("em")
 def em_step(
     promp: ProMP,
     Y: Array,
@@ -221,6 +224,7 @@ def em_step(
 
 
 @functools.partial(jax.jit, static_argnames=("n_iter", "estep"))
+@at_precision("em")
 def em_fit(
     promp: ProMP,
     Y: Array,

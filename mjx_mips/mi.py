@@ -29,6 +29,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from mjx_mips.masking import valid_mask
+from mjx_mips.numerics import at_precision
 from mjx_mips.validation import ConfigError, Settings, boolean, integer_or_auto, setting
 
 _REDUCTIONS = ("sum", "mean", "max")
@@ -107,6 +108,7 @@ def mi_from_bins(
 
 
 @functools.partial(jax.jit, static_argnames=("n_bins", "miller_madow"))
+@at_precision("mi")
 def binned_mi(
     x: Array, y: Array, n_bins: int, miller_madow: bool = False, mask: Array | None = None
 ) -> Array:
@@ -116,7 +118,28 @@ def binned_mi(
     return mi_from_bins(bx, by, n_bins, mask, miller_madow)
 
 
+def _reduce_joints(mi: Array, reduce: str) -> Array:
+    """[..., T, D] per-joint MI -> [..., T] by `reduce` (see timestep_mi)."""
+    if reduce == "sum":
+        return jnp.sum(mi, axis=-1)
+    if reduce == "mean":
+        return jnp.mean(mi, axis=-1)
+    return jnp.max(mi, axis=-1)
+
+
+def _column_bins(Y: Array, n_bins: int, mask: Array | None) -> Array:
+    """Equal-frequency bins of every (t, d) column of Y [K, T, D]. -> [T * D, K]."""
+    K, T, D = Y.shape
+    return jax.vmap(lambda x: equal_frequency_bins(x, n_bins, mask), in_axes=1)(Y.reshape(K, T * D))
+
+
+def _check_reduce(reduce: str) -> None:
+    if reduce not in _REDUCTIONS:
+        raise ValueError(f"reduce={reduce!r}: must be one of {_REDUCTIONS}")
+
+
 @functools.partial(jax.jit, static_argnames=("n_bins", "reduce", "miller_madow"))
+@at_precision("mi")
 def timestep_mi(
     Y: Array,
     R: Array,
@@ -136,19 +159,63 @@ def timestep_mi(
       delta; it keeps values comparable across tasks with different D).
     - "max": the single most informative joint at each timestep.
     """
-    if reduce not in _REDUCTIONS:
-        raise ValueError(f"reduce={reduce!r}: must be one of {_REDUCTIONS}")
+    _check_reduce(reduce)
     K, T, D = Y.shape
     by = equal_frequency_bins(R, n_bins, mask)  # the reward is binned once, shared by all (t, d)
-    cols = Y.reshape(K, T * D)
-    bins_x = jax.vmap(lambda x: equal_frequency_bins(x, n_bins, mask), in_axes=1)(cols)  # [T*D, K]
-    mi = jax.vmap(lambda bx: mi_from_bins(bx, by, n_bins, mask, miller_madow))(bins_x)
-    mi = mi.reshape(T, D)
-    if reduce == "sum":
-        return jnp.sum(mi, axis=1)
-    if reduce == "mean":
-        return jnp.mean(mi, axis=1)
-    return jnp.max(mi, axis=1)
+    mi = jax.vmap(lambda bx: mi_from_bins(bx, by, n_bins, mask, miller_madow))(_column_bins(Y, n_bins, mask))
+    return _reduce_joints(mi.reshape(T, D), reduce)
+
+
+NULL_SHIFTS = 8  # pairings of each batch's null profile (`null_profile`)
+
+
+def shifted_partners(mask: Array, shift: Array) -> Array:
+    """The sample each sample is paired with when the valid samples are shifted cyclically by
+    `shift` places (in index order). mask [K] bool, shift int -> [K] int32 indices of valid
+    samples; for an invalid sample, any index (it carries no weight)."""
+    valid = jnp.asarray(mask, bool)
+    n_valid = jnp.maximum(jnp.sum(valid, dtype=jnp.int32), 1)
+    index = jnp.arange(valid.shape[0], dtype=jnp.int32)
+    valid_first = jax.lax.sort((~valid, index), num_keys=1, is_stable=True)[1]  # valid ones first, in index order
+    place = jnp.cumsum(valid, dtype=jnp.int32) - 1  # each valid sample's place among the valid ones
+    return valid_first[(place + shift) % n_valid]
+
+
+@functools.partial(jax.jit, static_argnames=("n_bins", "n_shifts", "reduce", "miller_madow"))
+@at_precision("mi")
+def null_profile(
+    Y: Array,
+    R: Array,
+    n_bins: int,
+    n_shifts: int = NULL_SHIFTS,
+    reduce: str = "sum",
+    miller_madow: bool = False,
+    mask: Array | None = None,
+) -> Array:
+    """What `timestep_mi` reads on this batch when the values and the rewards are independent: the
+    profile with each sample's reward replaced by that of the sample `shift` places further on
+    among the valid ones, for n_shifts shifts spread evenly over the batch (round(j Kv / (P + 1)),
+    j = 1 .. P). Y [K, T, D], R [K] -> [P, T] nats.
+
+    The samples of a batch are independent draws, so pairing y_t of one with the reward of
+    another is a draw from the null (y_t and R independent) with the batch's own K, bins, joints
+    and their correlations, masked samples and ties: a permutation null, deterministic. The binned
+    values are the profile's own (one sort per column, shared); each shift costs only histograms.
+    """
+    _check_reduce(reduce)
+    K, T, D = Y.shape
+    valid = valid_mask(mask, K)
+    n_valid = jnp.maximum(jnp.sum(valid, dtype=jnp.int32), 1)
+    by = equal_frequency_bins(R, n_bins, valid)
+    bins_x = _column_bins(Y, n_bins, valid)
+    shifts = (jnp.arange(1, n_shifts + 1, dtype=jnp.int32) * n_valid) // (n_shifts + 1)
+
+    def one(shift):
+        by_shifted = by[shifted_partners(valid, shift)]
+        mi = jax.vmap(lambda bx: mi_from_bins(bx, by_shifted, n_bins, valid, miller_madow))(bins_x)
+        return _reduce_joints(mi.reshape(T, D), reduce)
+
+    return jax.lax.map(one, shifts)
 
 
 # --------------------------------------------------------------------------- the estimator's settings
@@ -192,6 +259,10 @@ class MISettings(Settings):
     def profile(self, Y: Array, R: Array, mask: Array | None = None) -> Array:
         """MI_t between each timestep's values and the rewards. Y [K, T, D], R [K] -> [T] nats."""
         return timestep_mi(Y, R, self.bins(Y.shape[0]), miller_madow=self.miller_madow, mask=mask)
+
+    def null(self, Y: Array, R: Array, mask: Array | None = None) -> Array:
+        """`null_profile` of Y [K, T, D] and R [K] with this estimator. -> [NULL_SHIFTS, T] nats."""
+        return null_profile(Y, R, self.bins(Y.shape[0]), miller_madow=self.miller_madow, mask=mask)
 
     def independence_level(self, batch: int, n_dims: int) -> float:
         """What `profile` reads, in expectation, where the values carry no information about the

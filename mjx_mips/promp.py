@@ -14,7 +14,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from mjx_mips.linalg import make_spd, symmetrize
+from mjx_mips.linalg import eigen_floor, make_spd, matrix_function, symmetrize
+from mjx_mips.numerics import at_precision
 
 
 class ProMP(NamedTuple):
@@ -279,7 +280,63 @@ def _rotate(S: Array, V: Array, n_dims: int, inverse: bool = False) -> Array:
     return jnp.einsum("fi,dfeg,gj->diej", R, S4, R).reshape(S.shape)
 
 
-def keep_conditional(old: ProMP, new: ProMP, relevant: Array, tol: float = 0.01) -> ProMP:
+class ConditionalInfo(NamedTuple):
+    """How `keep_conditional` formed its update (scalars, for the metrics).
+
+    widened: the share of the relevant directions in which the new fit is wider than the current
+    distribution (whitened by it), where the gain was bounded; correlation: the largest canonical
+    correlation between the relevant and the other directions before it was bounded at 1 (above 1
+    only by rounding); fallback: 1 where the bounded conditional was not finite and the update fell
+    back to the independent one (new's marginal on the relevant directions, the current one's on
+    the rest)."""
+
+    widened: Array
+    correlation: Array
+    fallback: Array
+
+
+def _masked_power(S: Array, mask: Array, power: float, floor: Array) -> Array:
+    """The block S[mask, mask] to the power `power`, eigenvalues floored at `floor`, in a matrix of
+    S's size that is zero outside the block. S [M, M], mask [M] 0/1 -> [M, M]."""
+    inside = mask[:, None] * S * mask[None, :] + jnp.diag(1.0 - mask)  # block-diag(S_block, I)
+    return mask[:, None] * matrix_function(inside, lambda x: jnp.maximum(x, floor) ** power) * mask[None, :]
+
+
+def _bounded_conditional(m_old: Array, m_new: Array, S_old: Array, S_new: Array, k: Array):
+    """Jeffrey's rule in rotated coordinates, whitened and with its gain bounded (see
+    keep_conditional). k [M] 1 on the relevant coordinates (a), 0 on the rest (b).
+    -> (mean [M], cov [M, M], widened share, largest correlation)."""
+    b = 1.0 - k
+    n_a, n_b = jnp.sum(k), jnp.sum(b)
+    S_aa, S_bb = k[:, None] * S_old * k[None, :], b[:, None] * S_old * b[None, :]
+    # A jitter relative to each block's own scale: a converged relevant block (variances 1e-8 of the
+    # rest's) is whitened by its own size, and an eigenvalue below the block's resolution is raised to it.
+    floor_a, floor_b = eigen_floor(S_aa, n=n_a), eigen_floor(S_bb, n=n_b)
+    Wa, Ra = _masked_power(S_aa, k, -0.5, floor_a), _masked_power(S_aa, k, 0.5, floor_a)
+    Wb, Rb = _masked_power(S_bb, b, -0.5, floor_b), _masked_power(S_bb, b, 0.5, floor_b)
+    # Canonical correlations of b with a: at most 1 for any PSD matrix; rounding can push them over,
+    # which would make the conditional covariance below negative.
+    C = Wb @ (b[:, None] * S_old * k[None, :]) @ Wa
+    P, sv, Qt = jnp.linalg.svd(C)
+    C = (P * jnp.minimum(sv, 1.0)) @ Qt
+    # The new fit's relevant block in the current one's whitened coordinates: eigenvalues above 1
+    # are directions the fit widened. The gain is bounded there, so that the rest inherits at most
+    # its current variance through the conditional: no product of rounding errors can grow it.
+    G = Wa @ (k[:, None] * S_new * k[None, :]) @ Wa
+    lam, Q = jnp.linalg.eigh(symmetrize(G))
+    wide = lam > 1.0  # only the a-block's eigenvalues can be: G is zero outside it
+    shrink = (Q * jnp.where(wide, 1.0 / jnp.sqrt(jnp.where(wide, lam, 1.0)), 1.0)) @ Q.T
+    H = Rb @ C @ (k[:, None] * shrink * k[None, :]) @ Wa  # [b rows, a columns]: S_ba S_aa^-1 where nothing binds
+    schur = Rb @ (jnp.diag(b) - C @ C.T) @ Rb  # S_bb - S_ba S_aa^-1 S_ab, PSD as the correlations are <= 1
+    mean = k * m_new + b * m_old + H @ (k * (m_new - m_old))
+    L = jnp.diag(k) + H
+    cov = L @ S_new @ L.T + schur
+    # L's columns vanish outside a, so L S_new L^T sees only S_new's a-block: a ~ new's marginal.
+    return mean, cov, jnp.sum(wide) / jnp.maximum(n_a, 1.0), jnp.max(sv)
+
+
+@at_precision("conditional")
+def keep_conditional(old: ProMP, new: ProMP, relevant: Array, tol: float = 0.01) -> tuple[ProMP, ConditionalInfo]:
     """Jeffrey's rule: new's marginal over the relevant timesteps, old's conditional given them.
 
     relevant [T] bool. In the coordinates u = U^T w, U = I_D kron V (`relevant_directions`), split
@@ -290,33 +347,43 @@ def keep_conditional(old: ProMP, new: ProMP, relevant: Array, tol: float = 0.01)
 
     so the trajectory distribution at the relevant timesteps is new's (up to the directions below
     tol, which move them by less than tol * s_1 each), and whatever does not move them keeps old's
-    distribution given them: its variance where old had no correlation with them, exactly. In
-    matrices, with A = diag(keep), B = I - A:
+    distribution given them: its variance where old had no correlation with them, exactly.
 
-        mu_w    = U (A m_new + B m_old + H (m_new - m_old))
-        Sigma_w = U ((A + H) S_new (A + H)^T + B S_old B - H A S_old B) U^T
-
-    the sum of a PSD matrix and old's conditional covariance (a Schur complement): PSD by
-    construction; rounding is cleared by make_spd. No relevant direction returns old, all return
-    new, bitwise. Sigma_y is new's where any direction is relevant.
+    Formed so that no rounding can blow it up (docs/method.md, "Numerical policy"): each block is
+    whitened by its own eigen-decomposition, eigenvalues floored at its resolution (`eigen_floor`
+    of the block: 1e-6 of its mean variance), H = R_b C W_a with W_a = S_aa^-1/2, R_b = S_bb^1/2
+    and C = W_b S_ba W_a the canonical cross-correlation, its singular values bounded by 1 (which
+    keeps the conditional covariance R_b (I - C C^T) R_b PSD); and where the new fit widens a
+    relevant direction (an eigenvalue above 1 of W_a S_new,aa W_a) the gain is scaled down along
+    it by 1/sqrt(eigenvalue), so that the rest's covariance, S_b|a + H S_new,aa H^T, never exceeds
+    old's S_bb. Where nothing binds (a PSD old, a fit that does not widen the relevant block,
+    eigenvalues above the floors) this is the rule above; the info says how often something bound
+    (`ConditionalInfo`). A result that is not finite falls back to the independent update (H = 0:
+    new's marginal on a, old's on b), and where that is not finite either (the fit itself is not),
+    to old; both are counted. No relevant direction returns old, all
+    return new, bitwise. Sigma_y is new's where any direction is relevant.
     """
     D = old.n_dims
     V, keep_f = relevant_directions(old.phi, relevant, tol)
     k = jnp.tile(keep_f, D).astype(old.mu_w.dtype)  # [M]: 1 on the relevant coordinates (a)
     m_old, m_new = _rotate(old.mu_w, V, D), _rotate(new.mu_w, V, D)
-    S_old, S_new = _rotate(old.Sigma_w, V, D), _rotate(new.Sigma_w, V, D)
-    # S_old,aa^-1 inside an SPD matrix of full size: A S A + B is block-diag(S_aa, I) in (a, b) order.
-    S_ab = k[:, None] * S_old * (1.0 - k)[None, :]  # A S_old B
-    H = (k[:, None] * jnp.linalg.solve(k[:, None] * S_old * k[None, :] + jnp.diag(1.0 - k), S_ab)).T  # B S A S_aa^-1
-    mean = k * m_new + (1.0 - k) * m_old + H @ (m_new - m_old)
-    L = jnp.diag(k) + H
-    cov = L @ S_new @ L.T + (1.0 - k)[:, None] * S_old * (1.0 - k)[None, :] - H @ S_ab
+    S_old, S_new = symmetrize(_rotate(old.Sigma_w, V, D)), symmetrize(_rotate(new.Sigma_w, V, D))
+    mean, cov, widened, correlation = _bounded_conditional(m_old, m_new, S_old, S_new, k)
+    finite = lambda *xs: jnp.all(jnp.array([jnp.all(jnp.isfinite(x)) for x in xs]))  # noqa: E731
+    formed = finite(mean, cov)
+    mean = jnp.where(formed, mean, k * m_new + (1.0 - k) * m_old)  # else the independent update
+    cov = jnp.where(formed, cov, k[:, None] * S_new * k[None, :] + (1.0 - k)[:, None] * S_old * (1.0 - k)[None, :])
     mu_w = _rotate(mean, V, D, inverse=True)
     Sigma_w = make_spd(_rotate(symmetrize(cov), V, D, inverse=True))
     none, every = ~jnp.any(keep_f), jnp.all(keep_f)
     pick = lambda a, b, c: jnp.where(none, a, jnp.where(every, b, c))  # noqa: E731
-    return new._replace(mu_w=pick(old.mu_w, new.mu_w, mu_w), Sigma_w=pick(old.Sigma_w, new.Sigma_w, Sigma_w),
-                        Sigma_y=jnp.where(none, old.Sigma_y, new.Sigma_y))
+    mu_w, Sigma_w = pick(old.mu_w, new.mu_w, mu_w), pick(old.Sigma_w, new.Sigma_w, Sigma_w)
+    kept = ~finite(mu_w, Sigma_w, new.Sigma_y)  # not even the independent update: a non-finite fit
+    promp = new._replace(mu_w=jnp.where(kept, old.mu_w, mu_w), Sigma_w=jnp.where(kept, old.Sigma_w, Sigma_w),
+                         Sigma_y=jnp.where(none | kept, old.Sigma_y, new.Sigma_y))
+    zero = jnp.zeros((), old.mu_w.dtype)
+    fallback = jnp.where(kept, 2.0, pick(zero, zero, (~formed).astype(old.mu_w.dtype)))
+    return promp, ConditionalInfo(pick(zero, zero, widened), pick(zero, zero, correlation), fallback.astype(old.mu_w.dtype))
 
 
 def blend_per_timestep(old: ProMP, new: ProMP, e: Array) -> ProMP:

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from mjx_mips.masking import masked_mean, valid_mask
+from mjx_mips.numerics import at_precision
 
 # Lower end of the bracket, in units of the reward range. At this temperature a sample whose
 # reward is 1e-5 of the range below the best has weight e^-10 relative to it: rewards closer to
@@ -39,6 +40,7 @@ _EPS_FLOOR = 1e-12
 
 
 @jax.jit
+@at_precision("reps")
 def kl_to_uniform(d: Array, mask: Array | None = None) -> Array:
     """KL(d || uniform over the valid samples) in nats. d [K] (sums to 1), mask [K] bool -> scalar.
 
@@ -57,6 +59,7 @@ def _log_mean_exp(s: Array, valid: Array, n_valid: Array) -> Array:
 
 
 @jax.jit
+@at_precision("reps")
 def reps_dual(eta: Array, R: Array, epsilon: float | Array, mask: Array | None = None) -> Array:
     """The REPS dual g(eta) = eta * epsilon + eta * log mean_k exp(R_k / eta). eta > 0, R [K] -> scalar.
 
@@ -94,6 +97,7 @@ def _tilt_stats(a: Array, valid: Array, n_valid: Array, log_eta: Array):
 
 
 @functools.partial(jax.jit, static_argnames=("n_bisect", "n_newton"))
+@at_precision("reps")
 def reps_weights(
     R: Array,
     epsilon: float | Array,

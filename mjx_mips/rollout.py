@@ -46,6 +46,7 @@ import numpy as np
 from jax import Array
 
 from mjx_mips import backend
+from mjx_mips.numerics import at_precision
 from mjx_mips.promp import trajectories
 from mjx_mips.task import TaskSpec
 
@@ -186,7 +187,7 @@ def shared_physics(m, layout: ModelLayout, substeps: int):
     key = (model_fingerprint(m), layout, substeps)
     if key not in _PHYSICS:
         model = backend.mjx().put_model(m)
-        _PHYSICS[key] = backend.jit(lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps))
+        _PHYSICS[key] = backend.jit(at_precision("physics")(lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps)))
     return _PHYSICS[key]
 
 
@@ -300,7 +301,8 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
     # this task's, the simulation (`simulate`, jitted with the model as an argument) is shared by
     # every task, method and search on the same model and shapes. Inside a caller's trace all
     # three are inlined into the caller's program.
-    prepare_c, finish_c, chunked_c = jax.jit(prepare), jax.jit(finish), backend.jit(chunked)
+    prepare_c, finish_c = jax.jit(at_precision("trajectories")(prepare)), jax.jit(at_precision("trajectories")(finish))
+    chunked_c = backend.jit(at_precision("physics")(chunked))
 
     def fn(W: Array) -> Rollout:
         W = jnp.asarray(W)

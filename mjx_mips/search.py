@@ -39,10 +39,11 @@ import numpy as np
 from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from mjx_mips.episodic import make_evaluate
 from mjx_mips.masking import masked_mean
 from mjx_mips.methods import Batch, Method, SearchState
 from mjx_mips.mi import MISettings
-from mjx_mips.episodic import make_evaluate
+from mjx_mips.numerics import at_precision
 from mjx_mips.rollout import Rollout
 from mjx_mips.task import TaskSpec
 
@@ -106,16 +107,18 @@ def sample_metrics(ro: Rollout, valid: Array, mi_t: Array) -> dict:
     }
 
 
-def batch_of(ro: Rollout, W: Array, fit_to: str, mi: MISettings) -> Batch:
+def batch_of(ro: Rollout, W: Array, fit_to: str, mi: MISettings, null: bool = False) -> Batch:
     """What a method sees of K rollouts: the fitted trajectories and rewards with invalid samples
-    zeroed (non-finite entries must not reach any arithmetic: 0 * NaN = NaN), and the MI profile."""
+    zeroed (non-finite entries must not reach any arithmetic: 0 * NaN = NaN), the MI profile, and
+    (null=True) its null profile."""
     valid = ro.finite
     Y = ro.q_des if fit_to == "desired" else ro.q_joints
     Y = jnp.where(valid[:, None, None], Y, 0.0)
     rewards = jnp.where(valid[:, None], ro.rewards, 0.0)
     returns = jnp.where(valid, ro.returns, 0.0)
     floor = mi.independence_level(Y.shape[0], Y.shape[2])
-    return Batch(W, Y, rewards, returns, valid, mi.profile(Y, returns, mask=valid), floor)
+    mi_null = mi.null(Y, returns, mask=valid) if null else None
+    return Batch(W, Y, rewards, returns, valid, mi.profile(Y, returns, mask=valid), floor, mi_null)
 
 
 def batch_sharding(batch: int, devices=None) -> NamedSharding | None:
@@ -180,6 +183,7 @@ def make_search(
     evaluators[task.at_iteration(0)] = make_evaluate(task.at_iteration(0), chunk_size=chunk_size, sharding=sharding)  # checks the MJCF now
 
     @jax.jit
+    @at_precision("update")  # the method's ask: sampling from its distribution
     def sample(state: SearchState, key: Array):
         """-> (W [K, M] or [S, K, M], the rows to simulate [S * K + P, M], state). The rows are the
         samples, then the S means of the sampled distributions (before ask) repeated to P, a
@@ -209,7 +213,7 @@ def make_search(
         return Sampled(W, ro, state, ev)
 
     def update_one(state: SearchState, W: Array, ro: Rollout) -> Updated:
-        batch = batch_of(ro, W, fit_to, mi)
+        batch = batch_of(ro, W, fit_to, mi, method.needs_null)
         state, info = method.tell(state, batch)
         metrics = sample_metrics(ro, batch.valid, batch.mi_t) | distribution_metrics(state) | info
         return Updated(state, metrics)
@@ -233,7 +237,7 @@ def make_search(
         state = state if S == 1 else jax.tree.map(lambda x: jnp.broadcast_to(x, (S,) + jnp.shape(x)), state)
         return place(state)
 
-    update_phase = jax.jit(over_seeds(update_one))
+    update_phase = jax.jit(at_precision("update")(over_seeds(update_one)))
     return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration, place)
 
 

@@ -124,6 +124,14 @@ def fraction(name: str, value: Any) -> float:
     return value
 
 
+def open_fraction(name: str, value: Any) -> float:
+    """A number in (0, 1)."""
+    value = number()(name, value)
+    if not 0.0 < value < 1.0:
+        raise ConfigError(name, value, "must be a number in (0, 1)")
+    return value
+
+
 def choice(allowed: Iterable[str]) -> Callable:
     """One of the allowed strings."""
     allowed = tuple(allowed)

@@ -23,6 +23,7 @@ from jax import Array
 
 from mjx_mips import mi as mi_lib
 from mjx_mips.masking import valid_mask
+from mjx_mips.numerics import at_precision
 
 
 def timestep_trace_cov(Y: Array, mask: Array | None = None) -> Array:
@@ -58,6 +59,7 @@ def reward_weighted_delta(d: Array, n_steps: int) -> Array:
 
 
 @functools.partial(jax.jit, static_argnames=("n_bins", "miller_madow"))
+@at_precision("update")
 def mi_weights(Y: Array, R: Array, d: Array, n_bins: int, miller_madow: bool = False,
                mask: Array | None = None) -> Array:
     """The paper's delta from scratch: MI_t of Y [K, T, D] with R [K] (`mi.timestep_mi`), eq 1's
@@ -93,6 +95,40 @@ def timestep_relevance(mi_t: Array, trace_cov: Array | None, floor: float | Arra
     timestep reads above the floor.
     """
     return normalised(relevance_score(mi_t, trace_cov, floor))
+
+
+def null_threshold(null: Array, alpha: float) -> Array:
+    """The MI a timestep must exceed to count as telling, at family-wise false-positive rate alpha
+    per batch over its T timesteps (Bonferroni: alpha / T each). null [P, T]: the batch's null
+    profiles (`mi.null_profile`) -> scalar nats.
+
+    The null of a plug-in MI is a scaled chi-square: 2 K MI ~ chi2((B - 1)^2) for each joint of
+    K samples in B x B bins, and the profile sums D joints whose correlation widens the sum's
+    spread. So the null values, pooled over the shifts and timesteps, are matched by their first
+    two moments to g chi2(h) (g = var / (2 mean), h = 2 mean^2 / var: Satterthwaite), and the
+    1 - alpha / T quantile is Wilson and Hilferty's, g h (1 - 2 / (9h) + z sqrt(2 / (9h)))^3,
+    z the normal quantile. A null with no spread (every pairing reads the same) gives its mean.
+    """
+    m0 = jnp.mean(null)
+    v0 = jnp.var(null)
+    n_steps = null.shape[-1]
+    z = jax.scipy.special.ndtri(1.0 - alpha / n_steps)
+    spread = v0 > 0
+    h = jnp.where(spread, 2.0 * m0**2 / jnp.where(spread, v0, 1.0), 1.0)
+    c = 2.0 / (9.0 * h)
+    quantile = (v0 / jnp.where(spread, 2.0 * m0, 1.0)) * h * jnp.maximum(1.0 - c + z * jnp.sqrt(c), 0.0) ** 3
+    return jnp.where(spread, quantile, m0)
+
+
+def evidence(mi_t: Array, null: Array, alpha: float) -> Array:
+    """How far each timestep's MI [T] reads above the batch's null [P, T], in units of the test's
+    critical excess: r_t = max(MI_t - mean(null), 0) / (null_threshold - mean(null)). -> [T] >= 0.
+    r_t > 1 is the test's "telling" (false-positive rate alpha per batch over the T timesteps);
+    r_t = 4 an excess four times what the noise can reach at that rate."""
+    m0 = jnp.mean(null)
+    critical = null_threshold(null, alpha) - m0
+    return jnp.where(critical > 0, jnp.maximum(mi_t - m0, 0.0) / jnp.where(critical > 0, critical, 1.0),
+                     jnp.where(mi_t > m0, jnp.inf, 0.0))
 
 
 WEIGHT_RELEVANCES = ("mean", "max")

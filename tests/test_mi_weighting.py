@@ -85,8 +85,15 @@ def test_a_block_with_zero_relevance_keeps_its_marginal_exactly():
 
 
 # --------------------------------------------------------------------------- keep_conditional
-def _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, tol):
-    """Jeffrey's rule in float64, with the relevant directions and the partition written out."""
+def _sqrtm(S, power):
+    w, Q = np.linalg.eigh(S)
+    return (Q * w**power) @ Q.T
+
+
+def _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, tol, bounded=True):
+    """Jeffrey's rule in float64, with the relevant directions and the partition written out.
+    bounded: with the gain bounded where the new fit widens a relevant direction (keep_conditional's
+    docstring): H_w = H S_aa^1/2 P S_aa^-1/2, P = min(1, G^-1/2) for G = S_aa^-1/2 S_new,aa S_aa^-1/2."""
     _, s, Vt = np.linalg.svd(np.where(relevant[:, None], phi, 0.0))
     s = np.concatenate([s, np.zeros(phi.shape[1] - s.size)])
     keep = (s >= tol * s[0]) & (s[0] > 0)
@@ -94,31 +101,52 @@ def _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, tol):
     k = np.tile(keep, D)
     a, b = np.flatnonzero(k), np.flatnonzero(~k)
     mo_r, mn_r, So_r, Sn_r = U.T @ mo, U.T @ mn, U.T @ So @ U, U.T @ Sn @ U
-    H = So_r[np.ix_(b, a)] @ np.linalg.inv(So_r[np.ix_(a, a)])
+    Saa, Sna = So_r[np.ix_(a, a)], Sn_r[np.ix_(a, a)]
+    H = So_r[np.ix_(b, a)] @ np.linalg.inv(Saa)
+    Hw = H
+    if bounded:
+        G = _sqrtm(Saa, -0.5) @ Sna @ _sqrtm(Saa, -0.5)
+        w, Q = np.linalg.eigh(G)
+        P = (Q * np.minimum(1.0, w ** -0.5)) @ Q.T
+        Hw = H @ _sqrtm(Saa, 0.5) @ P @ _sqrtm(Saa, -0.5)
     m = np.empty_like(mo)
     m[a] = mn_r[a]
-    m[b] = mo_r[b] + H @ (mn_r[a] - mo_r[a])
+    m[b] = mo_r[b] + Hw @ (mn_r[a] - mo_r[a])
     C = np.empty_like(So)
-    C[np.ix_(a, a)] = Sn_r[np.ix_(a, a)]
-    C[np.ix_(a, b)] = Sn_r[np.ix_(a, a)] @ H.T
+    C[np.ix_(a, a)] = Sna
+    C[np.ix_(a, b)] = Sna @ Hw.T
     C[np.ix_(b, a)] = C[np.ix_(a, b)].T
-    C[np.ix_(b, b)] = So_r[np.ix_(b, b)] - H @ So_r[np.ix_(a, b)] + H @ Sn_r[np.ix_(a, a)] @ H.T
+    C[np.ix_(b, b)] = So_r[np.ix_(b, b)] - H @ So_r[np.ix_(a, b)] + Hw @ Sna @ Hw.T
     return U @ m, U @ C @ U.T, keep
 
 
 @pytest.mark.parametrize("lo, hi", [(10, 16), (0, 4), (24, 30)])
-def test_keep_conditional_is_jeffreys_rule_of_the_oracle(lo, hi):
+@pytest.mark.parametrize("shrunk", [False, True])
+def test_keep_conditional_is_jeffreys_rule_of_the_oracle(lo, hi, shrunk):
+    """shrunk: new = a shrunk copy of old (0.3 old + a random PSD of norm 0.01: no relevant direction
+    is widened, so the gain bound never binds and the rule is the textbook one); else a random new,
+    which widens some relevant directions, where the oracle bounds the gain as the docstring says."""
     old, new = _pair()
+    if shrunk:
+        rng = np.random.default_rng(2)
+        new = new._replace(Sigma_w=jnp.asarray(0.3 * np.asarray(old.Sigma_w, np.float64) + _random_spd(rng, old.mu_w.size, 0.003),
+                                               jnp.float32))
     T, D = old.n_steps, old.n_dims
     relevant = np.zeros(T, bool)
     relevant[lo:hi] = True
-    got = jax.jit(pm.keep_conditional, static_argnums=3)(old, new, jnp.asarray(relevant), 0.01)
+    got, info = jax.jit(pm.keep_conditional, static_argnums=3)(old, new, jnp.asarray(relevant), 0.01)
     mo, So, mn, Sn, phi = _f64(old.mu_w, old.Sigma_w, new.mu_w, new.Sigma_w, old.phi)
     mu, S, keep = _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, 0.01)
     assert 0 < keep.sum() < keep.size  # a real split
     np.testing.assert_allclose(np.asarray(got.mu_w), mu, rtol=0, atol=2e-4 * np.abs(mu).max())
     np.testing.assert_allclose(np.asarray(got.Sigma_w), S, rtol=0, atol=2e-4 * np.abs(S).max())
     np.testing.assert_array_equal(np.asarray(got.Sigma_y), np.asarray(new.Sigma_y))
+    assert float(info.fallback) == 0 and float(info.correlation) < 1
+    if shrunk:  # nothing bound: the unbounded oracle is the same rule
+        assert float(info.widened) == 0
+        mu0, S0, _ = _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, 0.01, bounded=False)
+        np.testing.assert_allclose(mu, mu0, rtol=0, atol=1e-12 * np.abs(mu).max())
+        np.testing.assert_allclose(S, S0, rtol=0, atol=1e-12 * np.abs(S).max())
     # the oracle's own promise: at the relevant timesteps the trajectory distribution is new's, up to
     # the directions left out (each moves them by < tol * s_1 per unit of its coordinate)
     P = np.kron(np.eye(D), phi[relevant])
@@ -126,12 +154,18 @@ def test_keep_conditional_is_jeffreys_rule_of_the_oracle(lo, hi):
     spread = np.sqrt(np.abs(np.diag(So)).max() + np.abs(np.diag(Sn)).max())
     assert np.abs(P @ mu - P @ mn).max() <= 0.01 * s1 * np.sqrt(mo.size) * (np.abs(mo).max() + np.abs(mn).max())
     assert np.abs(P @ S @ P.T - P @ Sn @ P.T).max() <= 2 * 0.01 * s1 * np.sqrt(mo.size) * spread**2 + 1e-12
+    # and the bound's: the rest's covariance (rotated, b-block) is at most old's
+    _, _, Vt = np.linalg.svd(np.where(relevant[:, None], phi, 0.0))
+    U = np.kron(np.eye(D), Vt.T)
+    b = np.flatnonzero(~np.tile(keep, D))
+    excess = (U.T @ So @ U - U.T @ S @ U)[np.ix_(b, b)]
+    assert np.linalg.eigvalsh(excess).min() >= -1e-10
 
 
 def test_keep_conditional_ends_are_the_two_distributions_bitwise_and_a_self_update_keeps_it():
     old, new = _pair()
     T = old.n_steps
-    cond = jax.jit(pm.keep_conditional, static_argnums=3)
+    cond = lambda *a: jax.jit(pm.keep_conditional, static_argnums=3)(*a)[0]  # noqa: E731
     _same(cond(old, new, jnp.zeros(T, bool), 0.01), old)
     _same(cond(old, new, jnp.ones(T, bool), 1e-9), new)  # every direction relevant
     same = cond(old, old, jnp.asarray(np.arange(T) < 12), 0.01)
@@ -175,6 +209,50 @@ def test_remembered_relevance_is_the_running_maximum_of_the_debiased_score():
     assert float(e[0]) == pytest.approx(0.4 / 0.6, rel=1e-6)
     _, e_now = remembered_relevance(RememberedParams(memory="none"), memory, _batch(profiles[-1]))
     assert float(e_now[0]) == 0.0
+
+
+def test_tested_relevance_rises_at_once_and_halves_every_half_life():
+    """memory=test by hand: r_t = the excess over the null's mean in units of the critical excess;
+    the memory is the running maximum of r_t halving every half_life batches, e_t = min(memory/2, 1)."""
+    from mjx_mips.methods._relevance import RememberedParams, remembered_relevance
+
+    params = RememberedParams(memory="test", alpha=0.05, half_life=2.0)
+    rng = np.random.default_rng(0)
+    null = jnp.asarray(0.1 + 0.01 * rng.normal(size=(8, 4)), jnp.float32)  # a null of mean ~0.1
+    q = float(weighting.null_threshold(null, 0.05))
+    m0 = float(jnp.mean(null))
+    crit = q - m0
+    batch = lambda mi: _batch(mi)._replace(mi_null=null)  # noqa: E731
+    memory = jnp.zeros(4)
+    # timestep 0 tells strongly (4 critical excesses), 1 just passes, 2 and 3 read the null
+    first = [m0 + 4 * crit, m0 + 1.2 * crit, m0, m0 - crit]
+    memory, e = remembered_relevance(params, memory, batch(first))
+    np.testing.assert_allclose(np.asarray(memory), [4, 1.2, 0, 0], rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(e), [1, 0.6, 0, 0], rtol=1e-4, atol=1e-6)
+    quiet = [m0] * 4
+    for n in range(1, 5):  # no more telling: the evidence halves every 2 batches
+        memory, e = remembered_relevance(params, memory, batch(quiet))
+        np.testing.assert_allclose(np.asarray(memory), np.array([4, 1.2, 0, 0]) * 0.5 ** (n / 2), rtol=1e-4, atol=1e-6)
+    # after 4 batches the strong one is still relevant (4 / 4 = 1 -> e = 0.5), the weak one is not
+    assert float(e[0]) == pytest.approx(0.5, rel=1e-4) and float(e[1]) < 0.5
+    # a new target counts in its first batch whatever the others' strength
+    memory, e = remembered_relevance(params, memory, batch([m0, m0, m0 + 1.01 * crit, m0]))
+    assert float(e[2]) >= 0.5
+
+
+def test_mi_em_cond_with_the_tested_relevance_needs_and_gets_the_null():
+    task, state, batch = _synthetic_batch()
+    K, M = batch.W.shape
+    assert not make_method("mi_em_cond", K, M).needs_null
+    method = make_method("mi_em_cond", K, M, memory="test")
+    assert method.needs_null and batch.mi_null is None  # the batch of _synthetic_batch was made for reward_em
+    from mjx_mips.mi import MISettings
+
+    with_null = batch._replace(mi_null=MISettings(n_bins=4).null(batch.Y, batch.returns, batch.valid))
+    new, info = jax.jit(method.tell)(method.init(task.init_promp())._replace(promp=state.promp, floor_var=state.floor_var),
+                                     with_null)
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(new))
+    assert {"cond_widened", "cond_correlation", "cond_fallback", "relevant_share"} <= set(info)
 
 
 # --------------------------------------------------------------------------- the methods
@@ -228,7 +306,13 @@ def test_mixed_with_itself_the_end_point_keeps_its_std(per_weight):
 def test_settings_are_checked():
     with pytest.raises(ConfigError, match=r"e_const=1.5: must be a number in \[0, 1\]"):
         make_method("mi_em_mix", 8, 10, relevance="constant", e_const=1.5)
-    with pytest.raises(ConfigError, match="memory='ema': choose one of max, none"):
+    with pytest.raises(ConfigError, match="memory='ema': choose one of max, test, none"):
         make_method("mi_em_cond", 8, 10, memory="ema")
+    with pytest.raises(ConfigError, match=r"alpha=1.0: must be a number in \(0, 1\)"):
+        make_method("mi_em_cond", 8, 10, memory="test", alpha=1.0)
+    with pytest.raises(ConfigError, match="half_life=0: must be > 0"):
+        make_method("mi_em_mix", 8, 10, memory="test", half_life=0)
+    with pytest.raises(ConfigError, match="relevance='eta': memory=test tests the MI itself: use relevance=mi with it"):
+        make_method("mi_em_cond", 8, 10, memory="test", relevance="eta")
     with pytest.raises(ConfigError, match="tol=0: must be > 0"):
         make_method("mi_em_cond", 8, 10, tol=0)

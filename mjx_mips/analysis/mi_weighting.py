@@ -324,12 +324,13 @@ def self_update_kept(method, state) -> float:
     import jax.numpy as jnp
 
     from mjx_mips import weighting
+    from mjx_mips.methods import relevance_of_memory
     from mjx_mips.promp import keep_conditional, mix_per_weight
 
-    p, memory = state.promp, state.inner
-    e_t = weighting.normalised(memory)
+    p = state.promp
+    e_t = relevance_of_memory(method.params, state.inner)
     if method.name == "mi_em_cond":
-        new = keep_conditional(p, p, e_t >= method.params.threshold, method.params.tol)
+        new, _ = keep_conditional(p, p, e_t >= method.params.threshold, method.params.tol)
     elif method.name == "mi_em_mix":
         if method.params.relevance == "constant":
             e_w = jnp.full(p.mu_w.shape, method.params.e_const, p.mu_w.dtype)

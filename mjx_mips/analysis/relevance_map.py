@@ -1,6 +1,7 @@
 """e_t(t) over the iterations of a run of an MI method that remembers its relevance (mi_em_cond,
 mi_em_mix): read off the run's kept checkpoints (keep_checkpoints=true), whose `state.inner` is
-the running maximum of the debiased MI score; e_t is that over its peak (methods/_relevance.py).
+the method's memory: the running maximum of the debiased MI score (memory=max; e_t is that over
+its peak) or e_t itself (memory=test): `methods.relevance_of_memory` (methods/_relevance.py).
 
     its, e = relevance_history(run_folder)    # its [N] (the iteration each checkpoint follows), e [N, T]
     heat_map(its, e, path, title, switch=S, targets=[t1, ...])    # the PNG renamed into place whole
@@ -18,19 +19,20 @@ from mjx_mips.experiment.store import KEPT_CHECKPOINTS, read_checkpoint
 def relevance_history(run: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
     """-> (iterations [N], e [N, T]) of every kept checkpoint of the run, in order. Raises
     ValueError naming the folder when it kept none or its state has no remembered relevance."""
+    from mjx_mips.methods import relevance_of_memory
+
     paths = sorted((run / KEPT_CHECKPOINTS).glob("it*.npz"), key=lambda p: int(p.stem[2:]))
     if not paths:
         raise ValueError(f"{run}: no kept checkpoints (run it with keep_checkpoints=true)")
+    params = store.experiment_of(store.read_run(run)).params
     its, rows = [], []
     for p in paths:
         ck = read_checkpoint(p)
         memory = ck.arrays.get("state.inner")
         if memory is None or np.ndim(memory) != 1:
             raise ValueError(f"{p}: its state holds no remembered relevance (a method with memory: mi_em_cond, mi_em_mix)")
-        memory = np.asarray(memory, np.float64)
-        top = memory.max()
         its.append(ck.iteration)
-        rows.append(memory / top if top > 0 else np.zeros_like(memory))
+        rows.append(np.asarray(relevance_of_memory(params, np.asarray(memory, np.float32)), np.float64))
     return np.asarray(its), np.stack(rows)
 
 

@@ -13,8 +13,8 @@
 | cmaes | cmaes.py | CMA-ES (evosax) over the weights: evosax_es.py's cma_es strategy under its own name |
 | mi_em_tempered | mi_em_tempered.py | per-timestep tempered REPS weights d_k^(e_t) in the weighted E-step |
 | mi_em_blend | mi_em_blend.py | each timestep's marginal moved towards the reference's fit by e_t |
-| mi_em_cond | mi_em_cond.py | the reference's fit at the relevant timesteps (running max of MI), the current distribution's conditional given them elsewhere (Jeffrey's rule) |
-| mi_em_mix | mi_em_mix.py | each weight moved towards the reference's fit by its basis function's relevance (running max of MI), no projection |
+| mi_em_cond | mi_em_cond.py | the reference's fit at the relevant timesteps (remembered MI: running max, or a test against the null), the current distribution's conditional given them elsewhere (Jeffrey's rule) |
+| mi_em_mix | mi_em_mix.py | each weight moved towards the reference's fit by its basis function's relevance (remembered MI), no projection |
 | evosax | evosax_es.py | an evosax strategy (`strategy`: cma_es, sep_cma_es, open_es, pgpe, snes, xnes, simple_ga; one table row each) over the weights |
 
 Adding a method: a module defining a `Method` subclass (name, Params, tell), and one line below.
@@ -22,7 +22,7 @@ Adding a method: a module defining a `Method` subclass (name, Params, tell), and
 from __future__ import annotations
 
 from mjx_mips.methods._em import EMMethod, EMParams
-from mjx_mips.methods._relevance import RememberingEM, relevance
+from mjx_mips.methods._relevance import RememberingEM, relevance, relevance_of_memory, remembered_relevance
 from mjx_mips.methods.base import Batch, Method, Params, SearchState, apply_floor
 from mjx_mips.methods.cmaes import CMAES
 from mjx_mips.methods.evosax_es import EvosaxES
@@ -39,7 +39,8 @@ from mjx_mips.validation import ConfigError
 # running-maximum relevance the mi_em_cond family keeps; relevance: e_t [T] of a batch under an
 # MI variant's Params (the studies read it as the methods do)
 __all__ = ["Batch", "EMMethod", "EMParams", "Method", "Params", "RememberingEM", "SearchState", "apply_floor", "get_method",
-           "make_method", "method_names", "register", "relevance"]
+           "make_method", "method_names", "register", "relevance", "relevance_of_memory",
+           "remembered_relevance"]
 
 _REGISTRY: dict[str, type[Method]] = {}
 

@@ -41,7 +41,9 @@ class Batch(NamedTuple):
     rewards [K, T]; returns [K] = sum_t rewards; valid [K] bool;
     mi_t [T]: MI between each timestep's values Y[:, t] and the returns (eq 1's MI), measured once
     per batch by the search with the run's `MISettings`; mi_floor: what that estimator reads, in
-    expectation, for values that carry no information (`MISettings.independence_level`).
+    expectation, for values that carry no information (`MISettings.independence_level`); mi_null
+    [P, T]: what it reads on this batch with the rewards paired to other samples (`mi.null_profile`),
+    measured only for a method whose `needs_null` is true (None otherwise).
     """
 
     W: Array
@@ -51,6 +53,7 @@ class Batch(NamedTuple):
     valid: Array
     mi_t: Array
     mi_floor: float = 0.0
+    mi_null: Array | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,6 +89,12 @@ class Method(abc.ABC):
         if not isinstance(self.params, self.Params):
             raise TypeError(f"{self.name} takes {self.Params.__name__}, got {type(self.params).__name__}")
         integer(2)("batch", self.batch)
+
+    @property
+    def needs_null(self) -> bool:
+        """Whether tell reads the batch's null MI profile (`Batch.mi_null`): the search measures it
+        only then."""
+        return bool(getattr(self.params, "needs_null", False))
 
     @property
     def label(self) -> str:

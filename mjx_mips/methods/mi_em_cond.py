@@ -45,7 +45,8 @@ class MIEMCond(RememberingEM):
         fit, _ = super().update(state, batch, d)
         memory, e_t = remembered_relevance(self.params, state.inner, batch)
         relevant = e_t >= self.params.threshold
-        promp = keep_conditional(state.promp, fit.promp, relevant, self.params.tol)
+        promp, formed = keep_conditional(state.promp, fit.promp, relevant, self.params.tol)
         promp = promp._replace(Sigma_w=apply_floor(promp.Sigma_w, state.floor_var))
-        info = relevance_metrics(e_t) | {"relevance_end": e_t[-1], "relevant_share": jnp.mean(relevant.astype(e_t.dtype))}
+        info = (relevance_metrics(e_t) | {"relevance_end": e_t[-1], "relevant_share": jnp.mean(relevant.astype(e_t.dtype))}
+                | {"cond_widened": formed.widened, "cond_correlation": formed.correlation, "cond_fallback": formed.fallback})
         return SearchState(promp, state.floor_var, memory), info
