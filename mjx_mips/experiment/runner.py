@@ -185,34 +185,72 @@ def _check_row(folder: RunFolder, row: dict, promp, i: int) -> None:
 def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, rows: list[list[dict]], progress):
     """Iterations start .. end of the group: compile, then per iteration (`train.steps`) one
     transfer to the host, each seed's row checked and appended, its checkpoint saved.
-    -> (the last state, compile seconds, the loop's start time)."""
+    -> (the last state, compile seconds, the loop's start time, {seed index: RunError} of the
+    seeds that failed).
+
+    A seed whose row or distribution is not fit to keep (`_check_row`) ends alone: its line is
+    printed, nothing more is written to its folder (its last checkpoint stays, to resume from or to
+    read), and the others go on. The seeds of a program are independent (every phase is vmapped
+    over them), so they finish bitwise as they would have without it; the failed seed's slot is
+    reset to its last good state, so that the program goes on computing finite numbers there
+    (which nothing reads) rather than non-finite ones, which can slow a simulation down."""
     S, run = len(folders), folders[0].exp.run
     compile_s = compile_phases(search, state, keys, start)
     sinks = [open_sink(run.log, f.path, r) for f, r in zip(folders, rows)]  # log=: rows besides metrics.jsonl
+    failed: dict[int, RunError] = {}
     run_t0 = time.perf_counter()
     interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was dropped (raised in a gc callback) stops here
-    for step in steps(search, state, keys, start, run.iterations):
-        i, state = step.iteration, step.state
-        timing = {"t_rollout_ms": 1e3 * step.rollout_s, "t_update_ms": 1e3 * step.update_s,
-                  "t_iter_ms": 1e3 * (step.rollout_s + step.update_s)}
-        checkpoint = (i + 1) % run.checkpoint_every == 0 or i + 1 == run.iterations
-        # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
-        # a device slice per seed and leaf costs ~0.2 ms on the CPU, and the GPU sweep spent
-        # ~45 ms an iteration outside the two phases when it sliced that way.
-        host_metrics, host_state = jax.device_get((step.metrics, state if checkpoint else state.promp))
-        host_promp = host_state.promp if checkpoint else host_state
-        for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host_metrics, S))):
-            row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
-            _check_row(f, row, seed_of(host_promp, s, S), i)
-            rows[s].append(f.append(row | timing))
-            if checkpoint:
-                f.checkpoint(seed_of(host_state, s, S), i + 1)
-            sinks[s](rows[s][-1], checkpoint)
-        progress.update(rows[0][-1])
-        interrupts.check()  # ... and here, before the next iteration is computed
+    i = start
+    while i < run.iterations:
+        before = state
+        for step in steps(search, state, keys, i, run.iterations):
+            i, state = step.iteration, step.state
+            timing = {"t_rollout_ms": 1e3 * step.rollout_s, "t_update_ms": 1e3 * step.update_s,
+                      "t_iter_ms": 1e3 * (step.rollout_s + step.update_s)}
+            checkpoint = (i + 1) % run.checkpoint_every == 0 or i + 1 == run.iterations
+            # One transfer of everything the host needs this iteration, sliced per seed in NumPy:
+            # a device slice per seed and leaf costs ~0.2 ms on the CPU, and the GPU sweep spent
+            # ~45 ms an iteration outside the two phases when it sliced that way.
+            host_metrics, host_state = jax.device_get((step.metrics, state if checkpoint else state.promp))
+            host_promp = host_state.promp if checkpoint else host_state
+            newly = []
+            for s, (f, m) in enumerate(zip(folders, _to_python_seeds(host_metrics, S))):
+                if s in failed:
+                    continue
+                row = {"iteration": i, "rollouts": (i + 1) * run.batch} | m
+                try:
+                    _check_row(f, row, seed_of(host_promp, s, S), i)
+                except RunError as e:
+                    if S == 1:
+                        raise
+                    failed[s] = e
+                    newly.append(s)
+                    print(f"error: {e} (this seed stopped; the other seeds go on)", file=sys.stderr)
+                    continue
+                rows[s].append(f.append(row | timing))
+                if checkpoint:
+                    f.checkpoint(seed_of(host_state, s, S), i + 1)
+                sinks[s](rows[s][-1], checkpoint)
+            alive = [s for s in range(S) if s not in failed]
+            if not alive:
+                raise RunError(f"[{folders[0].name} +{S - 1} seeds] every seed failed: "
+                               + "; ".join(str(failed[s]) for s in sorted(failed)))
+            progress.update(rows[alive[0]][-1])
+            interrupts.check()  # ... and here, before the next iteration is computed
+            i += 1
+            if newly:  # the failed seeds back to their last good state: restart the loop from there
+                state = _reset_seeds(state, before, newly)
+                break
+            before = state
     for sink in sinks:
         sink.close()
-    return state, compile_s, run_t0
+    return state, compile_s, run_t0, failed
+
+
+def _reset_seeds(state, good, seeds: list[int]):
+    """state with the slots `seeds` of its leading seed axis taken from `good`."""
+    index = np.asarray(seeds)
+    return jax.tree.map(lambda x, g: x.at[index].set(g[index]), state, good)
 
 
 def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
@@ -224,7 +262,7 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
         state, start, rows = _start(folders, search)
         progress = Progress(folders[0].name + (f" +{S - 1} seeds" if S > 1 else ""), start, run.iterations, run.progress)
         try:
-            state, compile_s, run_t0 = _iterate(folders, search, keys, state, start, rows, progress)
+            state, compile_s, run_t0, failed = _iterate(folders, search, keys, state, start, rows, progress)
         finally:
             progress.close()
     finally:
@@ -235,10 +273,16 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
     final = _to_python_seeds(final_evaluation(search, state, keys, run.iterations), S)
     summaries = []
     for s, (f, r) in enumerate(zip(folders, rows)):
+        if s in failed:
+            continue
         summary = _summary(f, r[-1], compile_s, wall) | {"n_seeds_together": S, "final_distribution": final[s]}
         f.finish(summary)
         summaries.append(summary)
         print(f"[{f.name}] done: {run.iterations} iterations, mean trajectory reward "
               f"{final[s]['mean_traj_reward']:.4g}, success {final[s]['mean_traj_success']:.0f}; results in {f.path}",
               file=sys.stderr)
+    if failed:
+        names = ", ".join(folders[s].name.rsplit("/", 1)[-1] for s in sorted(failed))
+        raise RunError(f"[{folders[0].name.rsplit('/', 1)[0]}] {len(failed)} of {S} seeds failed ({names}; each said why "
+                       f"above, its last checkpoint kept); the other {S - len(failed)} finished")
     return summaries
