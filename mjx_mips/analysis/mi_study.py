@@ -22,6 +22,15 @@ CONFIGS = {
     # the threshold chosen after the study (results/mi_weighting.md, "The confirmation"): run on
     # fresh seeds (--first-seed 100) before it counts
     "confirm": [("mi_em_cond-threshold0.25", ["method=mi_em_cond", "method.threshold=0.25"])],
+    # the relevance tested against the MI's null with a forgetting memory (results/mi_weighting_k.md,
+    # issue 37): alpha = 0.05, half_life = 10, the defaults of memory=test
+    "tested": [("mi_em_cond-test", ["method=mi_em_cond", "method.memory=test"]),
+               ("mi_em_mix-max-test", ["method=mi_em_mix", "method.per_weight=max", "method.memory=test"])],
+    # the reference and the two controls the earlier study compared (one value each)
+    "compared": [("reward_em", ["method=reward_em"]),
+                 ("reward_em-min_std0.03", ["method=reward_em", "method.min_std=0.03"]),
+                 ("mi_em_mix-const0.25", ["method=mi_em_mix", "method.relevance=constant", "method.e_const=0.25"]),
+                 ("pi2", ["method=pi2"])],
 }
 
 
@@ -30,6 +39,8 @@ PARTS = {
     "switch_late": [("viapoint_switch100", 200, 10), ("viapoint_switch200", 300, 10)],
     "switch_early": [("viapoint_switch", 60, 10), ("viapoint_switch50", 80, 10)],
     "fixed": [("viapoint", 40, 5), ("reach7", 40, 5), ("multi_viapoint", 40, 5), ("hole_insert", 40, 5)],
+    # the study at both K (results/mi_weighting_k.md): 10 seeds, hole_insert 20 (5 could not separate the methods there)
+    "fixed10": [("viapoint", 40, 10), ("reach7", 40, 10), ("multi_viapoint", 40, 10), ("hole_insert", 40, 20)],
 }
 
 
