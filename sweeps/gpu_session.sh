@@ -11,6 +11,8 @@
 #   bash sweeps/gpu_session.sh suite               # the GPU-platform test, then the CPU suite (TIER=fast|full) with
 #                                                  # its 15 slowest tests, into $OUT/tests_<tier>.log
 #   bash sweeps/gpu_session.sh install             # the wheels alone (before a mode started in the background)
+#   bash sweeps/gpu_session.sh precision           # sweeps/precision.py (PRECISION_ARGS): each part at TF32 against
+#                                                  # float32, into $OUT/precision.md
 #   bash sweeps/gpu_session.sh study NAME "ARGS" ...   # one `python sweeps/mi_study.py ARGS --out $RUNS/NAME` per
 #                                                  # argument, packed into $OUT/NAME.tgz (resuming .gpu_runs/NAME.tgz)
 # WITH_TESTS=1 also runs the CPU test suite in the background of a sweep (the host's spare cores).
@@ -83,6 +85,10 @@ study() {
   ls -la "$OUT"
 }
 
+precision() {
+  timeout "$((end - SECONDS))" python3 sweeps/precision.py --out "$OUT/precision.md" ${PRECISION_ARGS:-} 2>&1 | tee "$OUT/precision.log"
+}
+
 what=${1:-bench}
 shift || true
 case "$what" in
@@ -94,5 +100,6 @@ case "$what" in
   study) study "$@" ;;
   suite) suite ;;
   install) ;;
-  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | study NAME ARGS..." >&2; exit 2 ;;
+  precision) precision ;;
+  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | precision | study NAME ARGS..." >&2; exit 2 ;;
 esac
