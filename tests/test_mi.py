@@ -170,3 +170,63 @@ def test_the_estimator_studys_separation_is_the_mean_gap_in_spreads_and_na_witho
     first = next(line for line in lines if line.startswith(f"| {KS[0]} |"))
     assert first.split(" | ")[1] == "5.0 \\| n/a"
     assert not any("inf" in line or "nan" in line for line in lines)
+
+
+# --------------------------------------------------------------------------- the null profile
+def test_shifted_partners_pair_each_valid_sample_with_another_valid_one():
+    rng = np.random.default_rng(3)
+    mask = rng.uniform(size=50) > 0.3
+    valid = np.flatnonzero(mask)
+    for shift in (1, 7, len(valid) - 1):
+        partner = np.asarray(mi.shifted_partners(jnp.asarray(mask), shift))[valid]
+        # the valid samples, shifted cyclically in index order: a permutation of them without fixed points
+        np.testing.assert_array_equal(partner, np.roll(valid, -shift))
+        assert np.all(partner != valid)
+
+
+def test_null_profile_is_the_profile_of_each_pairing_by_the_oracle():
+    """Each null profile is timestep_mi's with the rewards of the samples shifted places further on
+    (among the valid ones), by the float64 oracle; the shifts are round(j Kv / (P + 1))."""
+    rng = np.random.default_rng(4)
+    K, T, D, B = 90, 3, 2, 3
+    Y = rng.normal(size=(K, T, D))
+    R = Y[:, 1, 0] + 0.3 * rng.normal(size=K)  # timestep 1 tells
+    mask = rng.uniform(size=K) > 0.1
+    null = np.asarray(mi.null_profile(jnp.asarray(Y, jnp.float32), jnp.asarray(R, jnp.float32), B, n_shifts=4, mask=jnp.asarray(mask)))
+    valid = np.flatnonzero(mask)
+    Yv, Rv = Y[valid].astype(np.float32), R[valid].astype(np.float32)
+    for j in range(4):
+        shift = (j + 1) * len(valid) // 5
+        Rs = np.roll(Rv, -shift)
+        want = [sum(mi_oracle(Yv[:, t, d], Rs, B) for d in range(D)) for t in range(T)]
+        np.testing.assert_allclose(null[j], want, atol=ATOL)
+    profile = np.asarray(mi.timestep_mi(jnp.asarray(Y, jnp.float32), jnp.asarray(R, jnp.float32), B, mask=jnp.asarray(mask)))
+    assert profile[1] > 4 * null[:, 1].max()  # the telling timestep reads far above its null
+
+
+def test_null_threshold_is_the_chi_square_quantile_and_its_test_holds_its_rate():
+    """On independent data, 2 K MI ~ chi2((B - 1)^2) per joint, so the family-wise threshold at
+    alpha over T timesteps of D independent joints is chi2_{1 - alpha/T}(D (B-1)^2) / 2K (to the
+    asymptotics' few percent), and over 60 batches the share with any timestep over it is alpha
+    within the binomial's 3 sigma."""
+    from scipy import stats
+
+    from mjx_mips import weighting
+
+    rng = np.random.default_rng(5)
+    K, T, D, B, alpha, n = 512, 20, 3, 4, 0.05, 60
+    hits, thresholds = 0, []
+    for _ in range(n):
+        Y = jnp.asarray(rng.normal(size=(K, T, D)), jnp.float32)
+        R = jnp.asarray(rng.normal(size=K), jnp.float32)
+        q = float(weighting.null_threshold(mi.null_profile(Y, R, B), alpha))
+        thresholds.append(q)
+        hits += int(np.any(np.asarray(mi.timestep_mi(Y, R, B)) > q))
+    want = stats.chi2.ppf(1 - alpha / T, D * (B - 1) ** 2) / (2 * K)
+    assert np.mean(thresholds) == pytest.approx(want, rel=0.05)
+    assert abs(hits / n - alpha) <= 3 * np.sqrt(alpha * (1 - alpha) / n)
+    # evidence: 0 at the null's mean, 1 at the threshold
+    null = mi.null_profile(Y, R, B)
+    m0, q = float(jnp.mean(null)), float(weighting.null_threshold(null, alpha))
+    r = np.asarray(weighting.evidence(jnp.asarray([m0 - 0.01, m0, q, 2 * q - m0]), null, alpha))
+    np.testing.assert_allclose(r, [0, 0, 1, 2], atol=1e-5)

@@ -25,6 +25,7 @@ from mjx_mips.experiment.store import atomic_savefig
 WITHIN = 15  # iterations after the switch
 SEEDS_NEEDED = 9  # of 10
 SAMPLE_SUCCESS = 0.90
+SLACK = 0.05  # where the reference's samples end below SAMPLE_SUCCESS: no lower than the reference's less this
 COST_RATIO = 1.5
 FIXED_TASKS = ("viapoint", "reach7", "multi_viapoint", "hole_insert")
 CONTROL_FAMILIES = {"reward_em with an exploration floor": "reward_em-min_std", "the mixing without MI": "mi_em_mix-const"}
@@ -46,12 +47,27 @@ class Resuccess(NamedTuple):
 
 class FixedCost(NamedTuple):
     """One label on one fixed task: final sample success per seed, iterations until the mean
-    succeeds per seed (censored), their means ± CI, and the ratio of that mean to the reference's."""
+    succeeds per seed (censored), their means ± CI, the ratio of that mean to the reference's, and
+    the sample success the target needs there (`needed_success`)."""
 
     success: tuple[float, float]
     iterations: tuple[float, float]
     ratio: float
     n: int
+    needed: float = SAMPLE_SUCCESS
+
+    @property
+    def ok(self) -> bool:
+        return self.success[0] >= self.needed and self.ratio <= COST_RATIO
+
+
+def needed_success(reference_success: float | None) -> float:
+    """The samples' final success a method needs on a fixed task: SAMPLE_SUCCESS, or where the
+    reference's own samples end below it, the reference's less SLACK (issue 37's target; the
+    earlier study's reference ended at >= 99% everywhere, where this is SAMPLE_SUCCESS)."""
+    if reference_success is None or math.isnan(reference_success):
+        return SAMPLE_SUCCESS
+    return min(SAMPLE_SUCCESS, reference_success - SLACK)
 
 
 class Verdict(NamedTuple):
@@ -118,7 +134,8 @@ def fixed_cost(df, reference: str = "reward_em") -> dict:
         for task, (succ, its, n) in tasks.items():
             ref = per.get(reference, {}).get(task)
             ratio = its[0] / ref[1][0] if ref is not None and ref[1][0] > 0 else math.nan
-            out.setdefault(label, {})[task] = FixedCost(succ, its, ratio, n)
+            needed = needed_success(None if ref is None else ref[0][0])
+            out.setdefault(label, {})[task] = FixedCost(succ, its, ratio, n, needed)
     return out
 
 
@@ -142,7 +159,7 @@ def verdicts(switch: dict, fixed: dict, switches=(100, 200), tasks=FIXED_TASKS,
         s, f = switch.get(label, {}), fixed.get(label, {})
         switch_ok = _all_known([s[S].within >= SEEDS_NEEDED * s[S].n / 10 for S in switches if S in s],
                                all(S in s for S in switches))
-        fixed_ok = _all_known([f[t].success[0] >= SAMPLE_SUCCESS and f[t].ratio <= COST_RATIO for t in tasks if t in f],
+        fixed_ok = _all_known([f[t].ok for t in tasks if t in f],
                               all(t in f for t in tasks))
         out.append(Verdict(label, switch_ok, fixed_ok, s, f))
     return out
@@ -178,18 +195,19 @@ def _yes(ok: bool | None) -> str:
     return "not run" if ok is None else ("**yes**" if ok else "no")
 
 
-def answer_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=None) -> str:
+def answer_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=None, k: int | None = None,
+                 head_line: bool = True) -> str:
     """The table a reader takes in at a glance: per label, the re-success within WITHIN iterations
     at each late switch, the worst fixed-task sample success and cost ratio, and both verdicts."""
     tasks = sorted({t for r in rows for t in r.fixed}) if tasks is None else list(tasks)
     picked = {label: family for family, (label, _) in chosen.items()}
-    head = (["method"] + [f"S = {S}: seeds within {WITHIN} (iterations)" for S in switches]
+    head = ((["K"] if k is not None else []) + ["method"] + [f"S = {S}: seeds within {WITHIN} (iterations)" for S in switches]
             + ["fixed tasks: lowest final sample success", "highest cost (mean iterations to success / reward_em's)",
                "late switch target", "fixed-task target", "both"])
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] if head_line else []
     for r in rows:
         name = r.label + (f" (the control: {picked[r.label]})" if r.label in picked else "")
-        cells = [name]
+        cells = ([str(k)] if k is not None else []) + [name]
         for S in switches:
             s = r.switch.get(S)
             cells.append("-" if s is None else f"{s.within}/{s.n} ({_ci(s.mean)})")
@@ -207,18 +225,19 @@ def answer_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=N
     return "\n".join(lines)
 
 
-def glance_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=FIXED_TASKS, order=None) -> str:
+def glance_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=FIXED_TASKS, order=None, k: int | None = None,
+                 head_line: bool = True) -> str:
     """results/mi_weighting_answer.md's table: per label, seeds re-succeeding within WITHIN (mean iterations)
     at each switch, then per fixed task the samples' final success / the mean's iterations to
     success (ratio to the reference), a failing number in bold, and the verdict in words.
     order: labels first, in this order (the rest after, sorted)."""
     picked = {label: family for family, (label, _) in chosen.items()}
     ranked = sorted(rows, key=lambda r: (order.index(r.label) if order and r.label in order else len(order or ()), r.label))
-    head = (["method"] + [f"switch at {S}: seeds within {WITHIN} (iterations)" for S in switches]
+    head = ((["K"] if k is not None else []) + ["method"] + [f"switch at {S}: seeds within {WITHIN} (iterations)" for S in switches]
             + [f"{t}: samples' success / mean succeeds after" for t in tasks] + ["target"])
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] if head_line else []
     for r in ranked:
-        cells = [r.label + (f" ({picked[r.label]}: the control compared)" if r.label in picked else "")]
+        cells = ([str(k)] if k is not None else []) + [r.label + (f" ({picked[r.label]}: the control compared)" if r.label in picked else "")]
         for S in switches:
             x = r.switch.get(S)
             cells.append("-" if x is None else (f"{x.within}/{x.n}" if x.within >= SEEDS_NEEDED * x.n / 10 else f"**{x.within}/{x.n}**")
@@ -228,7 +247,7 @@ def glance_table(rows: list[Verdict], chosen: dict, switches=(100, 200), tasks=F
             if c is None:
                 cells.append("-")
                 continue
-            succ = f"{c.success[0]:.0%}" if c.success[0] >= SAMPLE_SUCCESS else f"**{c.success[0]:.0%}**"
+            succ = f"{c.success[0]:.0%}" if c.success[0] >= c.needed else f"**{c.success[0]:.0%}**"
             its = f"{c.iterations[0]:.3g}" + (f" ({c.ratio:.2f}x)" if c.ratio <= COST_RATIO else f" (**{c.ratio:.2f}x**)")
             cells.append(f"{succ} / {its}")
         failed = [w for w, ok in (("the switch", r.switch_ok), ("the fixed tasks", r.fixed_ok)) if ok is False]

@@ -63,13 +63,16 @@ def main(argv=None) -> int:
         frames[flag] = df
     switch_df, fixed_df = frames["--switch-root"], frames["--fixed-root"]
     fixed_df = fixed_df[fixed_df.task.isin(mw.FIXED_TASKS)]  # a root may hold other tasks' runs too
-    if a.reference not in set(fixed_df.label):
-        print(f"error: --reference={a.reference!r}: the fixed runs have {', '.join(sorted(set(fixed_df.label)))}", file=sys.stderr)
-        return 2
-    switch = mw.late_switch(switch_df)
-    fixed = mw.fixed_cost(fixed_df, a.reference)
-    rows = mw.verdicts(switch, fixed)
-    chosen = mw.chosen_controls(rows)
+    ks = sorted({int(k) for k in switch_df.batch.unique()} | {int(k) for k in fixed_df.batch.unique()})
+    per_k = {}  # K -> (rows, chosen): each batch size judged on its own, against the reference at that K
+    for K in ks:
+        fixed_k = fixed_df[fixed_df.batch == K]
+        if a.reference not in set(fixed_k.label):
+            print(f"error: --reference={a.reference!r}: the fixed runs at K = {K} have "
+                  f"{', '.join(sorted(set(fixed_k.label))) or 'none'}", file=sys.stderr)
+            return 2
+        rows = mw.verdicts(mw.late_switch(switch_df[switch_df.batch == K]), mw.fixed_cost(fixed_k, a.reference))
+        per_k[K] = (rows, mw.chosen_controls(rows))
     kept = []  # what a self-update keeps of the end point's spread at the switch (blend_step.py's measurement)
     for root in a.switch_root:
         for task in sorted(switch_df.task.unique()):
@@ -83,20 +86,34 @@ def main(argv=None) -> int:
                "kept (root of the trace of the covariance at the last record; mi_em_blend's projection kept 0.977-0.984, "
                "results/blend_step.md).\n\n| task | method | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|\n"
                + "\n".join(kept) + "\n")
+    many = len(ks) > 1
+    conclusion = "\n\n".join((f"**At K = {K}.** " if many else "") + mw.conclusion(*per_k[K]) for K in ks)
+    answer = "\n".join(mw.answer_table(rows, chosen, k=K if many else None, head_line=i == 0)
+                       for i, (K, (rows, chosen)) in enumerate(per_k.items()))
+    glance = "\n".join(mw.glance_table(rows, chosen, order=GLANCE_ORDER, k=K if many else None, head_line=i == 0)
+                       for i, (K, (rows, chosen)) in enumerate(per_k.items()))
+    fixed_md = ""
+    for K, (rows, _) in per_k.items():
+        seeds = {t: int(fixed_df[(fixed_df.batch == K) & (fixed_df.label == a.reference) & (fixed_df.task == t)].seed.nunique())
+                 for t in mw.FIXED_TASKS}
+        counts = ", ".join(f"{t} {n}" for t, n in seeds.items() if n)
+        fixed_md += (f"## The fixed tasks{f' at K = {K}' if many else ''} ({a.reference}'s seeds: {counts}; mean ± 95% CI; "
+                     f"ratio: to {a.reference}'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n\n")
     text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
             f"The rules (results/mi_weighting.md, written before the runs): the target is the mean re-succeeding within "
             f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at S = 100 and at S = 200, "
-            f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success with the mean succeeding "
-            f"within {mw.COST_RATIO}x {a.reference}'s iterations.\n\n"
-            + mw.conclusion(rows, chosen) + "\n\n" + mw.answer_table(rows, chosen) + "\n\n"
+            f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success (or, where {a.reference}'s "
+            f"end below that, no lower than its less {mw.SLACK * 100:.0f} points) with the mean succeeding "
+            f"within {mw.COST_RATIO}x {a.reference}'s iterations" + (", each K judged against the reference at that K" if many else "")
+            + ".\n\n" + conclusion + "\n\n" + answer + "\n\n"
             "## At a glance (results/mi_weighting_answer.md's table; bold: what fails the target)\n\n"
-            + mw.glance_table(rows, chosen, order=GLANCE_ORDER) + "\n\n"
-            "## The fixed tasks (5 seeds, mean ± 95% CI; ratio: to " + a.reference + "'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n"
+            + glance + "\n\n" + fixed_md.rstrip("\n") + "\n"
             + kept_md)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:
         atomic_write(out.with_suffix(".md"), text.encode())
-        mw.front_plot(rows, out.with_suffix(".png"))
+        mw.front_plot([r._replace(label=f"{r.label} (K={K})" if many else r.label) for K in ks for r in per_k[K][0]],
+                      out.with_suffix(".png"))
     except OSError as e:
         raise cannot_write(a.out, e) from None
     print(text)
