@@ -2,11 +2,13 @@
 
     python sweeps/relevance_map.py --task viapoint --iterations 40 --out results/relevance-viapoint.png
     python sweeps/relevance_map.py --task viapoint_switch100 --iterations 130 --out results/relevance-viapoint_switch100.png
+    python sweeps/relevance_map.py --task multi_viapoint --memory test --out map.png   # the relevance tested against the null
     python sweeps/relevance_map.py --run <run folder> --out map.png     # a run made with keep_checkpoints=true
 
-Without --run it makes the run (python sweeps/run.py task=<task> method=<method> seed=<seed>
-iterations=<n> checkpoint_every=1 keep_checkpoints=true, in --runs, default a temporary folder)
-and draws the checkpoint after every iteration.
+Without --run it makes the run (python sweeps/run.py task=<task> method=<method>
+method.memory=<memory> seed=<seed> iterations=<n> checkpoint_every=1 keep_checkpoints=true, label
+<method> or <method>-<memory>, in --runs, default a temporary folder) and draws the checkpoint
+after every iteration.
 
 The PNG is renamed into place whole. Exit status: 0 written, 2 bad input (an option, a run
 without kept checkpoints or remembered relevance), 6 --out cannot be written, 130 interrupted
@@ -30,6 +32,8 @@ def main(argv=None) -> int:
     p.add_argument("--run", help="an existing run folder (its kept checkpoints)")
     p.add_argument("--task", default="viapoint")
     p.add_argument("--method", default="mi_em_cond")
+    p.add_argument("--memory", choices=("max", "test", "none"), default="max",
+                   help="the method's method.memory (test: the relevance tested against the MI's null)")
     p.add_argument("--iterations", type=positive, default=40)
     p.add_argument("--seed", type=prng_seed, default=0)
     p.add_argument("--batch", type=positive, default=256)
@@ -49,12 +53,14 @@ def main(argv=None) -> int:
             interrupts.check()  # recorded during these imports: run_main's line, not the run's
             root = pathlib.Path(a.runs) if a.runs else pathlib.Path(made := tempfile.mkdtemp(prefix="relevance_map-"))
             backend.enable_compilation_cache()
-            line = [f"task={a.task}", f"method={a.method}", f"seed={a.seed}", f"batch={a.batch}", f"iterations={a.iterations}",
+            label = a.method + ("" if a.memory == "max" else f"-{a.memory}")
+            line = [f"task={a.task}", f"method={a.method}", f"method.memory={a.memory}", f"label={label}", f"seed={a.seed}",
+                    f"batch={a.batch}", f"iterations={a.iterations}",
                     "checkpoint_every=1", "keep_checkpoints=true", "progress=false", f"out={root}"]
             status = cli.main(line)
             if status:
                 return status
-            run = root / a.task / a.method / f"seed{a.seed}"
+            run = root / a.task / label / f"seed{a.seed}"
         else:
             run = pathlib.Path(a.run)
         try:
@@ -67,7 +73,9 @@ def main(argv=None) -> int:
         switch = getattr(task, "switch_iteration", None)
         after = task.at_iteration(switch) if switch is not None else task
         threshold = getattr(info.experiment.params, "threshold", None)
-        title = (f"{info.experiment.run.task}, {info.experiment.method}, seed {info.experiment.run.seed}, K = {info.experiment.run.batch}: "
+        memory = getattr(info.experiment.params, "memory", None)
+        title = (f"{info.experiment.run.task}, {info.experiment.method}" + (f" (memory={memory})" if memory else "")
+                 + f", seed {info.experiment.run.seed}, K = {info.experiment.run.batch}: "
                  "e_t after each update\n" + (f"the goal counts from iteration {switch} (dashed); " if switch is not None else "")
                  + (f"white: e_t = {threshold} (the relevant timesteps' edge)" if threshold is not None else ""))
         interrupts.check()
