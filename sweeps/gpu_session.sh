@@ -13,6 +13,8 @@
 #   bash sweeps/gpu_session.sh install             # the wheels alone (before a mode started in the background)
 #   bash sweeps/gpu_session.sh precision           # sweeps/precision.py (PRECISION_ARGS): each part at TF32 against
 #                                                  # float32, into $OUT/precision.md
+#   bash sweeps/gpu_session.sh maps                # sweeps/relevance_map.py with memory=test at MAP_BATCH (4096) on
+#                                                  # viapoint, multi_viapoint (40) and viapoint_switch100 (130 iterations)
 #   bash sweeps/gpu_session.sh study NAME "ARGS" ...   # one `python sweeps/mi_study.py ARGS --out $RUNS/NAME` per
 #                                                  # argument, packed into $OUT/NAME.tgz (resuming .gpu_runs/NAME.tgz)
 # WITH_TESTS=1 also runs the CPU test suite in the background of a sweep (the host's spare cores).
@@ -89,6 +91,14 @@ precision() {
   timeout "$((end - SECONDS))" python3 sweeps/precision.py --out "$OUT/precision.md" ${PRECISION_ARGS:-} 2>&1 | tee "$OUT/precision.log"
 }
 
+maps() {
+  for spec in viapoint:40 multi_viapoint:40 viapoint_switch100:130; do
+    left=$((end - SECONDS)); [ "$left" -gt 20 ] || break
+    timeout "$left" python3 sweeps/relevance_map.py --task "${spec%%:*}" --iterations "${spec##*:}" --batch "${MAP_BATCH:-4096}" \
+      --memory test --out "$OUT/relevance-${spec%%:*}-k${MAP_BATCH:-4096}.png" 2>&1 | tee -a "$OUT/maps.log"
+  done
+}
+
 what=${1:-bench}
 shift || true
 case "$what" in
@@ -101,5 +111,6 @@ case "$what" in
   suite) suite ;;
   install) ;;
   precision) precision ;;
-  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | precision | study NAME ARGS..." >&2; exit 2 ;;
+  maps) maps ;;
+  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | precision | maps | study NAME ARGS..." >&2; exit 2 ;;
 esac
