@@ -78,7 +78,8 @@ study() {
     echo "== python sweeps/mi_study.py $args --out $RUNS/$name (${left} s left)" | tee -a "$OUT/$name.log"
     timeout "$left" python3 sweeps/mi_study.py $args --out "$RUNS/$name" 2>&1 | tee -a "$OUT/$name.log"
   done
-  python3 -c "import sys, pathlib; from mjx_mips.analysis.mi_study import prune_kept_checkpoints; print('pruned', prune_kept_checkpoints(pathlib.Path(sys.argv[1])))" "$RUNS/$name"
+  # mi_study prunes the kept checkpoints of its own runs after each of its lines (never a run it did
+  # not make); one a timeout stopped between a run's end and that pruning is pruned by the next call
   tar czf "$OUT/$name.tgz" -C "$RUNS" "$name"
   ls -la "$OUT"
 }

@@ -59,19 +59,81 @@ def command_lines(part: str, out: str, batch: int, configs: list[str], only: lis
     return lines
 
 
-def prune_kept_checkpoints(out: pathlib.Path) -> int:
-    """Delete the kept checkpoints of finished switch runs but the one at the switch. -> files deleted."""
-    from mjx_mips.experiment.store import KEPT_CHECKPOINTS, kept_checkpoint_name
+def prune_kept_checkpoints(runs) -> int:
+    """Delete the kept checkpoints of the study's finished switch runs but the one at the switch,
+    and nothing else. runs: the one-seed Experiments of the study's command lines (each
+    `Experiment.seeds()`), so that only the folders <out>/<task>/<label>/seed<k> this study
+    writes are looked at, never a user's runs beside them. A folder is pruned only where it is
+    the study's (`study_checkpoints`: reached from out= without a symbolic link, checked whole,
+    its configuration the run's own) and every file of its checkpoints/ is a kept checkpoint of
+    that run; anything else raises Damaged (one line) before anything is deleted.
+    -> files deleted."""
+    doomed = [f for exp in runs for f in study_checkpoints(exp)]
+    for f in doomed:
+        f.unlink()
+    return len(doomed)
+
+
+def study_checkpoints(exp) -> list[pathlib.Path]:
+    """The kept checkpoints but the one at the switch of exp's run (a one-seed Experiment of the
+    study), if it is a finished switch run with kept checkpoints; [] where there is nothing to
+    prune (not a switch task, no keep_checkpoints, not finished). Deletes nothing. Raises
+    Damaged (one line, nothing deleted) where the folder is not recognised as that run's: a
+    symbolic link on its way from out= (its target is another root's, or the user's), a run
+    folder that does not add up (`store.read_run`) or holds another configuration, a file in
+    its checkpoints/ that is not a checkpoint it<iteration>.npz of this run."""
+    import os
+    import re
+
+    from mjx_mips.experiment.config import identity_of
+    from mjx_mips.experiment.store import KEPT_CHECKPOINTS, Damaged, check_checkpoint, read_checkpoint, read_run
     from mjx_mips.tasks import get_task
 
-    n = 0
-    for kept in out.glob(f"*/*/seed*/{KEPT_CHECKPOINTS}"):
-        run = kept.parent
-        S = getattr(get_task(run.parent.parent.name), "switch_iteration", None)
-        if S is None or not (run / "summary.json").exists():
-            continue
-        for f in kept.iterdir():
-            if f.name != kept_checkpoint_name(S):
-                f.unlink()
-                n += 1
-    return n
+    S = getattr(get_task(exp.run.task), "switch_iteration", None)
+    if S is None or not exp.run.keep_checkpoints:
+        return []
+    folder = unlinked_folder(exp)
+    if not (folder / "summary.json").is_file():
+        return []  # not finished (or never run): its kept checkpoints stay until it is
+    files = read_run(folder)
+    if identity_of(files.config) != exp.identity():
+        raise Damaged(f"{folder} holds a run of another configuration than the study's {exp.name}: not pruned, nothing deleted")
+    kept = folder / KEPT_CHECKPOINTS
+    if not os.path.lexists(kept):
+        return []
+    if kept.is_symlink() or not kept.is_dir():
+        raise Damaged(f"{kept} is not the run's own folder of kept checkpoints (a link or a file): nothing deleted")
+    doomed = []
+    for f in sorted(kept.iterdir()):
+        match = re.fullmatch(r"it(\d+)\.npz", f.name)  # store.kept_checkpoint_name's
+        why = "it<iteration>.npz, a file" if match is None or f.is_symlink() or not f.is_file() else None
+        if why is None:
+            try:
+                ckpt = check_checkpoint(read_checkpoint(f), files.config, f)  # this run's, whole
+                if ckpt.iteration != int(match[1]):
+                    why = f"it holds iteration {ckpt.iteration}"
+            except Damaged as e:
+                why = str(e).splitlines()[0].removeprefix(f"{f} ").removesuffix("; overwrite=true starts this run again")
+        if why is not None:
+            raise Damaged(f"{f} is no kept checkpoint of the study's run {exp.name} ({why}): the study deletes only what "
+                          "it made; nothing deleted")
+        if ckpt.iteration != S:
+            doomed.append(f)
+    return doomed
+
+
+def unlinked_folder(exp) -> pathlib.Path:
+    """exp's run folder <out>/<task>/<label>/seed<k>, checked to be reached from out= without a
+    symbolic link (out= itself may be one: the user named it): a link there leads into another
+    root, whose files are not the study's to delete. Raises Damaged."""
+    import os
+
+    from mjx_mips.experiment.store import Damaged
+
+    path = pathlib.Path(exp.run.out)
+    for part in pathlib.Path(exp.name).parts:
+        path = path / part
+        if path.is_symlink():
+            raise Damaged(f"{path} is a symbolic link (to {os.readlink(path)}): the study prunes only the run folders it "
+                          f"made under out={exp.run.out}, never through a link; nothing deleted")
+    return path

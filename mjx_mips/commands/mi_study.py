@@ -10,22 +10,27 @@ sweeps/run.py, run in this one process (the compiled programs are shared between
 Every part runs every configuration (CONFIGS: the methods, then the two controls' grids) with
 K = --batch (256), the seeds as one program (10 on the switch tasks, 5 on the fixed ones); the
 switch runs keep their checkpoint at the switch (keep_checkpoints=true, the others deleted when
-a run finishes: only it<S>.npz is read later). Rerunning resumes what is unfinished.
+a run finishes: only it<S>.npz is read later; only the study's own run folders are pruned,
+`mjx_mips.analysis.mi_study.prune_kept_checkpoints`). Rerunning resumes what is unfinished.
 The command lines printed (and in the report's header) are the study; `python sweeps/run.py
-<line>` runs any one of them alone.
+<line>` runs any one of them alone. Every line is checked as sweeps/run.py checks it before any
+of them runs (--dry-run too, which prints them shell-quoted).
 
 Exit status: the largest of the runs' (sweeps/run.py's: 0 finished, 2 bad input, ...); 2 a bad
-option of this script; 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line, and the
-run in progress stops as sweeps/run.py stops, resumable).
+option of this script, an --out or a line sweeps/run.py would refuse, or a selection of no run
+(nothing ran); a line's own status where sweeps/run.py would refuse it for its run folders (4
+busy, 5 damaged: nothing ran); 5 a run folder the study would prune that it does not recognise
+as its own (a symbolic link on its way from --out, a file in checkpoints/ that is no kept
+checkpoint of the run): one line, nothing deleted; 130 interrupted (Ctrl-C or SIGTERM, at any
+instant: one line, and the run in progress stops as sweeps/run.py stops, resumable).
 """
 from __future__ import annotations
 
-import pathlib
-import sys
+import shlex
 import time
 
 from mjx_mips.analysis.mi_study import CONFIGS, PARTS, command_lines, prune_kept_checkpoints
-from mjx_mips.commands.common import Parser, Refused, one_line_refusals, out_path, positive, prng_seed
+from mjx_mips.commands.common import DAMAGED, Parser, Refused, one_line_refusals, out_path, positive, prng_seed
 from mjx_mips.experiment import interrupts
 
 INTERRUPTED = "interrupted; rerun the same command to resume"  # as sweeps/run.py says it: the runs resume
@@ -49,45 +54,91 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     groups = [g for g in a.configs.split(",") if g]
     bad = [g for g in groups if g not in CONFIGS]
-    if bad:
-        print(f"error: --configs={a.configs!r}: choose among {', '.join(CONFIGS)}", file=sys.stderr)
-        return 2
+    if bad or not groups:
+        raise Refused(f"--configs={a.configs!r}: name one or more of {', '.join(CONFIGS)}, comma-separated")
     only = [o for o in a.only.split(",") if o]
     labels = [label for g in groups for label, _ in CONFIGS[g]]
     if set(only) - set(labels):
         raise Refused(f"--only: {', '.join(sorted(set(only) - set(labels)))} is not a label of --configs={a.configs}; "
                       f"choose among {', '.join(labels)}")
-    from mjx_mips.experiment.cli import check_out
-    from mjx_mips.validation import ConfigError
-
-    try:
-        check_out(a.out)  # a run folder, or a file, said now: --dry-run's lines would be refused by every run
-    except ConfigError as e:
-        raise Refused("--" + str(e).splitlines()[0]) from None  # "--out='<path>': ... is a run's folder: ..."
     if a.task is not None and a.task not in [t for t, _, _ in PARTS[a.part]]:
-        print(f"error: --task={a.task!r}: the part {a.part} has {', '.join(t for t, _, _ in PARTS[a.part])}", file=sys.stderr)
-        return 2
+        raise Refused(f"--task={a.task!r}: the part {a.part} has {', '.join(t for t, _, _ in PARTS[a.part])}")
     lines = command_lines(a.part, a.out, a.batch, groups, only, a.iterations, a.seeds, a.task, a.seeds_apart, a.first_seed)
+    if not lines:
+        raise Refused(f"--part {a.part} with these options selects no run (--configs={a.configs}, --only={a.only!r})")
+    from mjx_mips import backend
+
+    interrupts.check()  # a signal recorded during a lazy import: stop before any check or run starts
+    runs = checked_runs(a.out, lines)  # every line as sweeps/run.py checks it, before any runs (--dry-run's too)
     if a.dry_run:
         for line in lines:
-            print("python sweeps/run.py " + " ".join(f"'{x}'" if "$" in x else x for x in line))
+            print(shown(line))
         return 0
-    from mjx_mips import backend
     from mjx_mips.experiment import cli
 
-    interrupts.check()  # a signal recorded during a lazy import: stop before any run starts
     backend.enable_compilation_cache()
     status = 0
     # The runs are cli.main calls in this process (Hydra's basic launcher: no child process), so
     # a Ctrl-C or SIGTERM stops the run in progress as it stops sweeps/run.py: cli.main prints
     # its one line and returns 130; one between two runs is run_main's (INTERRUPTED).
-    for line in lines:
+    for line, seeds in zip(lines, runs):
         t0 = time.time()
-        print("== python sweeps/run.py " + " ".join(line), flush=True)
+        print("== " + shown(line), flush=True)
         status = max(status, cli.main(line))
-        prune_kept_checkpoints(pathlib.Path(a.out))
-        print(f"== {time.time() - t0:.1f} s, status {status}", flush=True)
         if status == 130:
             return status
+        prune(seeds)  # this line's runs alone: never a run the study did not make
+        print(f"== {time.time() - t0:.1f} s, status {status}", flush=True)
     return status
 
+
+def shown(line: list[str]) -> str:
+    """A command line as a shell reads it back (each word quoted where it needs to be)."""
+    return "python sweeps/run.py " + " ".join(shlex.quote(x) for x in line)
+
+
+def checked_runs(out: str, lines: list[list[str]]) -> list[list]:
+    """Every line checked as sweeps/run.py checks its command line before it runs anything
+    (`cli.validate_all`: settings, out=, run folders), its runs' folders under out= itself (Hydra
+    reads an out= with spaces at its ends, commas or ${...} as another path, or several), and
+    their kept checkpoints prunable (`study_checkpoints`: no link out of out=, nothing the study
+    did not make). -> per line, its one-seed Experiments. Raises Refused: the line's status
+    (2 bad input, 4 busy, 5 damaged, ...) and its one line."""
+    from mjx_mips.experiment import cli
+    from mjx_mips.experiment.config import RunSettings
+    from mjx_mips.validation import ConfigError
+
+    try:
+        RunSettings(out=out)  # out='  /abs' and control characters, refused as sweeps/run.py refuses them
+        cli.check_out(out)  # a run folder, or a file, said now: every run would be refused
+    except ConfigError as e:
+        raise Refused("--" + str(e).splitlines()[0]) from None  # "--out='<path>': ... is a run's folder: ..."
+    runs = []
+    for line in lines:
+        try:
+            seeds = [one for exp in cli.validate_all(line) for one in exp.seeds()]
+        except Exception as e:  # noqa: BLE001 - what sweeps/run.py would refuse, as it says it
+            status, message = cli.failure(e)
+            raise Refused(f"{shown(line)} would be refused: {message}", status) from None
+        if any(one.run.out != out for one in seeds):
+            raise Refused(f"--out={out!r}: sweeps/run.py reads out={out} as {', '.join(sorted({o.run.out for o in seeds}))}: "
+                          "choose an --out without Hydra's special characters (, $ { } [ ] ' \" = and spaces at its ends)")
+        prune(seeds, dry=True)
+        runs.append(seeds)
+    return runs
+
+
+def prune(seeds: list, dry: bool = False) -> None:
+    """The kept checkpoints of these runs pruned (`prune_kept_checkpoints`), or (dry) only
+    checked to be prunable. Raises Refused (status 5) at a folder the study did not make."""
+    from mjx_mips.analysis.mi_study import study_checkpoints
+    from mjx_mips.experiment.store import Damaged
+
+    try:
+        if dry:
+            for one in seeds:
+                study_checkpoints(one)
+        else:
+            prune_kept_checkpoints(seeds)
+    except Damaged as e:
+        raise Refused(str(e).splitlines()[0], DAMAGED) from None
