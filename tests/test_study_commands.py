@@ -614,6 +614,29 @@ def test_two_processes_adding_benchmark_records_at_once_lose_none(tmp_path):
     assert got == [(w, i) for w in "ab" for i in range(30)]
 
 
+def test_bench_removes_only_its_own_lines_of_the_partial_log(tmp_path, capsys, monkeypatch):
+    """bench.py logs each record to benchmarks.json.partial (which survives a kill) and, once they
+    are in benchmarks.json, takes its own lines out of it: a killed earlier bench's records there
+    (which never reached benchmarks.json), its torn last line too, are kept. It used to delete
+    the whole log."""
+    from mjx_mips.commands import bench
+
+    out = tmp_path / "out"
+    out.mkdir()
+    left = b'{"task": "viapoint", "impl": "mjx", "killed": true}\n{"task": "via'
+    (out / "benchmarks.json.partial").write_bytes(left)
+    monkeypatch.setattr(bench, "bench_em", lambda task, K, repeats: {"jax_ms": {"trajectory": 1.0}, "numpy_ms": 2.0, "mu_rel_err": 0.0})
+    assert bench.main(["--tasks", "viapoint", "--skip", "cpu,mjx,iteration,fused", "--iter-K", "8", "--out", str(out)]) == 0
+    (record,) = json.loads((out / "benchmarks.json").read_text())
+    assert record["impl"] == "em_step" and record["iteration_ms"] == 1.0
+    assert (out / "benchmarks.json.partial").read_bytes() == left + b"\n"  # a line of its own now
+    assert bench.main(["--tasks", "viapoint", "--skip", "cpu,mjx,iteration,fused", "--iter-K", "8", "--out", str(out)]) == 0
+    assert (out / "benchmarks.json.partial").read_bytes() == left + b"\n"
+    (out / "benchmarks.json.partial").unlink()
+    assert bench.main(["--tasks", "viapoint", "--skip", "cpu,mjx,iteration,fused", "--iter-K", "8", "--out", str(out)]) == 0
+    assert not (out / "benchmarks.json.partial").exists() and len(json.loads((out / "benchmarks.json").read_text())) == 3
+
+
 BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out of range, nan, a name not offered
     ("mi_estimator", ["--reps", "x"], "error: argument --reps: 'x' is not an integer"),
     ("mi_estimator", ["--reps", "1"], "error: --reps=1: need at least 2 to measure a spread"),

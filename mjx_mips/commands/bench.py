@@ -6,7 +6,8 @@ and the EM update against the printed equations in float64 NumPy.
 
 The default tasks are the three arms and hole_insert, the redesigned slot task (the other planar
 tasks simulate the same arm as viapoint). Appends one record per measurement to <out>/benchmarks.json (also, as it goes, to
-benchmarks.json.partial, which survives a kill) and prints a table; `python sweeps/bench_report.py`
+benchmarks.json.partial, which survives a kill; at its end a run removes its own lines from it, never those a
+killed run left) and prints a table; `python sweeps/bench_report.py`
 turns the records into results/benchmarks.md and the log-log plot. Every record names the card,
 the date, the command and the jax, jaxlib, mujoco and mujoco-mjx versions. Times are medians over
 --repeats calls after a first call, which compiles and is reported as compile_s.
@@ -43,15 +44,38 @@ def _parse_ints(name: str, text: str) -> list[int]:
     return values
 
 
-def append_line(path: pathlib.Path, rec: dict) -> None:
+def append_line(path: pathlib.Path, rec: dict) -> bytes:
     """One record as a JSON line at the end of the .partial log. A line a kill tore (no newline
-    at the end of the file) is left as it is and this record starts a line of its own."""
+    at the end of the file) is left as it is and this record starts a line of its own. -> the
+    line written (without the newline)."""
+    line = json.dumps(rec).encode()
     with open(path, "a+b") as f:
         torn = False
         if f.seek(0, os.SEEK_END) > 0:
             f.seek(-1, os.SEEK_END)
             torn = f.read(1) != b"\n"
-        f.write((b"\n" if torn else b"") + (json.dumps(rec) + "\n").encode())
+        f.write((b"\n" if torn else b"") + line + b"\n")
+    return line
+
+
+def drop_lines(path: pathlib.Path, mine: list[bytes]) -> None:
+    """The .partial log without this process's lines (mine, each once), removed if nothing else
+    is left: the lines of an earlier bench that was killed (records that never reached
+    benchmarks.json) are not this process's to delete. Raises OSError."""
+    from mjx_mips.experiment.store import atomic_write
+
+    if not path.exists():
+        return
+    rest, left = [], list(mine)
+    for line in path.read_bytes().split(b"\n"):
+        if line in left:
+            left.remove(line)
+        elif line:
+            rest.append(line)
+    if rest:
+        atomic_write(path, b"".join(line + b"\n" for line in rest))
+    else:
+        path.unlink()
 
 
 PARTS = ("mjx", "cpu", "iteration", "fused", "em")  # what --skip can leave out
@@ -103,14 +127,14 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
     versions = backend.versions()
     nthread = os.cpu_count() or 1
     command = ("python sweeps/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
-    records, table = [], []
+    records, table, logged = [], [], []
 
     def emit(rec: dict) -> None:
         rec = {"device": versions["device"], "date": date, "command": command, "versions": versions} | rec
         records.append(rec)
         interrupts.check()  # a signal recorded during a lazy import (mujoco's): stop before writing
         try:
-            append_line(out / "benchmarks.json.partial", rec)  # survives a kill mid-run
+            logged.append(append_line(out / "benchmarks.json.partial", rec))  # survives a kill mid-run
         except OSError as e:
             raise cannot_write(out, e, folder=True) from None
 
@@ -151,7 +175,7 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
     interrupts.check()
     try:
         add_records(out / "benchmarks.json", records)
-        (out / "benchmarks.json.partial").unlink(missing_ok=True)
+        drop_lines(out / "benchmarks.json.partial", logged)  # its own records alone: they are in benchmarks.json now
     except OSError as e:
         raise cannot_write(out, e, folder=True) from None
     print(f"\n{versions['device']}, {date}, {nthread} host threads, jax {versions['jax']}, mujoco-mjx {versions['mujoco_mjx']}")
