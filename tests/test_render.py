@@ -156,6 +156,20 @@ def test_outputs_are_renamed_into_place_whole(tmp_path, monkeypatch):
     assert np.asarray(Image.open(tmp_path / "a.png"))[0, 0, 0] == 240
 
 
+def test_a_pipe_where_an_output_goes_is_never_renamed_over(tmp_path, monkeypatch):
+    """<stem>.mp4 is renamed into place by os.replace, not atomic_write: a named pipe there is
+    refused as atomic_write refuses one (OSError), before any output is written, and stays a pipe."""
+    import os
+    import stat
+
+    frames = [np.full((8, 10, 3), c, np.uint8) for c in (0, 120, 240)]
+    os.mkfifo(tmp_path / "a.mp4")
+    monkeypatch.setattr(render, "save_mp4", lambda frames, path, fps: path.write_bytes(b"an mp4"))
+    with pytest.raises(OSError, match="is not a regular file"):
+        render.write_outputs(tmp_path, "a", frames, frames[0], ms=40, mp4_fps=25.0)
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "a.mp4").st_mode) and sorted(p.name for p in tmp_path.iterdir()) == ["a.mp4"]
+
+
 def test_a_size_beyond_the_limit_is_one_line(tmp_path, capsys):
     assert render_command.main([str(tmp_path), "--size", "5000", "100"]) == 2
     assert capsys.readouterr().err.strip() == f"error: argument --size: need H and W <= {render.MAX_SIZE} (got 5000 100)"

@@ -132,17 +132,23 @@ def remove_stale_temporaries(path: pathlib.Path) -> None:
             old.unlink(missing_ok=True)
 
 
+def check_replaceable(path: pathlib.Path) -> None:
+    """Raise OSError where path names a device, a pipe or a socket, which a rename into place
+    would replace (a folder is left to rename's own error)."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode) or stat.S_ISDIR(mode)):
+        raise OSError(errno.EEXIST, f"{path} is not a regular file (a device, pipe or socket is never replaced)")
+
+
 def atomic_write(path: pathlib.Path, data: bytes) -> None:
     """Write data to path so that readers see the old or the new file, never a partial one (a
     temporary file in the same folder, fsync, rename); what a killed earlier write left is removed.
     A path that is a device, a pipe or a socket is refused (OSError), not renamed over: `--out
     /dev/full` must not replace the device node."""
-    try:
-        mode = os.lstat(path).st_mode
-    except FileNotFoundError:
-        mode = None
-    if mode is not None and not (stat.S_ISREG(mode) or stat.S_ISLNK(mode) or stat.S_ISDIR(mode)):  # a folder: rename's own error
-        raise OSError(errno.EEXIST, f"{path} is not a regular file (a device, pipe or socket is never replaced)")
+    check_replaceable(path)
     if path.parent.is_dir():
         remove_stale_temporaries(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")

@@ -221,9 +221,10 @@ def write_outputs(out: pathlib.Path, stem: str, frames, strip: np.ndarray, ms: i
     """<stem>.gif, <stem>.png and (mp4_fps given) <stem>.mp4 in out, each renamed into place whole
     once all are made: a failure or a kill leaves the previous outputs, never a partial one, and
     the temporary files of a killed earlier call are removed first. Raises OSError."""
-    from mjx_mips.experiment.store import atomic_write, remove_stale_temporaries
+    from mjx_mips.experiment.store import atomic_write, check_replaceable, remove_stale_temporaries
 
     for kind in ("gif", "png", "mp4"):  # first, so that a failure below still leaves none behind
+        check_replaceable(out / f"{stem}.{kind}")  # a pipe or device there is never renamed over (the mp4 by os.replace)
         remove_stale_temporaries(out / f"{stem}.{kind}")  # the mp4's temporary is named as atomic_write's
     gif, png = gif_bytes(frames, ms), png_bytes(strip)
     video = out / f".{stem}.mp4.tmp{os.getpid()}"
