@@ -188,3 +188,44 @@ def test_a_row_past_the_configured_iterations_is_damaged(tiny_run, tmp_path):
     # a duplicate or out-of-order iteration: parse_metrics' check, one line too
     (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in [rows[0], rows[0], rows[2]]))
     assert "line 2 is not the row of iteration 1" in _skipped(tmp_path, folder)
+
+
+@pytest.mark.parametrize("name", ["metrics.jsonl", "summary.json", "checkpoint.npz"])
+@pytest.mark.parametrize("kind", ["pipe", "device"])
+def test_a_run_file_that_is_not_a_regular_file_is_damaged_at_once(tiny_run, tmp_path, name, kind):
+    """A run's file replaced by a named pipe (its read blocked until some process wrote to it) or
+    a link to a device (/dev/null read as empty; /dev/zero until memory ran out): one line, read
+    never begun, load_run and load_runs alike (store.read_regular). A thread writes into the pipe
+    after 5 s, so that a reader that blocked on it fails this test instead of hanging it."""
+    import os
+    import threading
+    import time
+
+    folder = _copy(tiny_run, tmp_path)
+    (folder / name).unlink()
+    if kind == "pipe":
+        os.mkfifo(folder / name)
+
+        def unblock():
+            time.sleep(5)
+            with open(folder / name, "wb") as f:  # blocks until a reader opens it: only one that blocked
+                f.write(b"late bytes")
+
+        threading.Thread(target=unblock, daemon=True).start()
+    else:
+        (folder / name).symlink_to("/dev/null")
+    t0 = time.monotonic()
+    _damaged(folder, f"{name} is damaged \\(OSError: not a regular file \\(a pipe, device or socket is never read\\)\\)")
+    assert "not a regular file" in _skipped(tmp_path, folder)
+    assert time.monotonic() - t0 < 5
+
+
+def test_a_run_file_larger_than_any_run_writes_is_damaged_unread(tiny_run, tmp_path):
+    """A metrics.jsonl of more than store.MAX_FILE_BYTES (a sparse file: nothing on disk) is refused
+    from its size, before a byte of it is read into memory."""
+    from mjx_mips.experiment.store import MAX_FILE_BYTES
+
+    folder = _copy(tiny_run, tmp_path)
+    with open(folder / "metrics.jsonl", "r+b") as f:
+        f.truncate(MAX_FILE_BYTES + 1)
+    _damaged(folder, f"metrics.jsonl is damaged \\(OSError: larger than {MAX_FILE_BYTES} bytes")

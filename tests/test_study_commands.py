@@ -163,18 +163,6 @@ def test_an_interrupt_during_the_imports_is_one_line_and_status_130(tmp_path, st
     assert _entries(out) == []
 
 
-@pytest.mark.slow
-def test_bench_report_interrupted_while_it_waits_for_its_input_is_one_line_and_status_130(tmp_path, startup):
-    """bench_report imports little before main; here it blocks opening --json (a named pipe
-    nobody writes), and a SIGTERM there is one line, status 130, nothing written.
-    Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
-    fifo, out = tmp_path / "benchmarks.json", tmp_path / "out"
-    os.mkfifo(fifo)
-    status, lines = interrupt(tmp_path, startup, 0.5, "bench_report", "--json", fifo, "--out", out)
-    assert (status, lines) == (130, ["interrupted"])
-    assert _entries(out) == []
-
-
 def _children(pid: int) -> list[int]:
     """The processes whose parent is pid (/proc/<p>/stat's fourth field)."""
     kids = []
@@ -693,6 +681,40 @@ def test_a_metric_that_is_not_a_number_is_one_line_and_status_2(tmp_path, capsys
             err = stderr_lines(capsys.readouterr().err)
             assert len(err) == 1 and err[0].startswith(f"error: --metric={metric!r}: the runs have ") and "mean_traj_reward" in err[0], err
     assert not (tmp_path / "t").exists()
+
+
+def test_an_input_file_that_is_not_a_regular_one_is_one_line_and_status_2(tmp_path, capsys):
+    """The files the benchmark commands read (bench_report's --json and --extra, the benchmarks.json
+    in bench's and bench_default_run's --out) are refused in one line, status 2, before any work,
+    where they are not regular files or are larger than such a file is (common.read_input): a
+    named pipe blocked bench_report forever, /dev/zero was read until memory ran out."""
+    from mjx_mips.commands import bench, bench_default_run, bench_report
+    from mjx_mips.commands.common import MAX_INPUT_BYTES
+
+    fifo, big, out = tmp_path / "pipe.json", tmp_path / "big.json", tmp_path / "out"
+    os.mkfifo(fifo)
+    with open(big, "wb") as f:
+        f.truncate(MAX_INPUT_BYTES + 1)  # sparse: nothing on disk, refused from its size
+    records = benchmark_records(tmp_path / "one.json", 1)
+    not_regular = "not a regular file (a pipe, device or socket is never read)"
+    cases = [
+        (bench_report, ["--json", str(fifo), "--out", str(out)], f"error: {fifo}: {not_regular}"),
+        (bench_report, ["--json", "/dev/zero", "--out", str(out)], f"error: /dev/zero: {not_regular}"),
+        (bench_report, ["--json", str(big), "--out", str(out)],
+         f"error: {big}: larger than {MAX_INPUT_BYTES} bytes, more than a file of its kind holds"),
+        (bench_report, ["--json", str(records), "--extra", str(fifo), "--out", str(out)], f"error: --extra {fifo}: {not_regular}"),
+        (bench_report, ["--json", str(records), "--extra", "/dev/zero", "--out", str(out)], f"error: --extra /dev/zero: {not_regular}"),
+    ]
+    for module, argv, line in cases:
+        assert module.main(argv) == 2, argv
+        assert stderr_lines(capsys.readouterr().err) == [line], argv
+    held = tmp_path / "held"
+    held.mkdir()
+    os.mkfifo(held / "benchmarks.json")
+    for module, argv in ((bench, ["--tasks", "viapoint", "--out", str(held)]), (bench_default_run, ["--out", str(held)])):
+        assert module.main(argv) == 2, module.__name__
+        assert stderr_lines(capsys.readouterr().err) == [f"error: {held / 'benchmarks.json'}: {not_regular}"]
+    assert not out.exists() and sorted(p.name for p in held.iterdir()) == ["benchmarks.json"]
 
 
 def test_a_failed_run_of_bench_default_run_is_its_status_and_its_line(tmp_path, capsys):

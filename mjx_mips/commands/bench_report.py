@@ -17,7 +17,7 @@ import sys
 
 from mjx_mips.analysis.benchmarks import plot, report
 from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, fail, one_line_refusals, out_path,
-                                      refuse_inside_a_run)
+                                      read_input, refuse_inside_a_run)
 from mjx_mips.experiment import interrupts
 
 
@@ -26,10 +26,12 @@ RECORD_KEYS = frozenset({"task", "K", "T", "impl", "device", "date", "command", 
 
 def read_records(path: pathlib.Path) -> list[dict]:
     """The records of a benchmarks.json ([] where there is none yet). Raises Refused (one line,
-    status 2) for a file that is not a JSON list of records with RECORD_KEYS."""
+    status 2) for a file that is not a regular one of at most MAX_INPUT_BYTES (`read_input`) or
+    not a JSON list of records with RECORD_KEYS."""
+    data = read_input(path) if path.exists() else b"[]"  # a regular file, bounded: a pipe or /dev/zero is one line
     try:
-        recs = json.loads(path.read_text()) if path.exists() else []
-    except (OSError, ValueError) as e:  # UnicodeDecodeError and json's errors are ValueErrors
+        recs = json.loads(data)
+    except ValueError as e:  # UnicodeDecodeError and json's errors are ValueErrors
         raise Refused(f"{path} cannot be read as JSON records: {str(e).splitlines()[0] if str(e) else type(e).__name__}", BAD_INPUT) from None
     if not isinstance(recs, list):
         raise Refused(f"{path} is not a JSON list of records", BAD_INPUT)
@@ -91,7 +93,7 @@ def read_extra(extra: str | None) -> str:
     if not extra:
         return ""
     try:
-        return pathlib.Path(extra).read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise Refused(f"--extra {extra}: {getattr(e, 'strerror', None) or e}", BAD_INPUT) from None
+        return read_input(extra, "--extra").decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise Refused(f"--extra {extra}: {e}", BAD_INPUT) from None
 

@@ -102,6 +102,23 @@ def positive_float(text: str) -> float:
     return x
 
 
+# The largest input file a command reads whole (a benchmarks.json: ~1 KB a record; an --extra's
+# Markdown): more is no such file's, and reading it could take the memory.
+MAX_INPUT_BYTES = 2**26
+
+
+def read_input(path, option: str | None = None, limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of an input file, a regular file of at most `limit` bytes (store.read_regular: a
+    named pipe would block the command forever, /dev/zero fill its memory), or its one line,
+    status 2: "<option> <path>: <why>". Raises Refused."""
+    from mjx_mips.experiment.store import read_regular
+
+    try:
+        return read_regular(path, limit)
+    except OSError as e:
+        raise Refused(f"{option + ' ' if option else ''}{path}: {e.strerror or e}") from None
+
+
 def open_run(folder, physics: bool = False):
     """load_run(folder), its failures as Refused (NotARun / a setting no longer allowed: 2,
     Damaged: 5). physics: refuse a task without a physics model."""

@@ -84,8 +84,10 @@ def written_through(tb: pathlib.Path) -> int:
     """The last iteration the event files under tb/ hold, by its record; -1 without one (no tb/,
     a tb/ of a writer killed before its first record, or a damaged record): the kept rows are then
     written again, identical to what may be there, rather than lost."""
+    from mjx_mips.experiment.store import read_regular  # (store imports config, which imports this module)
+
     try:
-        through = json.loads((tb / WRITTEN).read_text())["through"]
+        through = json.loads(read_regular(tb / WRITTEN, 2**16))["through"]
     except (OSError, ValueError, KeyError, TypeError):
         return -1
     return through if isinstance(through, int) and not isinstance(through, bool) else -1

@@ -132,6 +132,30 @@ def remove_stale_temporaries(path: pathlib.Path) -> None:
             old.unlink(missing_ok=True)
 
 
+# The largest file read from a run folder: metrics.jsonl of about a million iterations, a
+# checkpoint of a ProMP of 10000 weights. Larger is no run's file, and reading it whole (as every
+# reader here does) could take the memory.
+MAX_FILE_BYTES = 2**30
+
+
+def read_regular(path, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of path (links followed), a regular file of at most `limit` bytes. Raises
+    OSError (its message one line) for anything else: a named pipe would block the read until
+    some process wrote to it, a device such as /dev/zero would be read until memory ran out.
+    Opened without blocking, so a pipe is refused at once."""
+    too_big = OSError(f"larger than {limit} bytes, more than a file of its kind holds")
+    with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC), "rb") as f:  # closes the descriptor
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError("not a regular file (a pipe, device or socket is never read)")
+        if st.st_size > limit:
+            raise too_big
+        data = f.read(limit + 1)  # one more: a file that grew since
+    if len(data) > limit:
+        raise too_big
+    return data
+
+
 def check_replaceable(path: pathlib.Path) -> None:
     """Raise OSError where path names a device, a pipe or a socket, which a rename into place
     would replace (a folder is left to rename's own error)."""
@@ -255,7 +279,7 @@ def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str | None, 
 def read_checkpoint(path: pathlib.Path) -> Checkpoint:
     """Parse and verify a checkpoint file (either format). Raises Damaged."""
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with np.load(io.BytesIO(read_regular(path)), allow_pickle=False) as z:
             files = dict(z.items())
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
         raise _damaged(path, _why(e)) from None
@@ -305,7 +329,7 @@ def parse_metrics(path: pathlib.Path, run_id: str | None, torn_tail_ok: bool = T
     iterations 0, 1, 2, ... in order, and each carries `run_id` (format-1 runs: none). A last line
     without its newline (torn by a kill) is dropped if torn_tail_ok, else refused. Raises Damaged."""
     try:
-        text = path.read_bytes().decode("utf-8") if path.exists() else ""
+        text = read_regular(path).decode("utf-8") if path.exists() else ""
     except (OSError, UnicodeDecodeError) as e:
         raise _damaged(path, _why(e)) from None
     lines = text.split("\n")
@@ -328,7 +352,7 @@ def parse_metrics(path: pathlib.Path, run_id: str | None, torn_tail_ok: bool = T
 def _read_parsed(path: pathlib.Path, parse):
     """parse(path's bytes). Raises Damaged naming the file where it cannot be read or parsed."""
     try:
-        return parse(path.read_bytes())
+        return parse(read_regular(path))
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, yaml.YAMLError, UnicodeDecodeError) as e:
         raise _damaged(path, _why(e)) from None
 
@@ -727,7 +751,7 @@ class RunFolder:
 
     def _busy(self) -> Busy:
         try:
-            owner = json.loads(self.owner_path.read_text())
+            owner = json.loads(read_regular(self.owner_path, 2**16))
             who = f"pid {owner['pid']} on {owner['host']} since {owner['since']}"
         except (OSError, ValueError, KeyError, TypeError):
             who = "another process"
