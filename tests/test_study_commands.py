@@ -649,7 +649,12 @@ BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out
     ("compare_k", [], "error: the following arguments are required: --roots"),
     ("mi_answer", ["--switch-root", "x"], "error: the following arguments are required: --fixed-root"),
     ("switch_timing", ["--nope"], "error: unrecognized arguments: --nope"),
-    ("tabulate", ["--threshold", "x"], "error: argument --threshold: invalid float value: 'x'"),
+    ("tabulate", ["--threshold", "x"], "error: argument --threshold: 'x' is not a number"),
+    ("tabulate", ["--threshold", "1e-39"], "error: argument --threshold: 1e-39 must be >= 1.175494e-38 (float32's smallest normal "
+                                           "number; less is 0 on the device)"),
+    ("figure1", ["--epsilon", "1e39"], "error: argument --epsilon: 1e39 must be a number of float32's range (|value| <= 3.402823e+38)"),
+    ("figure1", ["--epsilon", "1e-39"], "error: argument --epsilon: 1e-39 must be >= 1.175494e-38 (float32's smallest normal number; "
+                                        "less is 0 on the device)"),
     ("blend_step", ["--label"], "error: argument --label: expected one argument"),
     ("bench_report", ["--json"], "error: argument --json: expected one argument"),
     ("bench_default_run", ["--out"], "error: argument --out: expected one argument"),

@@ -135,7 +135,7 @@ def test_bad_threshold_and_unwritable_out_are_one_line(tmp_path, capsys):
     for value in ("0", "1.5", "-0.2", "nan"):
         assert tabulate.main(root + ["--out", str(tmp_path / "o"), "--threshold", value]) == 2
         err = capsys.readouterr().err.strip()
-        assert err.startswith(f"error: --threshold={float(value)}: a success rate in (0, 1]") and "\n" not in err
+        assert err == f"error: argument --threshold: {value} must be a rate in (0, 1]"
     a_file = tmp_path / "file"
     a_file.write_text("x")
     assert tabulate.main(root + ["--out", str(a_file)]) == 6

@@ -92,14 +92,32 @@ def out_path(text: str) -> str:
 
 
 def positive_float(text: str) -> float:
-    """A finite number > 0 (float() takes "nan" and "inf", which no setting here means)."""
+    """A finite number > 0 as sweeps/run.py's settings take one (`validation.number`: within
+    float32's range, at least its smallest normal number: the device computes in float32, where
+    1e39 is inf and 1e-39 is 0). float() takes "nan" and "inf", which no option here means."""
+    from mjx_mips.validation import ConfigError, number
+
     try:
         x = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not (math.isfinite(x) and x > 0):
         raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
-    return x
+    try:
+        return number(positive=True)("", x)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(f"{text} {e.allowed}") from None
+
+
+def rate(text: str) -> float:
+    """A rate in (0, 1] (a success-rate threshold), as positive_float checks a number."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < x <= 1:  # NaN fails this too
+        raise argparse.ArgumentTypeError(f"{text} must be a rate in (0, 1]")
+    return positive_float(text)
 
 
 # The largest input file a command reads whole (a benchmarks.json: ~1 KB a record; an --extra's

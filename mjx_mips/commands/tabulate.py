@@ -16,7 +16,7 @@ import pathlib
 import sys
 
 from mjx_mips.analysis.learning_curves import plot_task, switch_of, switch_table, task_table
-from mjx_mips.commands.common import Parser, cannot_write, fail, one_line_refusals, out_path, refuse_inside_a_run
+from mjx_mips.commands.common import Parser, cannot_write, fail, one_line_refusals, out_path, rate, refuse_inside_a_run
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import load_runs
 
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=out_path, default="results/tables", help="folder for the .md tables and .png curves")
     p.add_argument("--metric", default="mean_traj_reward")
     p.add_argument("--at", default="10,25,50", help="iterations to tabulate, comma-separated")
-    p.add_argument("--threshold", type=float, default=0.5, help="success-rate threshold")
+    p.add_argument("--threshold", type=rate, default=0.5, help="success-rate threshold, in (0, 1]")
     p.add_argument("--header", default="", help="text put above every table (command, card, date)")
     a = p.parse_args(argv)
     root, out = pathlib.Path(a.root), pathlib.Path(a.out)
@@ -60,9 +60,6 @@ def main(argv=None) -> int:
         return 2
     at = parse_at(a.at)
     if at is None or not known_metric(df, a.metric):
-        return 2
-    if not 0.0 < a.threshold <= 1.0:  # NaN fails this too
-        print(f"error: --threshold={a.threshold}: a success rate in (0, 1]", file=sys.stderr)
         return 2
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:
