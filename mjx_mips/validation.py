@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import operator
 from typing import Any, Callable, Iterable
+
+import numpy as np
 
 
 class ConfigError(ValueError):
@@ -60,13 +63,19 @@ class Settings:
 # Each takes (name, value) and returns the value, normalised, or raises ConfigError.
 
 
+def _is_real(value: Any) -> bool:
+    """A real number, not a truth value: Python's int and float and NumPy's integer and floating
+    scalars (numbers.Real: np.float32(0.5) is a setting from Python as 0.5 is), not bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def _is_int(value: Any) -> bool:
-    if isinstance(value, bool):
+    if not _is_real(value):
         return False
     try:
         operator.index(value)
     except TypeError:
-        return isinstance(value, float) and value.is_integer()
+        return math.isfinite(value) and float(value).is_integer()
     return True
 
 
@@ -101,7 +110,7 @@ def number(positive: bool = False, non_negative: bool = False) -> Callable:
     smallest normal number)."""
 
     def check(name: str, value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not _is_real(value) or not math.isfinite(value):
             raise ConfigError(name, value, "must be a finite number")
         if abs(value) > FLOAT32_MAX:
             raise ConfigError(name, value, f"must be a number of float32's range (|value| <= {FLOAT32_MAX:.7g})")
@@ -137,10 +146,10 @@ def choice(allowed: Iterable[str]) -> Callable:
 
 
 def boolean(name: str, value: Any) -> bool:
-    """true or false."""
-    if not isinstance(value, bool):
+    """true or false (a NumPy bool too)."""
+    if not isinstance(value, (bool, np.bool_)):
         raise ConfigError(name, value, "must be true or false")
-    return value
+    return bool(value)
 
 
 def integer_or_auto(low: int | None = None, high: int | None = None) -> Callable:

@@ -71,11 +71,77 @@ def test_steps_resumed_at_i_continue_as_one_loop():
     (lambda: train("synthetic", mi={"n_bins": 0}), "mi.n_bins=0"),
     (lambda: train("synthetic", out="runs"), "out='runs': train writes no run folder"),
     (lambda: train("synthetic", batchh=8), "batchh"),
+    (lambda: train("synthetic", params=[1, 2]), "params=[1, 2]: must be a mapping of setting names to values, e.g. {'epsilon': 0.5}"),
+    (lambda: train("synthetic", mi=[1]), "mi=[1]: must be a mapping of setting names to values, e.g. {'n_bins': 8}"),
+    (lambda: train("synthetic", params={"epsilon": np.float32("nan")}), "method.epsilon=np.float32(nan): must be a finite number"),
+    (lambda: train("synthetic", params={"epsilon": np.bool_(True)}), "method.epsilon=np.True_: must be a finite number"),
 ])
 def test_bad_settings_are_one_line_errors_before_anything_runs(call, message):
     with pytest.raises(ConfigError) as e:
         call()
     assert message in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+def test_numpy_scalars_are_settings_as_pythons_numbers_are():
+    """np.float32(0.5) was refused as "must be a finite number" (only Python's float passed): NumPy's
+    scalars are numbers.Real, and come back as Python's (the same Experiment, the same identity)."""
+    from mjx_mips.experiment.train import experiment
+
+    mine = experiment("synthetic", "mi_em", iterations=np.int64(3), batch=np.int32(16), params={"epsilon": np.float32(0.5)},
+                      mi={"miller_madow": np.bool_(True)})
+    plain = experiment("synthetic", "mi_em", iterations=3, batch=16, params={"epsilon": 0.5}, mi={"miller_madow": True})
+    assert mine == plain and mine.identity() == plain.identity()
+    assert type(mine.params.epsilon) is float and type(mine.run.iterations) is int and mine.mi.miller_madow is True
+
+
+def test_a_search_that_fails_raises_where_the_command_line_exits_3(tmp_path, capsys):
+    """reward_em with a floor of 1e19 on the std diverges every rollout at iteration 1:
+    sweeps/run.py exits 3 there; train returned normally with a best reward of -inf. It raises
+    SearchFailed (a RunError of exit status 3), one line naming the seed, the iteration and why."""
+    from mjx_mips.experiment.train import SearchFailed
+
+    status, lines = cli_run(capsys, "task=synthetic", "method=reward_em", "method.min_std=1e19", "batch=16", "iterations=3",
+                            "progress=false", f"out={tmp_path}")
+    assert status == 3 and "all 16 rollouts diverged (non-finite state) at iteration 1" in lines[-1], lines
+    with pytest.raises(SearchFailed) as e:
+        train("synthetic", "reward_em", params={"min_std": 1e19}, iterations=3, batch=16)
+    assert e.value.exit_status == 3 and e.value.failed == {0: (1, "all 16 rollouts diverged (non-finite state)")}
+    assert str(e.value) == ("synthetic/reward_em: the search failed, as sweeps/run.py's run fails (exit status 3): seed 0 at "
+                            "iteration 1: all 16 rollouts diverged (non-finite state)")
+    assert len(e.value.trained.metrics["mean_reward"]) == 2 and e.value.trained.final == {}  # stopped: no seed left
+
+
+def test_a_failed_seed_of_several_is_named_and_the_others_run_to_the_end(monkeypatch):
+    """n_seeds = 2, seed 1's distribution turned NaN by its second update (the fake search, poisoned):
+    SearchFailed names seed 1 and iteration 1 only; seed 0 ran all 4 iterations, its results in
+    .trained."""
+    import mjx_mips.search
+    from _fake_search import make_fake_search
+    from mjx_mips.experiment.train import SearchFailed
+
+    def poisoned(*args, **kw):
+        search, updates = make_fake_search(*args, **kw), []
+
+        def update_phase(state, W, rollout):
+            state, metrics = search.update_phase(state, W, rollout)
+            updates.append(1)
+            if len(updates) == 2:  # iteration 1
+                mu = np.array(state.promp.mu_w)
+                mu[1] = np.nan
+                state = state._replace(promp=state.promp._replace(mu_w=mu))
+            return state, metrics
+
+        return search._replace(update_phase=update_phase)
+
+    monkeypatch.setattr(mjx_mips.search, "make_search", poisoned)
+    with pytest.raises(SearchFailed) as e:
+        train("synthetic", "mi_em", iterations=4, batch=16, seed=7, n_seeds=2)
+    ((seed, (iteration, why)),) = e.value.failed.items()
+    assert (seed, iteration, why) == (8, 1, "the search distribution of mi_em became non-finite")
+    assert f"seed 8 at iteration 1: {why} (the other seeds ran to the end: SearchFailed.trained holds them)" in str(e.value)
+    trained = e.value.trained
+    assert trained.metrics["mean_reward"].shape == (4, 2) and np.all(np.isfinite(trained.metrics["mean_reward"][:, 0]))
+    assert np.isfinite(trained.final["mean_traj_reward"][0])
 
 
 def _readme_example() -> str:

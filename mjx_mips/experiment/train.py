@@ -10,7 +10,10 @@ itself, one `Step` per iteration, for callers that record, render or stop betwee
 
 The command line runs the same loop (`runner` writes run folders from `steps`): the same settings
 give the same numbers as `python sweeps/run.py` with them (bitwise on the CPU). Settings are
-checked as the command line checks them, one line naming a bad value (ConfigError).
+checked as the command line checks them, one line naming a bad value (ConfigError; NumPy's scalars
+are numbers as Python's are), and a search that fails where the command line's run fails (every
+rollout diverged, a metric or the distribution not finite: its exit status 3) raises SearchFailed,
+one line naming each failed seed.
 
 The one home of "the method and the search of an Experiment" (`method_of`, `search_of`): the
 runner, `results.load_run`, render, switch timing and the studies build them here.
@@ -18,12 +21,13 @@ runner, `results.load_run`, render, switch timing and the studies build them her
 from __future__ import annotations
 
 import time
-from typing import Any, Iterator, NamedTuple
+from typing import Any, Iterator, Mapping, NamedTuple
 
 import jax
 import numpy as np
 
 from mjx_mips.experiment.config import Experiment, experiment_from_config
+from mjx_mips.experiment.store import RunError
 from mjx_mips.validation import ConfigError
 
 # Run settings about run folders and the terminal: a search from Python has none of them.
@@ -69,6 +73,9 @@ def experiment(task: str, method: str = "mi_em", *, params: dict | None = None, 
     for key in run:
         if key in _FOLDER_SETTINGS:
             raise ConfigError(key, run[key], "train writes no run folder: use `python sweeps/run.py` for that")
+    for name, given, example in (("params", params, "{'epsilon': 0.5}"), ("mi", mi, "{'n_bins': 8}")):
+        if given is not None and not isinstance(given, Mapping):
+            raise ConfigError(name, given, f"must be a mapping of setting names to values, e.g. {example}")
     return experiment_from_config({"task": task, **run, "mi": dict(mi or {}), "method": dict(params or {})}, method)
 
 
@@ -132,19 +139,65 @@ def final_evaluation(search, state, keys, iterations: int) -> dict:
     return search.rollout_phase(state, iteration_keys(keys, iterations), iterations).evaluation
 
 
+class SearchFailed(RunError):
+    """A search of `train` failed where sweeps/run.py's run of it fails (its exit status 3): every
+    rollout of a seed diverged, or a metric or the search distribution of a seed became
+    non-finite. failed: {seed: (iteration, why)}; trained: the Trained of the iterations run (the
+    other seeds of an n_seeds program ran on to the end, so their results are there; final
+    evaluation {} where no seed did)."""
+
+    def __init__(self, message: str, failed: dict[int, tuple[int, str]], trained: Trained):
+        super().__init__(message)
+        self.failed, self.trained = failed, trained
+
+
+def failures(exp: Experiment, metrics: dict, promp) -> dict[int, str]:
+    """{seed: why} of the seeds whose iteration the command line's runner refuses to keep (its
+    row check): all rollouts diverged, a metric that is not finite, a search distribution that is
+    not. metrics, promp: one iteration's, on the host (leading [S] axis with n_seeds = S > 1)."""
+    S = exp.run.n_seeds
+    per_seed = lambda x: np.asarray(x).reshape(S, -1)  # noqa: E731 - [S, ...] flattened, also for S = 1
+    leaves = [per_seed(x) for x in jax.tree.leaves(promp)]
+    out = {}
+    for s in range(S):
+        floats = {k: per_seed(v)[s] for k, v in metrics.items() if np.issubdtype(np.asarray(v).dtype, np.floating)}
+        bad = next((k for k, v in floats.items() if not np.all(np.isfinite(v))), None)
+        if int(per_seed(metrics["n_diverged"])[s, 0]) == exp.run.batch:
+            out[exp.run.seed + s] = f"all {exp.run.batch} rollouts diverged (non-finite state)"
+        elif bad is not None:
+            out[exp.run.seed + s] = f"metric {bad} is {float(floats[bad].reshape(-1)[0])}"
+        elif not all(np.all(np.isfinite(x[s])) for x in leaves):
+            out[exp.run.seed + s] = f"the search distribution of {exp.method} became non-finite"
+    return out
+
+
 def train(task: str, method: str = "mi_em", *, params: dict | None = None, mi: dict | None = None, **run) -> Trained:
     """Run a whole search of `method` on `task` (see `experiment` for the settings; the run
-    settings' defaults are the command line's). -> Trained. Raises ConfigError on bad settings."""
+    settings' defaults are the command line's). -> Trained. Raises ConfigError on bad settings,
+    SearchFailed (a RunError, as sweeps/run.py exits 3) naming each seed whose search failed
+    (`failures`), once every seed has failed or the others have run to the end."""
     from mjx_mips.tasks import get_task
 
     exp = experiment(task, method, params=params, mi=mi, **run)
     search = search_of(exp, get_task(exp.run.task))
     keys = seed_keys_of(exp)
     state = search.init()
-    rows = []
+    rows, failed = [], {}
     for step in steps(search, state, keys, 0, exp.run.iterations):
         state = step.state
-        rows.append(jax.device_get(step.metrics))
+        row, promp = jax.device_get((step.metrics, state.promp))
+        rows.append(row)
+        failed |= {seed: (step.iteration, why) for seed, why in failures(exp, row, promp).items() if seed not in failed}
+        if len(failed) == exp.run.n_seeds:
+            break  # nothing left to run
     metrics = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}
-    final = jax.device_get(final_evaluation(search, state, keys, exp.run.iterations))
-    return Trained(exp, state, metrics, {k: np.asarray(v) for k, v in final.items()})
+    final = {}
+    if len(failed) < exp.run.n_seeds:
+        final = jax.device_get(final_evaluation(search, state, keys, exp.run.iterations))
+    trained = Trained(exp, state, metrics, {k: np.asarray(v) for k, v in final.items()})
+    if failed:
+        said = "; ".join(f"seed {seed} at iteration {i}: {why}" for seed, (i, why) in sorted(failed.items()))
+        rest = " (the other seeds ran to the end: SearchFailed.trained holds them)" if final else ""
+        raise SearchFailed(f"{exp.run.task}/{exp.label}: the search failed, as sweeps/run.py's run fails (exit status 3): "
+                           f"{said}{rest}", failed, trained)
+    return trained
