@@ -52,8 +52,20 @@ class WeightLayout(NamedTuple):
         return self.joints.index(joint) * self.n_basis + f
 
 
+def check_task(task) -> None:
+    """A task object, not its name (a string) or anything else: the one-line TypeError of every
+    entry point here (evaluate, make_evaluate, weight_layout), where an attribute read on a name
+    raised AttributeError."""
+    if isinstance(task, str):
+        raise TypeError(f"task={task!r}: need a task object, not its name: get_task({task!r}) makes one")
+    if not all(hasattr(task, a) for a in ("n_weights", "basis", "joints", "name")):
+        raise TypeError(f"task of type {type(task).__name__}: need a task object (mjx_mips.tasks.get_task, the TaskSpec protocol)")
+
+
 def weight_layout(task: TaskSpec) -> WeightLayout:
-    """The layout of the task's ProMP weights (M = D * F, dimension-major)."""
+    """The layout of the task's ProMP weights (M = D * F, dimension-major). Raises TypeError
+    (check_task) for a task name."""
+    check_task(task)
     D = len(task.joints)
     F = task.n_weights // D
     names = tuple(f"{j}[{f}]" for j in task.joints for f in range(F))
@@ -69,7 +81,8 @@ def _returns(ro: Rollout) -> Array:
 def make_evaluate(task: TaskSpec, chunk_size: int | None = None, sharding=None) -> Callable:
     """evaluate for one task, built once: (W [K, M], key) -> (returns [K], Rollout). The MJCF is
     loaded and checked here (ValueError on a mismatch); chunk_size and sharding as in
-    `mjx_mips.rollout.make_rollout`."""
+    `mjx_mips.rollout.make_rollout`. Raises TypeError (check_task) for a task name."""
+    check_task(task)
     simulate = make_rollout(task, chunk_size=chunk_size, sharding=sharding)
 
     def evaluate_w(W: Array, key: Array | None = None) -> tuple[Array, Rollout]:
@@ -89,10 +102,7 @@ def check_inputs(task, W) -> None:
     """What evaluate needs of its inputs, from their types and shapes alone (so also under jit and
     vmap): a task object, and W [K, M] of real floating numbers with M = task.n_weights. Raises
     TypeError / ValueError in one line naming the value and what is allowed."""
-    if isinstance(task, str):
-        raise TypeError(f"task={task!r}: evaluate takes a task object, not its name: get_task({task!r}) makes one")
-    if not hasattr(task, "n_weights") or not hasattr(task, "basis"):
-        raise TypeError(f"task of type {type(task).__name__}: need a task object (mjx_mips.tasks.get_task, the TaskSpec protocol)")
+    check_task(task)
     dtype = getattr(W, "dtype", None)
     if dtype is None or not jnp.issubdtype(dtype, jnp.floating):
         raise TypeError(f"W of dtype {dtype}: need real floating weights (float32; complex, integer and object arrays are refused)")

@@ -99,11 +99,16 @@ def test_the_readme_random_search_runs_and_improves(capsys):
 
 def test_bad_inputs_are_one_line_errors_naming_the_value():
     """A task name, complex or integer weights and a wrong width are refused before anything is
-    simulated (complex weights used to run, the imaginary part dropped silently)."""
+    simulated (complex weights used to run, the imaginary part dropped silently); a task name
+    given to weight_layout or make_evaluate too (a raw AttributeError)."""
     task = get_task("synthetic")
     M = task.n_weights
     cases = [
-        (lambda: evaluate("synthetic", jnp.zeros((2, M))), TypeError, r"task='synthetic': evaluate takes a task object, not its name: get_task\('synthetic'\)"),
+        (lambda: evaluate("synthetic", jnp.zeros((2, M))), TypeError, r"task='synthetic': need a task object, not its name: get_task\('synthetic'\)"),
+        # the other entry points with a task: an AttributeError of 'str' before
+        (lambda: weight_layout("synthetic"), TypeError, r"task='synthetic': need a task object, not its name"),
+        (lambda: make_evaluate("synthetic"), TypeError, r"task='synthetic': need a task object, not its name"),
+        (lambda: weight_layout(3), TypeError, r"task of type int: need a task object"),
         (lambda: evaluate(task, jnp.zeros((2, M), jnp.complex64)), TypeError, r"W of dtype complex64: need real floating weights"),
         (lambda: evaluate(task, np.zeros((2, M), np.int32)), TypeError, r"W of dtype int32: need real floating weights"),
         (lambda: evaluate(task, jnp.zeros((2, M + 1))), ValueError, rf"W of shape \(2, {M + 1}\): need \[K, M\] with M = synthetic's n_weights = {M}"),
