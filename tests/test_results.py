@@ -229,3 +229,17 @@ def test_a_run_file_larger_than_any_run_writes_is_damaged_unread(tiny_run, tmp_p
     with open(folder / "metrics.jsonl", "r+b") as f:
         f.truncate(MAX_FILE_BYTES + 1)
     _damaged(folder, f"metrics.jsonl is damaged \\(OSError: larger than {MAX_FILE_BYTES} bytes")
+
+
+def test_finished_only_leaves_out_runs_whose_config_says_no_iterations(tmp_path):
+    """A hand-written config.yaml without `iterations` (load_runs reads it: nothing to check its
+    rows against) tells no end: its run is not counted as finished (finished_only was an
+    AttributeError of pandas, a traceback out of mi_answer and switch_timing)."""
+    from mjx_mips.experiment.results import finished_only
+
+    folder = tmp_path / "toy" / "a" / "seed0"
+    folder.mkdir(parents=True)
+    (folder / "metrics.jsonl").write_text("".join(json.dumps({"iteration": i, "r": float(i)}) + "\n" for i in range(3)))
+    (folder / "config.yaml").write_text(yaml.safe_dump({"task": "toy", "seed": 0, "method": {"name": "a"}}))
+    df = load_runs(tmp_path)
+    assert len(df) == 3 and finished_only(df).empty

@@ -148,9 +148,13 @@ def load_runs(root, strict: bool = False) -> "pandas.DataFrame":
 
 def finished_only(df) -> "pandas.DataFrame":
     """The rows of the runs that ran all their iterations (a run still being written, or one
-    stopped early, left out: its last rows would count as the end). -> df's rows of those runs."""
+    stopped early, left out: its last rows would count as the end; so is a run whose config.yaml
+    says no `iterations`, which only a hand-written one omits: nothing tells its end). -> df's rows
+    of those runs."""
     if df.empty:
         return df
+    if "iterations" not in df.columns:
+        return df.iloc[:0]  # no run says how many iterations it has: none is known to be finished
     last = df.groupby(["task", "label", "seed"]).iteration.transform("max")
     return df[last + 1 == df.iterations]
 
