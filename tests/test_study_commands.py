@@ -625,6 +625,77 @@ def test_bench_removes_only_its_own_lines_of_the_partial_log(tmp_path, capsys, m
     assert not (out / "benchmarks.json.partial").exists() and len(json.loads((out / "benchmarks.json").read_text())) == 3
 
 
+COMMANDS = sorted(p.stem for p in (ROOT / "mjx_mips" / "commands").glob("*.py") if p.stem not in ("__init__", "common"))
+
+
+def test_every_command_returns_its_status_for_help_never_systemexit(capsys):
+    """main(["--help"]) prints the usage and returns 0, as main returns every refusal: argparse's
+    exit was a SystemExit out of every command called from Python."""
+    import importlib
+
+    assert len(COMMANDS) == 16
+    for name in COMMANDS:
+        assert importlib.import_module(f"mjx_mips.commands.{name}").main(["--help"]) == 0, name
+        captured = capsys.readouterr()
+        assert captured.out.startswith("usage: ") and captured.err == "", name
+
+
+def _refused_after_parsing(name: str, tmp_path: pathlib.Path) -> list[str]:
+    """A command line of `name` that its main refuses after its options parse (its input is refused)."""
+    empty, runs = tmp_path / "empty", tuning_root(tmp_path / "runs")
+    empty.mkdir(exist_ok=True)
+    return [str(x) for x in {
+        "tabulate": ["--root", empty, "--out", tmp_path / "o"], "compare_k": ["--roots", empty], "choose_knob": ["--root", empty, "--knobs", "a=1"],
+        "switch_timing": ["--root", empty, "--out", tmp_path / "st"], "blend_step": ["--root", empty, "--out", tmp_path / "b.md"],
+        "figure1": ["--K", 4, "--out", tmp_path / "f"], "mi_estimator": ["--reps", 1, "--out", tmp_path / "m"],
+        "mi_study": ["--part", "fixed", "--configs", "nope", "--out", tmp_path / "r"],
+        "mi_answer": ["--switch-root", runs, "--fixed-root", runs, "--out", tmp_path / "ma"],  # the fixed runs lack the reference
+        "relevance_map": ["--run", empty, "--out", tmp_path / "x.png"], "export": [empty], "replay": [empty], "render": [empty],
+        "bench": ["--tasks", "nope", "--out", tmp_path / "bench"], "bench_report": ["--json", tmp_path / "none.json", "--out", tmp_path / "br"],
+        "bench_default_run": ["--out", tmp_path / "bd", "--run", "task=nope"],
+    }[name]]
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_an_interrupt_recorded_in_the_imports_is_the_only_thing_a_command_says(tmp_path, capsys, monkeypatch, name):
+    """An interrupt the handler recorded during a lazy import (interrupts: raised by the next
+    check) and then a refusal: main raises the interrupt's KeyboardInterrupt (run_main's one line,
+    status 130) and prints nothing itself. mi_answer, interrupted in its imports, went on to the end
+    and printed its refusal and then "interrupted"; every refusal is now common.fail's, which
+    checks first."""
+    import importlib
+    import signal
+
+    from mjx_mips.experiment import interrupts
+
+    argv = _refused_after_parsing(name, tmp_path)
+    module = importlib.import_module(f"mjx_mips.commands.{name}")
+    assert module.main(argv) != 0, name  # refused, as it is uninterrupted
+    capsys.readouterr()
+    before = _tree(tmp_path)
+    monkeypatch.setattr(interrupts, "_received", [signal.SIGINT])
+    with pytest.raises(KeyboardInterrupt):
+        module.main(argv)
+    assert capsys.readouterr().err == "" and _tree(tmp_path) == before, name
+
+
+def test_mi_answer_interrupted_in_its_imports_reads_no_run(tmp_path, capsys, monkeypatch):
+    """mi_answer's runs are read after its imports: an interrupt recorded during them stops it
+    there, before the first run is read (it read them all, then stopped before writing)."""
+    import signal
+
+    import mjx_mips.experiment.results
+    from mjx_mips.commands import mi_answer
+    from mjx_mips.experiment import interrupts
+
+    runs = tuning_root(tmp_path / "runs")
+    monkeypatch.setattr(mjx_mips.experiment.results, "load_runs", lambda *a, **k: pytest.fail("a run was read"))
+    monkeypatch.setattr(interrupts, "_received", [signal.SIGINT])
+    with pytest.raises(KeyboardInterrupt):
+        mi_answer.main(["--switch-root", str(runs), "--fixed-root", str(runs), "--out", str(tmp_path / "out" / "mi_answer")])
+    assert capsys.readouterr().err == "" and not (tmp_path / "out").exists()
+
+
 BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out of range, nan, a name not offered
     ("mi_estimator", ["--reps", "x"], "error: argument --reps: 'x' is not an integer"),
     ("mi_estimator", ["--reps", "1"], "error: --reps=1: need at least 2 to measure a spread"),

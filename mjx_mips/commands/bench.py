@@ -85,6 +85,7 @@ PARTS = ("mjx", "cpu", "iteration", "fused", "em")  # what --skip can leave out
 def main(argv=None) -> int:
     from mjx_mips.tasks import get_task, task_names
 
+    interrupts.check()  # a signal recorded during this import: stop before any work
     p = Parser(description=__doc__.splitlines()[0])
     physics = [n for n in task_names() if get_task(n).physics]
     p.add_argument("--tasks", default=",".join(DEFAULT_TASKS), help=f"physics tasks: {', '.join(physics)}")

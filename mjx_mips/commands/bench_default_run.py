@@ -91,6 +91,7 @@ def timed_run(args: list[str], cache: str, out: str) -> dict:
 def main(argv=None) -> int:
     from mjx_mips.commands.bench_report import add_records, read_records
 
+    interrupts.check()  # a signal recorded during this import: stop before any work
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=out_path, default="results", help="folder of benchmarks.json")
     p.add_argument("--run", nargs="*", default=["task=viapoint", "batch=4096", "iterations=100"], help="the run.py overrides")

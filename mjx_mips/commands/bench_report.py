@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import pathlib
-import sys
 
 from mjx_mips.analysis.benchmarks import plot, report
 from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, fail, one_line_refusals, out_path,
@@ -66,8 +65,7 @@ def main(argv=None) -> int:
     refuse_inside_a_run(a.out, a.out)
     path = pathlib.Path(a.json)
     if not path.exists():
-        print(f"error: --json {path} does not exist", file=sys.stderr)
-        return 2
+        raise Refused(f"--json {path} does not exist")
     recs = read_records(path)
     extra = read_extra(a.extra)
     try:

@@ -45,7 +45,7 @@ import numpy as np
 from mjx_mips.analysis.blend_step import first_step, table
 from mjx_mips.analysis.learning_curves import switch_of
 from mjx_mips.analysis.switch_timing import switch_runs
-from mjx_mips.commands.common import Parser, Refused, check_file_out, fail, one_line_refusals, out_path, write_report
+from mjx_mips.commands.common import Parser, Refused, check_file_out, one_line_refusals, out_path, write_report
 from mjx_mips.commands.switch_timing import add_run_arguments
 
 
@@ -62,14 +62,13 @@ def main(argv=None) -> int:
     df = switch_runs(root)
     df = df[df.label == a.label] if not df.empty else df
     if df.empty:
-        print(f"error: --label={a.label!r}: no runs of a switch task with that label under {root}", file=sys.stderr)
-        return 2
+        raise Refused(f"--label={a.label!r}: no runs of a switch task with that label under {root}")
     results = {}
     for task, g in df.groupby("task"):
         try:
             cols = first_step(root, ckpts, task, a.label, g)
         except ValueError as e:  # a checkpoint not at the switch, a batch unlike the log's, not mi_em_blend
-            return fail(Refused(str(e).splitlines()[0]))
+            raise Refused(str(e).splitlines()[0]) from None
         if cols is None:
             print(f"note: {task}/{a.label}: no checkpoints at the switch; left out", file=sys.stderr)
             continue
@@ -80,8 +79,7 @@ def main(argv=None) -> int:
                   f"{moved.max():.2g}: e_t is rank-binned MI, which the re-simulation's float rounding can move by whole "
                   "samples (the batch itself matched the log's mean-trajectory rewards)", file=sys.stderr)
     if not results:
-        print(f"error: no checkpoints at the switch for {a.label} under {root} or {ckpts}", file=sys.stderr)
-        return 2
+        raise Refused(f"no checkpoints at the switch for {a.label} under {root} or {ckpts}")
     text = ("# mi_em_blend's first update after the goal switch, against the fit it blends towards\n\n"
             f"{a.header}\n\nMean ± 95% Student-t CI over seeds. The step is the mean trajectory's at the last record "
             "(joint space); the goal distance is the mean trajectory's end effector from the new goal "

@@ -16,10 +16,9 @@ interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 """
 from __future__ import annotations
 
-import sys
 
 from mjx_mips.analysis.knob_choice import report
-from mjx_mips.commands.common import Parser, check_file_out, one_line_refusals, out_path, positive, write_report
+from mjx_mips.commands.common import Parser, Refused, check_file_out, one_line_refusals, out_path, positive, write_report
 from mjx_mips.experiment.results import load_runs
 
 
@@ -46,17 +45,14 @@ def main(argv=None) -> int:
     try:
         knobs = parse_knobs(a.knobs)
     except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        raise Refused(str(e)) from None
     df = load_runs(a.root)
     if df.empty:
-        print(f"error: --root {a.root}: no */*/seed*/metrics.jsonl under it", file=sys.stderr)
-        return 2
+        raise Refused(f"--root {a.root}: no */*/seed*/metrics.jsonl under it")
     try:
         parts = [f"## {knob}<value> (incumbent {incumbent})\n\n" + report(df, knob, incumbent, a.at) for knob, incumbent in knobs]
     except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        raise Refused(str(e)) from None
     text = f"# {a.title}\n\n{a.header}\n\n" + "\n".join(parts)
     return write_report(text, a.out)
 

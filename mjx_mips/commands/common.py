@@ -27,12 +27,27 @@ class Refused(Exception):
         self.exit_status = exit_status
 
 
+class Exit(Exception):
+    """argparse's own exit (after --help) as the status main returns (one_line_refusals), not
+    SystemExit: a command called from Python returns, as it does for every refusal."""
+
+    def __init__(self, status: int):
+        super().__init__(status)
+        self.status = status
+
+
 class Parser(argparse.ArgumentParser):
     """argparse whose errors raise Refused (one line, exit status 2) instead of printing the usage
-    and exiting: the scripts' `main` returns every failure as a status."""
+    and exiting, and whose --help raises Exit(0) once printed: the scripts' `main` returns every
+    outcome as a status, never SystemExit."""
 
     def error(self, message):
         raise Refused(message)
+
+    def exit(self, status=0, message=None):
+        if message:
+            print(message, end="", file=sys.stderr)
+        raise Exit(status)
 
     def parse(self, argv):
         """parse_args(argv). Raises Refused."""
@@ -42,7 +57,7 @@ class Parser(argparse.ArgumentParser):
 def one_line_refusals(main):
     """A command's main(argv) -> exit status, a Refused raised anywhere in it (Parser's errors
     included) returned as its one line and status, so that main can refuse where it finds the
-    bad input."""
+    bad input; --help's Exit as its status (0)."""
 
     @functools.wraps(main)
     def checked(argv=None) -> int:
@@ -50,6 +65,8 @@ def one_line_refusals(main):
             return main(argv)
         except Refused as e:
             return fail(e)
+        except Exit as e:
+            return e.status
 
     return checked
 
@@ -167,6 +184,12 @@ def run_name(run) -> str:
 
 
 def fail(e: Refused) -> int:
+    """Print a refusal's one line. -> its exit status. After an interrupt recorded during a lazy
+    import, the interrupt's KeyboardInterrupt instead (interrupts.check), whose one line
+    interrupts.run_main prints: an interrupted command says that alone, not a refusal too."""
+    from mjx_mips.experiment import interrupts
+
+    interrupts.check()
     print(f"error: {e}", file=sys.stderr)
     return e.exit_status
 

@@ -15,10 +15,9 @@ Prints the Markdown and, with --out, writes it there too (renamed into place who
 """
 from __future__ import annotations
 
-import sys
 
 from mjx_mips.analysis.k_comparison import batch_of, mi_noise_table, ranking_tables
-from mjx_mips.commands.common import Parser, check_file_out, one_line_refusals, out_path, write_report
+from mjx_mips.commands.common import Parser, Refused, check_file_out, one_line_refusals, out_path, write_report
 from mjx_mips.commands.tabulate import known_metric, parse_at
 from mjx_mips.experiment.results import load_runs
 
@@ -38,14 +37,12 @@ def main(argv=None) -> int:
     frames = [load_runs(r) for r in a.roots]
     for root, df in zip(a.roots, frames):
         if df.empty:
-            print(f"error: --roots {root}: no */*/seed*/metrics.jsonl under it", file=sys.stderr)
-            return 2
+            raise Refused(f"--roots {root}: no */*/seed*/metrics.jsonl under it")
     if a.names and len(a.names) != len(a.roots):
-        print(f"error: --names has {len(a.names)} names for {len(a.roots)} roots", file=sys.stderr)
-        return 2
+        raise Refused(f"--names has {len(a.names)} names for {len(a.roots)} roots")
     at = parse_at(a.at)
-    if at is None or not all(known_metric(df, a.metric) for df in frames):
-        return 2
+    for df in frames:
+        known_metric(df, a.metric)
     names = a.names or [f"K={batch_of(df)}" for df in frames]
     text = (f"# Does K change the ranking?\n\n{a.header}\n\n" + ranking_tables(frames, names, a.metric, at)
             + "\n## Noise of the MI profile at iteration 0 (mi_em; every seed samples the same prior)\n\n"

@@ -51,10 +51,9 @@ from __future__ import annotations
 
 import os
 import pathlib
-import sys
 
-from mjx_mips.commands.common import (Parser, Refused, fail, open_run, out_path, prng_seed, refuse_inside_a_run, refuse_special_file,
-                                      run_name, sample_count)
+from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, one_line_refusals, open_run, out_path, prng_seed,
+                                      refuse_inside_a_run, refuse_special_file, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.export import FORMATS, export_arrays, write_csv, write_npz
 
@@ -81,6 +80,7 @@ def output_path(out: str | None, run_folder: pathlib.Path, stem: str, fmt: str) 
     return path
 
 
+@one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
@@ -89,20 +89,16 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")
     p.add_argument("--format", choices=FORMATS, default="npz", help="npz (named arrays) or csv (a tidy table + .json)")
     p.add_argument("--out", type=out_path, default=None, help="the file to write (default: <run>/export.<format>)")
-    try:
-        a = p.parse(argv)
-        run = open_run(a.run)
-        path = output_path(a.out, pathlib.Path(a.run), run_name(run).replace("/", "-"), a.format)
-    except Refused as e:
-        return fail(e)
+    a = p.parse(argv)
+    run = open_run(a.run)
+    path = output_path(a.out, pathlib.Path(a.run), run_name(run).replace("/", "-"), a.format)
     arrays = export_arrays(run, a.samples, a.seed)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         extra = write_csv(arrays, path) if a.format == "csv" else (write_npz(arrays, path) or None)
     except OSError as e:
-        print(f"error: cannot write {path}: {e.strerror or e}", file=sys.stderr)
-        return 6
+        raise Refused(f"cannot write {path}: {e.strerror or e}", CANNOT_WRITE) from None
     also = f" (and {extra})" if extra else ""
     print(f"{path}{also}: {run_name(run)} after {run.iteration} iterations, the mean and {a.samples} samples "
           f"(PRNGKey({a.seed})), {arrays['q_des'].shape[1]} records at dt = {arrays['dt']} s")

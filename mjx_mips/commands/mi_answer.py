@@ -15,9 +15,8 @@ interrupted (Ctrl-C or SIGTERM, at any instant: one line).
 from __future__ import annotations
 
 import pathlib
-import sys
 
-from mjx_mips.commands.common import Parser, cannot_write, check_prefix_out, one_line_refusals, out_path
+from mjx_mips.commands.common import Parser, Refused, cannot_write, check_prefix_out, one_line_refusals, out_path
 from mjx_mips.experiment import interrupts
 
 # the methods first, then each control family by value
@@ -28,10 +27,13 @@ GLANCE_ORDER = ["mi_em_cond", "mi_em_cond-threshold0.25", "mi_em_mix-max", "mi_e
 
 @one_line_refusals
 def main(argv=None) -> int:
+    import pandas as pd
+
     from mjx_mips.analysis import mi_weighting as mw
     from mjx_mips.experiment.results import finished_only, load_runs, mean_ci
     from mjx_mips.experiment.store import atomic_write
 
+    interrupts.check()  # a signal recorded during these imports: stop before any work (it went on to the end)
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--switch-root", required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
     p.add_argument("--fixed-root", required=True, nargs="+", help="runs of the fixed tasks")
@@ -40,32 +42,26 @@ def main(argv=None) -> int:
     p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
     a = p.parse_args(argv)
     out = check_prefix_out(a.out)  # said before the runs are read
-    import pandas as pd
-
     frames = {}
     for flag, roots in (("--switch-root", a.switch_root), ("--fixed-root", a.fixed_root)):
         dfs = []
         for root in map(pathlib.Path, roots):
             if not root.is_dir():
-                print(f"error: {flag}={root}: not a folder of runs", file=sys.stderr)
-                return 2
+                raise Refused(f"{flag}={root}: not a folder of runs")
             df = load_runs(root)
             if df.empty:
-                print(f"error: {flag}={root}: no runs under it", file=sys.stderr)
-                return 2
+                raise Refused(f"{flag}={root}: no runs under it")
             dfs.append(df)
         df = finished_only(pd.concat(dfs, ignore_index=True))
         twice = df[df.duplicated(["task", "label", "seed", "iteration"])]
         if not twice.empty:
             r = twice.iloc[0]
-            print(f"error: {flag}: {r.task}/{r.label}/seed{r.seed} is in two of the roots {', '.join(roots)}", file=sys.stderr)
-            return 2
+            raise Refused(f"{flag}: {r.task}/{r.label}/seed{r.seed} is in two of the roots {', '.join(roots)}")
         frames[flag] = df
     switch_df, fixed_df = frames["--switch-root"], frames["--fixed-root"]
     fixed_df = fixed_df[fixed_df.task.isin(mw.FIXED_TASKS)]  # a root may hold other tasks' runs too
     if a.reference not in set(fixed_df.label):
-        print(f"error: --reference={a.reference!r}: the fixed runs have {', '.join(sorted(set(fixed_df.label)))}", file=sys.stderr)
-        return 2
+        raise Refused(f"--reference={a.reference!r}: the fixed runs have {', '.join(sorted(set(fixed_df.label)))}")
     switch = mw.late_switch(switch_df)
     fixed = mw.fixed_cost(fixed_df, a.reference)
     rows = mw.verdicts(switch, fixed)

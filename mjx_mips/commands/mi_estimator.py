@@ -22,14 +22,13 @@ from __future__ import annotations
 
 import math
 import pathlib
-import sys
 import time
 
 import jax
 import numpy as np
 
 from mjx_mips.analysis.mi_estimator import BINS, KS, RHOS, binned_truth, estimates, separation_table
-from mjx_mips.commands.common import Parser, cannot_write, check_folder_out, fail, one_line_refusals, out_path, positive
+from mjx_mips.commands.common import Parser, Refused, cannot_write, check_folder_out, fail, one_line_refusals, out_path, positive
 from mjx_mips.experiment import interrupts
 
 
@@ -40,8 +39,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=out_path, default="results")
     a = p.parse_args(argv)
     if a.reps < 2:
-        print(f"error: --reps={a.reps}: need at least 2 to measure a spread", file=sys.stderr)
-        return 2
+        raise Refused(f"--reps={a.reps}: need at least 2 to measure a spread")
     out = pathlib.Path(a.out)
     check_folder_out(out)  # before the work: a bad --out is said at once
     t0 = time.time()

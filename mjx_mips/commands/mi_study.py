@@ -108,6 +108,7 @@ def checked_runs(out: str, lines: list[list[str]]) -> list[list]:
     from mjx_mips.experiment.config import RunSettings
     from mjx_mips.validation import ConfigError
 
+    interrupts.check()  # a signal recorded during these imports (Hydra, JAX): stop before any check
     try:
         RunSettings(out=out)  # out='  /abs' and control characters, refused as sweeps/run.py refuses them
         cli.check_out(out)  # a run folder, or a file, said now: every run would be refused

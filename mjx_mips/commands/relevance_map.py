@@ -16,10 +16,9 @@ from __future__ import annotations
 
 import pathlib
 import shutil
-import sys
 import tempfile
 
-from mjx_mips.commands.common import (Parser, cannot_write, check_file_out, fail, one_line_refusals, open_run, out_path,
+from mjx_mips.commands.common import (Parser, Refused, cannot_write, check_file_out, fail, one_line_refusals, open_run, out_path,
                                       positive, prng_seed)
 from mjx_mips.experiment import interrupts
 
@@ -61,8 +60,7 @@ def main(argv=None) -> int:
             info = open_run(run)  # a folder that is not a run: one line, status 2 (damaged: 5)
             its, e = relevance_history(run)
         except ValueError as err:
-            print(f"error: {str(err).splitlines()[0]}", file=sys.stderr)
-            return 2
+            raise Refused(str(err).splitlines()[0]) from None
         task = info.task
         switch = getattr(task, "switch_iteration", None)
         after = task.at_iteration(switch) if switch is not None else task

@@ -37,8 +37,8 @@ import pathlib
 import sys
 
 from mjx_mips import gl
-from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, check_folder_out, fail, open_run, out_path, positive,
-                                      require_physics, run_name, sample_count)
+from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, check_folder_out, one_line_refusals, open_run, out_path,
+                                      positive, require_physics, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.render import (MAX_GEOM, MAX_SIZE, checkpoints, filmstrip, frames_per_row, render_frames, rerun,
                                     sample_room, trajectories, write_outputs)
@@ -74,6 +74,7 @@ def check_samples(a, task) -> None:
                       f"targets and the path, in the renderer's scene of {MAX_GEOM} geoms for {task.name})")
 
 
+@one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
@@ -106,9 +107,7 @@ def main(argv=None) -> int:
         require_physics(run, a.run)
         check_samples(a, run.task)
     except gl.NoGL as e:
-        return fail(Refused(str(e), NO_GL))
-    except Refused as e:
-        return fail(e)
+        raise Refused(str(e), NO_GL) from None
     folder, task = pathlib.Path(a.run), run.task
     wanted = checkpoints(run.iteration, a.iterations)
     if a.iterations is None:
@@ -123,7 +122,7 @@ def main(argv=None) -> int:
         rows = [render_frames(task.at_iteration(i), trajectories(task, promps[i], a.samples), a.every, tuple(a.size))
                 for i in wanted]
     except gl.NoGL as e:  # the backend chosen opened no context in this process after all
-        return fail(Refused(str(e), NO_GL))
+        raise Refused(str(e), NO_GL) from None
     out = pathlib.Path(a.out) if a.out else folder
     stem = run_name(run).replace("/", "-") if a.out else "render"  # <task>-<label>-seed<k>: one name per run
     frames = [f for row in rows for f in row]
@@ -133,8 +132,7 @@ def main(argv=None) -> int:
         write_outputs(out, stem, frames, filmstrip(rows, a.frames), ms=int(1000 * task.control_dt * a.every),
                       mp4_fps=1.0 / (task.control_dt * a.every) if a.mp4 else None)
     except OSError as e:
-        print(f"error: cannot write into {out}: {e.strerror or e}", file=sys.stderr)
-        return CANNOT_WRITE
+        raise Refused(f"cannot write into {out}: {e.strerror or e}", CANNOT_WRITE) from None
     kinds = ".gif, .mp4 and .png" if a.mp4 else ".gif and .png"
     print(f"{out / stem}{kinds}: {task.name}, rows after {', '.join(map(str, wanted))} iterations (top to bottom)")
     return 0

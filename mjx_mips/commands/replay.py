@@ -33,12 +33,13 @@ import sys
 
 import numpy as np
 
-from mjx_mips.commands.common import (Parser, Refused, fail, open_run, out_path, prng_seed, refuse_inside_a_run, run_name,
-                                      sample_count)
+from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, one_line_refusals, open_run, out_path, prng_seed,
+                                      refuse_inside_a_run, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.replay import machine, replay, table
 
 
+@one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="run folders <out>/<task>/<label>/seed<k> with a checkpoint")
@@ -46,13 +47,10 @@ def main(argv=None) -> int:
                    help="weight vectors drawn besides the mean (default 0, at most 65535)")
     p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")
     p.add_argument("--out", type=out_path, default=None, help="also write the table to this Markdown file")
-    try:
-        a = p.parse(argv)
-        if a.out:
-            refuse_inside_a_run(a.out, a.out)
-        runs = [open_run(f, physics=True) for f in a.runs]
-    except Refused as e:
-        return fail(e)
+    a = p.parse(argv)
+    if a.out:
+        refuse_inside_a_run(a.out, a.out)
+    runs = [open_run(f, physics=True) for f in a.runs]
     results = [(run, replay(run, a.samples, a.seed)) for run in runs]
     text = table(results, a.samples)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
@@ -73,8 +71,7 @@ def main(argv=None) -> int:
             out.parent.mkdir(parents=True, exist_ok=True)
             atomic_write(out, (header + text).encode())
         except OSError as e:
-            print(f"error: cannot write {a.out}: {e.strerror or e}", file=sys.stderr)
-            return 6
+            raise Refused(f"cannot write {a.out}: {e.strerror or e}", CANNOT_WRITE) from None
     bad = [run_name(run) for run, r in results if not np.all(r["finite_mjx"])]
     if bad:
         print(f"note: MJX diverged on some rows of {', '.join(bad)}", file=sys.stderr)

@@ -38,7 +38,7 @@ import pathlib
 import sys
 
 from mjx_mips.analysis.switch_timing import endpoint_stats, plot, switch_runs, tables
-from mjx_mips.commands.common import Parser, cannot_write, check_prefix_out, one_line_refusals, out_path
+from mjx_mips.commands.common import Parser, Refused, cannot_write, check_prefix_out, one_line_refusals, out_path
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import finished_only
 from mjx_mips.experiment.store import atomic_write
@@ -70,18 +70,15 @@ def main(argv=None) -> int:
         if only and not one.empty:
             one = one[one.task.isin(only)]
         if one.empty:
-            print(f"error: no runs of a switch task{' among ' + a.tasks if only else ''} under {root}", file=sys.stderr)
-            return 2
+            raise Refused(f"no runs of a switch task{' among ' + a.tasks if only else ''} under {root}")
         for key in one.groupby(["task", "label"]).groups:
             if key in where:
-                print(f"error: {key[0]}/{key[1]} is under both {where[key]} and {root}", file=sys.stderr)
-                return 2
+                raise Refused(f"{key[0]}/{key[1]} is under both {where[key]} and {root}")
             where[key] = root
         frames.append(one)
     df = finished_only(pd.concat(frames, ignore_index=True))  # a run still being written does not count
     if a.reference not in set(df.label):
-        print(f"error: --reference={a.reference!r}: the runs have {', '.join(sorted(set(df.label)))}", file=sys.stderr)
-        return 2
+        raise Refused(f"--reference={a.reference!r}: the runs have {', '.join(sorted(set(df.label)))}")
     endpoints = {}
     for (task, label), g in df.groupby(["task", "label"]):
         ep = endpoint_stats(where[(task, label)], ckpts, task, label, g)

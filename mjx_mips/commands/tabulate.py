@@ -13,33 +13,29 @@ notebook can use too.
 from __future__ import annotations
 
 import pathlib
-import sys
 
 from mjx_mips.analysis.learning_curves import plot_task, switch_of, switch_table, task_table
-from mjx_mips.commands.common import Parser, cannot_write, fail, one_line_refusals, out_path, rate, refuse_inside_a_run
+from mjx_mips.commands.common import Parser, Refused, cannot_write, fail, one_line_refusals, out_path, rate, refuse_inside_a_run
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import load_runs
 
 
-def parse_at(text: str) -> tuple[int, ...] | None:
-    """'10,25,50' -> (10, 25, 50); None, after the one-line error, if it is not that."""
+def parse_at(text: str) -> tuple[int, ...]:
+    """'10,25,50' -> (10, 25, 50). Raises Refused (one line) if it is not that."""
     try:
         at = tuple(int(x) for x in text.split(","))
     except ValueError:
         at = ()
     if not at or min(at) < 1:
-        print(f"error: --at={text!r}: must be comma-separated iteration counts >= 1", file=sys.stderr)
-        return None
+        raise Refused(f"--at={text!r}: must be comma-separated iteration counts >= 1")
     return at
 
 
-def known_metric(df, metric: str) -> bool:
-    """Whether the runs log `metric` as a number (a table averages it: run_id or task are
-    columns too, but text); if not, the one-line error naming those they do log."""
-    if metric in df.columns and df[metric].dtype.kind in "biuf":
-        return True
-    print(f"error: --metric={metric!r}: the runs have {', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}", file=sys.stderr)
-    return False
+def known_metric(df, metric: str) -> None:
+    """The runs log `metric` as a number (a table averages it: run_id or task are columns too,
+    but text). Raises Refused (one line) naming those they do log, if not."""
+    if not (metric in df.columns and df[metric].dtype.kind in "biuf"):
+        raise Refused(f"--metric={metric!r}: the runs have {', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}")
 
 
 @one_line_refusals
@@ -56,11 +52,9 @@ def main(argv=None) -> int:
     refuse_inside_a_run(a.out, out)
     df = load_runs(root)
     if df.empty:
-        print(f"error: no */*/seed*/metrics.jsonl under {root}", file=sys.stderr)
-        return 2
+        raise Refused(f"no */*/seed*/metrics.jsonl under {root}")
     at = parse_at(a.at)
-    if at is None or not known_metric(df, a.metric):
-        return 2
+    known_metric(df, a.metric)
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     try:
         out.mkdir(parents=True, exist_ok=True)
