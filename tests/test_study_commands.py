@@ -144,13 +144,15 @@ def _study_command(name: str, tmp_path: pathlib.Path, out: pathlib.Path) -> list
                      "--iterations", 100000, "--out", out / "runs"],
         "mi_answer": ["--switch-root", runs, "--fixed-root", runs, "--out", out / "mi_answer"],
         "switch_timing": ["--root", runs, "--out", out / "switch_timing"],
+        "bench_report": ["--json", benchmark_records(tmp_path / "benchmarks.json", 2), "--out", out],
+        "bench_default_run": ["--out", out, "--run", "task=synthetic", "batch=8", "iterations=100000"],
     }[name]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, sig", [("blend_step", "TERM"), ("compare_k", "INT"), ("figure1", "TERM"), ("mi_estimator", "TERM"),
                                        ("bench", "INT"), ("relevance_map", "TERM"), ("mi_study", "TERM"), ("mi_answer", "INT"),
-                                       ("switch_timing", "TERM")])
+                                       ("switch_timing", "TERM"), ("bench_report", "INT"), ("bench_default_run", "TERM")])
 def test_an_interrupt_during_the_imports_is_one_line_and_status_130(tmp_path, startup, name, sig):
     """Each study script, SIGTERM (or SIGINT) 0.3 s after Python's start-up, in its imports (its
     own, or the lazy ones in main: relevance_map's and mi_study's of the run machinery): one line,
