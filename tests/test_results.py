@@ -243,3 +243,31 @@ def test_finished_only_leaves_out_runs_whose_config_says_no_iterations(tmp_path)
     (folder / "config.yaml").write_text(yaml.safe_dump({"task": "toy", "seed": 0, "method": {"name": "a"}}))
     df = load_runs(tmp_path)
     assert len(df) == 3 and finished_only(df).empty
+
+
+def test_a_summary_edited_anywhere_is_damaged_its_final_distribution_too(tiny_run, tmp_path, capsys):
+    """summary.json carries a digest of all it holds and of the checkpoint it was written after:
+    its final distribution's evaluation (which no metrics row holds, so check_summary_final could
+    not see it) edited by hand loaded without a word, strict or not; now load_run, load_runs and
+    the runner's skip of a finished run (status 5) refuse it in one line. A summary without a
+    digest (older runs, results/) still loads."""
+    from mjx_mips.experiment import cli
+    from mjx_mips.experiment.store import summary_digest
+
+    folder = _copy(tiny_run, tmp_path)
+    good = json.loads((folder / "summary.json").read_text())
+    assert good["digest"] == summary_digest(good) and good["checkpoint_digest"]
+    edited = good | {"final_distribution": good["final_distribution"] | {"mean_traj_reward": 0.5}}
+    (folder / "summary.json").write_text(json.dumps(edited, indent=1))
+    _damaged(folder, r"summary.json is damaged \(its digest does not match its contents: edited\?\)")
+    assert "its digest does not match its contents" in _skipped(tmp_path, folder)
+    assert cli.main(["task=synthetic", "batch=16", "iterations=3", "progress=false", f"out={tmp_path}"]) == 5
+    assert "summary.json is damaged (its digest does not match its contents: edited?)" in capsys.readouterr().err
+    # re-digested by hand, but after another checkpoint than the one there
+    other = good | {"checkpoint_digest": "0" * 64}
+    (folder / "summary.json").write_text(json.dumps(other | {"digest": summary_digest(other)}, indent=1))
+    _damaged(folder, r"summary.json was written after another checkpoint than checkpoint.npz")
+    # a summary written before summaries had digests
+    old = {k: v for k, v in good.items() if k not in ("digest", "checkpoint_digest")}
+    (folder / "summary.json").write_text(json.dumps(old, indent=1))
+    assert load_run(folder).summary == old and len(load_runs(tmp_path, strict=True)) == 3

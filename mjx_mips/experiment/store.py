@@ -5,7 +5,8 @@
         metrics.jsonl    one JSON line per iteration, rows 0, 1, 2, ... in order, each with the run's id
         checkpoint.npz   the search state by name, its iteration, configuration, run id and digest
         checkpoints/it<iteration>.npz  with keep_checkpoints=true: every checkpoint, kept (same format)
-        summary.json     written last: its presence marks a finished run
+        summary.json     written last: its presence marks a finished run (a digest of all it holds
+                         and of the final checkpoint's, so that no value of it is edited unseen)
     <out>/<task>/<label>/seed<k>.lock    held (flock, via filelock) by the process writing the run
     <out>/<task>/<label>/seed<k>.owner   who holds it: pid, host, start time
     <out>/<task>/<label>/seed<k>.partial a fresh run until its first checkpoint
@@ -218,7 +219,8 @@ class Checkpoint(NamedTuple):
     """A checkpoint file's contents. arrays: name -> array (formats 2, 3) or "leaf<i>" -> array
     (format 1); run_id None for format 1, identity None for a format-1 file stripped of its
     configuration (as the checkpoints kept in results/ are); rows_digest (format 3) the
-    `rows_digest` of the metrics rows of the iterations before it, None before format 3."""
+    `rows_digest` of the metrics rows of the iterations before it, None before format 3; digest
+    the digest of all it holds (None for format 1), which a finished run's summary names."""
 
     format: int
     iteration: int
@@ -226,6 +228,7 @@ class Checkpoint(NamedTuple):
     run_id: str | None
     arrays: dict
     rows_digest: str | None = None
+    digest: str | None = None
 
 
 def _row_bytes(row: dict) -> bytes:
@@ -266,6 +269,11 @@ def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str | None, 
     """The checkpoint file of a state (a pytree of host or device arrays) at `iteration`; rows:
     the `rows_digest` of the metrics rows of iterations 0 .. iteration - 1. run_id None (a run
     begun before run ids, resumed) is stored as ""."""
+    return checkpoint_file(state, iteration, identity, run_id, rows)[0]
+
+
+def checkpoint_file(state, iteration: int, identity: dict, run_id: str | None, rows: str) -> tuple[bytes, str]:
+    """checkpoint_bytes and the digest the file holds. -> (bytes, digest)."""
     run_id = run_id or ""
     arrays = state_arrays(state)
     identity_json = json.dumps(identity, sort_keys=True)
@@ -273,7 +281,7 @@ def checkpoint_bytes(state, iteration: int, identity: dict, run_id: str | None, 
     buf = io.BytesIO()
     np.savez(buf, format=np.asarray(CHECKPOINT_FORMAT), iteration=np.asarray(iteration), config=np.asarray(identity_json),
              run_id=np.asarray(run_id), rows_digest=np.asarray(rows), digest=np.asarray(digest), **arrays)
-    return buf.getvalue()
+    return buf.getvalue(), digest
 
 
 def read_checkpoint(path: pathlib.Path) -> Checkpoint:
@@ -303,7 +311,7 @@ def read_checkpoint(path: pathlib.Path) -> Checkpoint:
         raise _damaged(path, _why(e)) from None
     if _digest(fmt, iteration, identity_json, run_id, files, rows) != digest:
         raise _damaged(path, "is damaged (its digest does not match its contents)")
-    return Checkpoint(fmt, iteration, identity, run_id or None, files, rows or None)
+    return Checkpoint(fmt, iteration, identity, run_id or None, files, rows or None, digest)
 
 
 def restore_state(ckpt: Checkpoint, like_state, path: pathlib.Path):
@@ -429,8 +437,9 @@ def check_rows(rows: list[dict], ckpt: Checkpoint, path: pathlib.Path) -> list[d
 def check_finished(folder: pathlib.Path, config: dict, summary: dict, ckpt: Checkpoint | None, rows: list[dict]) -> None:
     """A finished run is whole: its summary of this run, its checkpoint at the last iteration and
     exactly one row per iteration, those the summary was written after (summaries with a
-    rows_digest), and the summary's final values those of the last row (`check_summary_final`,
-    which the runner's skip of a finished run makes too). ckpt None: a finished run whose
+    rows_digest), the summary's final values those of the last row (`check_summary_final`) and
+    the summary whole, written after this checkpoint (`check_summary`): checks the runner's skip
+    of a finished run makes too. ckpt None: a finished run whose
     checkpoint was removed (most runs committed in results/ keep only their rows), which a reader
     accepts and the runner does not. Raises Damaged."""
     n = config.get("iterations")
@@ -445,7 +454,29 @@ def check_finished(folder: pathlib.Path, config: dict, summary: dict, ckpt: Chec
         check_rows(rows, ckpt, folder / "metrics.jsonl")
     if "rows_digest" in summary and rows_digest(rows) != summary["rows_digest"]:
         raise _damaged(folder / "metrics.jsonl", "holds other rows than those its summary.json was written after (edited?)")
-    check_summary_final(summary, rows, folder / "summary.json")
+    check_summary_final(summary, rows, folder / "summary.json")  # first: it names the value edited
+    check_summary(summary, ckpt, folder / "summary.json")
+
+
+def summary_digest(summary: dict) -> str:
+    """sha256 of a summary's every value but its `digest` (its JSON, keys sorted: a summary and the
+    same one parsed back from summary.json spell the same), so that an edit of any of them, the
+    final distribution's evaluation included, is caught as the rows' and the checkpoint's are."""
+    rest = {k: v for k, v in summary.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(rest, sort_keys=True).encode()).hexdigest()
+
+
+def check_summary(summary: dict, ckpt: Checkpoint | None, path: pathlib.Path) -> None:
+    """summary.json whole (summaries written since they carry a digest): its digest holds (no
+    value of it edited: the final distribution's evaluation, which no row holds, included), and it
+    was written after this final checkpoint (`checkpoint_digest`, where the checkpoint is there).
+    Summaries without a digest (older runs, those committed in results/) are accepted. Raises
+    Damaged."""
+    if "digest" in summary and summary_digest(summary) != summary["digest"]:
+        raise _damaged(path, "is damaged (its digest does not match its contents: edited?)")
+    said = summary.get("checkpoint_digest")
+    if said is not None and ckpt is not None and ckpt.digest is not None and said != ckpt.digest:
+        raise _damaged(path, "was written after another checkpoint than checkpoint.npz (replaced?)")
 
 
 def _same_value(a: Any, b: Any) -> bool:
@@ -624,6 +655,7 @@ class RunFolder:
         self._writing: pathlib.Path | None = None  # where this process writes: the run, or its staging folder
         self.run_id: str | None = None
         self._rows_hash = hashlib.sha256()  # of the rows written so far (`rows_digest`), for the next checkpoint
+        self._checkpoint_digest: str | None = None  # of the last checkpoint written or resumed from, for the summary
 
     # ---- what is there (no lock needed) --------------------------------------------------------
     def _current(self) -> pathlib.Path:
@@ -817,6 +849,7 @@ class RunFolder:
             rows = self._checked_rows(self.path, config, ckpt)[: ckpt.iteration]  # rows after the last checkpoint are redone
             atomic_write(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows).encode())
             self._rows_hash = hashlib.sha256(b"".join(_row_bytes(r) for r in rows))
+            self._checkpoint_digest = ckpt.digest
             self._writing = self.path
             return state, ckpt.iteration, rows
         shutil.rmtree(self.partial, ignore_errors=True)  # leftovers of an earlier attempt
@@ -841,7 +874,7 @@ class RunFolder:
     def checkpoint(self, state, iteration: int) -> None:
         """Save the state after `iteration` iterations. A fresh run's first checkpoint also writes
         its config.yaml and swaps the run into place (replacing what was there)."""
-        data = checkpoint_bytes(state, iteration, self.identity, self.run_id, self._rows_hash.hexdigest())
+        data, self._checkpoint_digest = checkpoint_file(state, iteration, self.identity, self.run_id, self._rows_hash.hexdigest())
         if self.keep_checkpoints:  # first, so that checkpoint.npz is never newer than the kept ones
             kept = self._writing / KEPT_CHECKPOINTS
             kept.mkdir(exist_ok=True)
@@ -860,8 +893,12 @@ class RunFolder:
             self._writing = self.path
 
     def finish(self, summary: dict) -> None:
-        """Write summary.json (the run's id and its rows' digest added): the run is finished."""
+        """Write summary.json (the run's id, its rows' digest, its final checkpoint's and its own
+        added: `check_summary`): the run is finished."""
         summary = summary | {"run_id": self.run_id, "rows_digest": self._rows_hash.hexdigest()}
+        if self._checkpoint_digest is not None:
+            summary["checkpoint_digest"] = self._checkpoint_digest
+        summary["digest"] = summary_digest(summary)
         atomic_write(self.path / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
 
     def close(self) -> None:
