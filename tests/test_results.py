@@ -188,3 +188,86 @@ def test_a_row_past_the_configured_iterations_is_damaged(tiny_run, tmp_path):
     # a duplicate or out-of-order iteration: parse_metrics' check, one line too
     (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in [rows[0], rows[0], rows[2]]))
     assert "line 2 is not the row of iteration 1" in _skipped(tmp_path, folder)
+
+
+@pytest.mark.parametrize("name", ["metrics.jsonl", "summary.json", "checkpoint.npz"])
+@pytest.mark.parametrize("kind", ["pipe", "device"])
+def test_a_run_file_that_is_not_a_regular_file_is_damaged_at_once(tiny_run, tmp_path, name, kind):
+    """A run's file replaced by a named pipe (its read blocked until some process wrote to it) or
+    a link to a device (/dev/null read as empty; /dev/zero until memory ran out): one line, read
+    never begun, load_run and load_runs alike (store.read_regular). A thread writes into the pipe
+    after 5 s, so that a reader that blocked on it fails this test instead of hanging it."""
+    import os
+    import threading
+    import time
+
+    folder = _copy(tiny_run, tmp_path)
+    (folder / name).unlink()
+    if kind == "pipe":
+        os.mkfifo(folder / name)
+
+        def unblock():
+            time.sleep(5)
+            with open(folder / name, "wb") as f:  # blocks until a reader opens it: only one that blocked
+                f.write(b"late bytes")
+
+        threading.Thread(target=unblock, daemon=True).start()
+    else:
+        (folder / name).symlink_to("/dev/null")
+    t0 = time.monotonic()
+    _damaged(folder, f"{name} is damaged \\(OSError: not a regular file \\(a pipe, device or socket is never read\\)\\)")
+    assert "not a regular file" in _skipped(tmp_path, folder)
+    assert time.monotonic() - t0 < 5
+
+
+def test_a_run_file_larger_than_any_run_writes_is_damaged_unread(tiny_run, tmp_path):
+    """A metrics.jsonl of more than store.MAX_FILE_BYTES (a sparse file: nothing on disk) is refused
+    from its size, before a byte of it is read into memory."""
+    from mjx_mips.experiment.store import MAX_FILE_BYTES
+
+    folder = _copy(tiny_run, tmp_path)
+    with open(folder / "metrics.jsonl", "r+b") as f:
+        f.truncate(MAX_FILE_BYTES + 1)
+    _damaged(folder, f"metrics.jsonl is damaged \\(OSError: larger than {MAX_FILE_BYTES} bytes")
+
+
+def test_finished_only_leaves_out_runs_whose_config_says_no_iterations(tmp_path):
+    """A hand-written config.yaml without `iterations` (load_runs reads it: nothing to check its
+    rows against) tells no end: its run is not counted as finished (finished_only was an
+    AttributeError of pandas, a traceback out of mi_answer and switch_timing)."""
+    from mjx_mips.experiment.results import finished_only
+
+    folder = tmp_path / "toy" / "a" / "seed0"
+    folder.mkdir(parents=True)
+    (folder / "metrics.jsonl").write_text("".join(json.dumps({"iteration": i, "r": float(i)}) + "\n" for i in range(3)))
+    (folder / "config.yaml").write_text(yaml.safe_dump({"task": "toy", "seed": 0, "method": {"name": "a"}}))
+    df = load_runs(tmp_path)
+    assert len(df) == 3 and finished_only(df).empty
+
+
+def test_a_summary_edited_anywhere_is_damaged_its_final_distribution_too(tiny_run, tmp_path, capsys):
+    """summary.json carries a digest of all it holds and of the checkpoint it was written after:
+    its final distribution's evaluation (which no metrics row holds, so check_summary_final could
+    not see it) edited by hand loaded without a word, strict or not; now load_run, load_runs and
+    the runner's skip of a finished run (status 5) refuse it in one line. A summary without a
+    digest (older runs, results/) still loads."""
+    from mjx_mips.experiment import cli
+    from mjx_mips.experiment.store import summary_digest
+
+    folder = _copy(tiny_run, tmp_path)
+    good = json.loads((folder / "summary.json").read_text())
+    assert good["digest"] == summary_digest(good) and good["checkpoint_digest"]
+    edited = good | {"final_distribution": good["final_distribution"] | {"mean_traj_reward": 0.5}}
+    (folder / "summary.json").write_text(json.dumps(edited, indent=1))
+    _damaged(folder, r"summary.json is damaged \(its digest does not match its contents: edited\?\)")
+    assert "its digest does not match its contents" in _skipped(tmp_path, folder)
+    assert cli.main(["task=synthetic", "batch=16", "iterations=3", "progress=false", f"out={tmp_path}"]) == 5
+    assert "summary.json is damaged (its digest does not match its contents: edited?)" in capsys.readouterr().err
+    # re-digested by hand, but after another checkpoint than the one there
+    other = good | {"checkpoint_digest": "0" * 64}
+    (folder / "summary.json").write_text(json.dumps(other | {"digest": summary_digest(other)}, indent=1))
+    _damaged(folder, r"summary.json was written after another checkpoint than checkpoint.npz")
+    # a summary written before summaries had digests
+    old = {k: v for k, v in good.items() if k not in ("digest", "checkpoint_digest")}
+    (folder / "summary.json").write_text(json.dumps(old, indent=1))
+    assert load_run(folder).summary == old and len(load_runs(tmp_path, strict=True)) == 3

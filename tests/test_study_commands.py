@@ -24,6 +24,7 @@ import time
 import pytest
 
 from _cli import ENV, ROOT, signal_after_start, skip_only_without_gl, stderr_lines
+from _fake_search import fake  # noqa: F401 (a fixture)
 from test_tabulate import _write_run
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -38,6 +39,18 @@ def script(name: str) -> str:
 def _entries(folder: pathlib.Path) -> list[str]:
     """Everything under folder (hidden files, i.e. temporaries, included), relative; [] if it is not there."""
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) if folder.exists() else []
+
+
+def _tree(root: pathlib.Path) -> dict[str, bytes | str | None]:
+    """Everything under root, links not followed: a file's bytes, a link's target ("-> target"),
+    None for a folder, by path relative to root."""
+    out = {}
+    for folder, dirs, files in os.walk(root):
+        for name in dirs + files:
+            path = pathlib.Path(folder, name)
+            key = str(path.relative_to(root))
+            out[key] = f"-> {os.readlink(path)}" if path.is_symlink() else (None if path.is_dir() else path.read_bytes())
+    return out
 
 
 def _temporaries(folder: pathlib.Path) -> list[str]:
@@ -131,13 +144,15 @@ def _study_command(name: str, tmp_path: pathlib.Path, out: pathlib.Path) -> list
                      "--iterations", 100000, "--out", out / "runs"],
         "mi_answer": ["--switch-root", runs, "--fixed-root", runs, "--out", out / "mi_answer"],
         "switch_timing": ["--root", runs, "--out", out / "switch_timing"],
+        "bench_report": ["--json", benchmark_records(tmp_path / "benchmarks.json", 2), "--out", out],
+        "bench_default_run": ["--out", out, "--run", "task=synthetic", "batch=8", "iterations=100000"],
     }[name]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, sig", [("blend_step", "TERM"), ("compare_k", "INT"), ("figure1", "TERM"), ("mi_estimator", "TERM"),
                                        ("bench", "INT"), ("relevance_map", "TERM"), ("mi_study", "TERM"), ("mi_answer", "INT"),
-                                       ("switch_timing", "TERM")])
+                                       ("switch_timing", "TERM"), ("bench_report", "INT"), ("bench_default_run", "TERM")])
 def test_an_interrupt_during_the_imports_is_one_line_and_status_130(tmp_path, startup, name, sig):
     """Each study script, SIGTERM (or SIGINT) 0.3 s after Python's start-up, in its imports (its
     own, or the lazy ones in main: relevance_map's and mi_study's of the run machinery): one line,
@@ -147,18 +162,6 @@ def test_an_interrupt_during_the_imports_is_one_line_and_status_130(tmp_path, st
     out.mkdir()
     status, lines = interrupt(tmp_path, startup, 0.3, name, *_study_command(name, tmp_path, out), sig=getattr(signal, "SIG" + sig))
     assert (status, lines) == (130, [STUDY_RESUME if name == "mi_study" else "interrupted"])
-    assert _entries(out) == []
-
-
-@pytest.mark.slow
-def test_bench_report_interrupted_while_it_waits_for_its_input_is_one_line_and_status_130(tmp_path, startup):
-    """bench_report imports little before main; here it blocks opening --json (a named pipe
-    nobody writes), and a SIGTERM there is one line, status 130, nothing written.
-    Fast twin: test_sigterm_while_choose_knob_imports_is_one_line_and_status_130."""
-    fifo, out = tmp_path / "benchmarks.json", tmp_path / "out"
-    os.mkfifo(fifo)
-    status, lines = interrupt(tmp_path, startup, 0.5, "bench_report", "--json", fifo, "--out", out)
-    assert (status, lines) == (130, ["interrupted"])
     assert _entries(out) == []
 
 
@@ -601,6 +604,100 @@ def test_two_processes_adding_benchmark_records_at_once_lose_none(tmp_path):
     assert got == [(w, i) for w in "ab" for i in range(30)]
 
 
+def test_bench_removes_only_its_own_lines_of_the_partial_log(tmp_path, capsys, monkeypatch):
+    """bench.py logs each record to benchmarks.json.partial (which survives a kill) and, once they
+    are in benchmarks.json, takes its own lines out of it: a killed earlier bench's records there
+    (which never reached benchmarks.json), its torn last line too, are kept. It used to delete
+    the whole log."""
+    from mjx_mips.commands import bench
+
+    out = tmp_path / "out"
+    out.mkdir()
+    left = b'{"task": "viapoint", "impl": "mjx", "killed": true}\n{"task": "via'
+    (out / "benchmarks.json.partial").write_bytes(left)
+    monkeypatch.setattr(bench, "bench_em", lambda task, K, repeats: {"jax_ms": {"trajectory": 1.0}, "numpy_ms": 2.0, "mu_rel_err": 0.0})
+    assert bench.main(["--tasks", "viapoint", "--skip", "cpu,mjx,iteration,fused", "--iter-K", "8", "--out", str(out)]) == 0
+    (record,) = json.loads((out / "benchmarks.json").read_text())
+    assert record["impl"] == "em_step" and record["iteration_ms"] == 1.0
+    assert (out / "benchmarks.json.partial").read_bytes() == left + b"\n"  # a line of its own now
+    assert bench.main(["--tasks", "viapoint", "--skip", "cpu,mjx,iteration,fused", "--iter-K", "8", "--out", str(out)]) == 0
+    assert (out / "benchmarks.json.partial").read_bytes() == left + b"\n"
+    (out / "benchmarks.json.partial").unlink()
+    assert bench.main(["--tasks", "viapoint", "--skip", "cpu,mjx,iteration,fused", "--iter-K", "8", "--out", str(out)]) == 0
+    assert not (out / "benchmarks.json.partial").exists() and len(json.loads((out / "benchmarks.json").read_text())) == 3
+
+
+COMMANDS = sorted(p.stem for p in (ROOT / "mjx_mips" / "commands").glob("*.py") if p.stem not in ("__init__", "common"))
+
+
+def test_every_command_returns_its_status_for_help_never_systemexit(capsys):
+    """main(["--help"]) prints the usage and returns 0, as main returns every refusal: argparse's
+    exit was a SystemExit out of every command called from Python."""
+    import importlib
+
+    assert len(COMMANDS) == 16
+    for name in COMMANDS:
+        assert importlib.import_module(f"mjx_mips.commands.{name}").main(["--help"]) == 0, name
+        captured = capsys.readouterr()
+        assert captured.out.startswith("usage: ") and captured.err == "", name
+
+
+def _refused_after_parsing(name: str, tmp_path: pathlib.Path) -> list[str]:
+    """A command line of `name` that its main refuses after its options parse (its input is refused)."""
+    empty, runs = tmp_path / "empty", tuning_root(tmp_path / "runs")
+    empty.mkdir(exist_ok=True)
+    return [str(x) for x in {
+        "tabulate": ["--root", empty, "--out", tmp_path / "o"], "compare_k": ["--roots", empty], "choose_knob": ["--root", empty, "--knobs", "a=1"],
+        "switch_timing": ["--root", empty, "--out", tmp_path / "st"], "blend_step": ["--root", empty, "--out", tmp_path / "b.md"],
+        "figure1": ["--K", 4, "--out", tmp_path / "f"], "mi_estimator": ["--reps", 1, "--out", tmp_path / "m"],
+        "mi_study": ["--part", "fixed", "--configs", "nope", "--out", tmp_path / "r"],
+        "mi_answer": ["--switch-root", runs, "--fixed-root", runs, "--out", tmp_path / "ma"],  # the fixed runs lack the reference
+        "relevance_map": ["--run", empty, "--out", tmp_path / "x.png"], "export": [empty], "replay": [empty], "render": [empty],
+        "bench": ["--tasks", "nope", "--out", tmp_path / "bench"], "bench_report": ["--json", tmp_path / "none.json", "--out", tmp_path / "br"],
+        "bench_default_run": ["--out", tmp_path / "bd", "--run", "task=nope"],
+    }[name]]
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_an_interrupt_recorded_in_the_imports_is_the_only_thing_a_command_says(tmp_path, capsys, monkeypatch, name):
+    """An interrupt the handler recorded during a lazy import (interrupts: raised by the next
+    check) and then a refusal: main raises the interrupt's KeyboardInterrupt (run_main's one line,
+    status 130) and prints nothing itself. mi_answer, interrupted in its imports, went on to the end
+    and printed its refusal and then "interrupted"; every refusal is now common.fail's, which
+    checks first."""
+    import importlib
+    import signal
+
+    from mjx_mips.experiment import interrupts
+
+    argv = _refused_after_parsing(name, tmp_path)
+    module = importlib.import_module(f"mjx_mips.commands.{name}")
+    assert module.main(argv) != 0, name  # refused, as it is uninterrupted
+    capsys.readouterr()
+    before = _tree(tmp_path)
+    monkeypatch.setattr(interrupts, "_received", [signal.SIGINT])
+    with pytest.raises(KeyboardInterrupt):
+        module.main(argv)
+    assert capsys.readouterr().err == "" and _tree(tmp_path) == before, name
+
+
+def test_mi_answer_interrupted_in_its_imports_reads_no_run(tmp_path, capsys, monkeypatch):
+    """mi_answer's runs are read after its imports: an interrupt recorded during them stops it
+    there, before the first run is read (it read them all, then stopped before writing)."""
+    import signal
+
+    import mjx_mips.experiment.results
+    from mjx_mips.commands import mi_answer
+    from mjx_mips.experiment import interrupts
+
+    runs = tuning_root(tmp_path / "runs")
+    monkeypatch.setattr(mjx_mips.experiment.results, "load_runs", lambda *a, **k: pytest.fail("a run was read"))
+    monkeypatch.setattr(interrupts, "_received", [signal.SIGINT])
+    with pytest.raises(KeyboardInterrupt):
+        mi_answer.main(["--switch-root", str(runs), "--fixed-root", str(runs), "--out", str(tmp_path / "out" / "mi_answer")])
+    assert capsys.readouterr().err == "" and not (tmp_path / "out").exists()
+
+
 BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out of range, nan, a name not offered
     ("mi_estimator", ["--reps", "x"], "error: argument --reps: 'x' is not an integer"),
     ("mi_estimator", ["--reps", "1"], "error: --reps=1: need at least 2 to measure a spread"),
@@ -625,7 +722,12 @@ BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out
     ("compare_k", [], "error: the following arguments are required: --roots"),
     ("mi_answer", ["--switch-root", "x"], "error: the following arguments are required: --fixed-root"),
     ("switch_timing", ["--nope"], "error: unrecognized arguments: --nope"),
-    ("tabulate", ["--threshold", "x"], "error: argument --threshold: invalid float value: 'x'"),
+    ("tabulate", ["--threshold", "x"], "error: argument --threshold: 'x' is not a number"),
+    ("tabulate", ["--threshold", "1e-39"], "error: argument --threshold: 1e-39 must be >= 1.175494e-38 (float32's smallest normal "
+                                           "number; less is 0 on the device)"),
+    ("figure1", ["--epsilon", "1e39"], "error: argument --epsilon: 1e39 must be a number of float32's range (|value| <= 3.402823e+38)"),
+    ("figure1", ["--epsilon", "1e-39"], "error: argument --epsilon: 1e-39 must be >= 1.175494e-38 (float32's smallest normal number; "
+                                        "less is 0 on the device)"),
     ("blend_step", ["--label"], "error: argument --label: expected one argument"),
     ("bench_report", ["--json"], "error: argument --json: expected one argument"),
     ("bench_default_run", ["--out"], "error: argument --out: expected one argument"),
@@ -657,6 +759,40 @@ def test_a_metric_that_is_not_a_number_is_one_line_and_status_2(tmp_path, capsys
             err = stderr_lines(capsys.readouterr().err)
             assert len(err) == 1 and err[0].startswith(f"error: --metric={metric!r}: the runs have ") and "mean_traj_reward" in err[0], err
     assert not (tmp_path / "t").exists()
+
+
+def test_an_input_file_that_is_not_a_regular_one_is_one_line_and_status_2(tmp_path, capsys):
+    """The files the benchmark commands read (bench_report's --json and --extra, the benchmarks.json
+    in bench's and bench_default_run's --out) are refused in one line, status 2, before any work,
+    where they are not regular files or are larger than such a file is (common.read_input): a
+    named pipe blocked bench_report forever, /dev/zero was read until memory ran out."""
+    from mjx_mips.commands import bench, bench_default_run, bench_report
+    from mjx_mips.commands.common import MAX_INPUT_BYTES
+
+    fifo, big, out = tmp_path / "pipe.json", tmp_path / "big.json", tmp_path / "out"
+    os.mkfifo(fifo)
+    with open(big, "wb") as f:
+        f.truncate(MAX_INPUT_BYTES + 1)  # sparse: nothing on disk, refused from its size
+    records = benchmark_records(tmp_path / "one.json", 1)
+    not_regular = "not a regular file (a pipe, device or socket is never read)"
+    cases = [
+        (bench_report, ["--json", str(fifo), "--out", str(out)], f"error: {fifo}: {not_regular}"),
+        (bench_report, ["--json", "/dev/zero", "--out", str(out)], f"error: /dev/zero: {not_regular}"),
+        (bench_report, ["--json", str(big), "--out", str(out)],
+         f"error: {big}: larger than {MAX_INPUT_BYTES} bytes, more than a file of its kind holds"),
+        (bench_report, ["--json", str(records), "--extra", str(fifo), "--out", str(out)], f"error: --extra {fifo}: {not_regular}"),
+        (bench_report, ["--json", str(records), "--extra", "/dev/zero", "--out", str(out)], f"error: --extra /dev/zero: {not_regular}"),
+    ]
+    for module, argv, line in cases:
+        assert module.main(argv) == 2, argv
+        assert stderr_lines(capsys.readouterr().err) == [line], argv
+    held = tmp_path / "held"
+    held.mkdir()
+    os.mkfifo(held / "benchmarks.json")
+    for module, argv in ((bench, ["--tasks", "viapoint", "--out", str(held)]), (bench_default_run, ["--out", str(held)])):
+        assert module.main(argv) == 2, module.__name__
+        assert stderr_lines(capsys.readouterr().err) == [f"error: {held / 'benchmarks.json'}: {not_regular}"]
+    assert not out.exists() and sorted(p.name for p in held.iterdir()) == ["benchmarks.json"]
 
 
 def test_a_failed_run_of_bench_default_run_is_its_status_and_its_line(tmp_path, capsys):
@@ -731,3 +867,107 @@ def test_render_killed_at_each_write(tmp_path):
     size = {"old": ["40", "56"], "new": ["48", "64"]}
     check_kill_at_writes(tmp_path, lambda out, v: [script("render"), folder, "--samples", 2, "--frames", 2, "--every", 25,
                                                    "--size", *size[v], "--out", out], [1, 2])
+
+
+# --------------------------------------------------------------------------- mi_study deletes only what it made
+
+
+def _study(out: pathlib.Path, task: str, *more) -> list[str]:
+    """mi_study's quick try of reward_em on one early-switch task (S = 20 or 50), 25 iterations of K = 8."""
+    return ["--part", "switch_early", "--task", task, "--only", "reward_em", "--configs", "main", "--iterations", "25",
+            "--batch", "8", *more, "--out", str(out)]
+
+
+def test_mi_study_prunes_only_its_own_runs_and_stops_at_what_it_did_not_make(tmp_path, capsys, fake):
+    """mi_study deletes the kept checkpoints of its own finished switch runs but the one at the
+    switch, and nothing else: beside them under --out a user's finished switch run with kept
+    checkpoints (and a notes file), a link into another root holding a run of the study's
+    configuration, and a folder named like no task are byte-identical after every call, the
+    study's runs refused (batch=1: status 2), run, or stopped (status 5, one line, before any run)
+    at a link on their way or a file in their checkpoints/ that they did not write. It used to
+    walk every */*/seed*/checkpoints under --out, through links, and empty them."""
+    from mjx_mips.commands import mi_study
+    from mjx_mips.experiment import cli
+
+    out, other = tmp_path / "runs", tmp_path / "other"
+    made = ["batch=8", "iterations=25", "keep_checkpoints=true", "progress=false", "method=reward_em"]
+    assert cli.main(["task=viapoint_switch", "label=mine", *made, f"out={out}"]) == 0  # the user's own
+    (out / "viapoint_switch" / "mine" / "seed0" / "checkpoints" / "notes.txt").write_text("mine\n")
+    assert cli.main(["task=viapoint_switch50", "label=reward_em", *made, f"out={other}"]) == 0
+    (out / "viapoint_switch50").symlink_to(other / "viapoint_switch50")
+    foreign = out / "not_a_task" / "reward_em" / "seed0" / "checkpoints"
+    foreign.mkdir(parents=True)
+    (foreign / "it00001.npz").write_bytes(b"not mine to delete")
+    capsys.readouterr()
+    before = _tree(tmp_path)
+
+    # every run refused (batch=1 is no batch): one line, nothing ran, nothing deleted
+    assert mi_study.main(_study(out, "viapoint_switch", "--seeds", "1")[:-4] + ["--batch", "1", "--out", str(out)]) == 2
+    (line,) = stderr_lines(capsys.readouterr().err)
+    assert line.startswith("error: python sweeps/run.py -m task=viapoint_switch ") and "would be refused: batch=1: " in line, line
+    assert _tree(tmp_path) == before
+
+    # the study's run folder reached through a link into another root: stopped before any run
+    assert mi_study.main(_study(out, "viapoint_switch50", "--seeds", "1")) == 5
+    assert stderr_lines(capsys.readouterr().err) == [
+        f"error: {out / 'viapoint_switch50'} is a symbolic link (to {other / 'viapoint_switch50'}): the study prunes only "
+        f"the run folders it made under out={out}, never through a link; nothing deleted"]
+    assert _tree(tmp_path) == before
+
+    # the study's own runs: made, and pruned to the checkpoint at the switch
+    assert mi_study.main(_study(out, "viapoint_switch", "--seeds", "2")) == 0
+    study = out / "viapoint_switch" / "reward_em"
+    for seed in (0, 1):
+        assert [f.name for f in (study / f"seed{seed}" / "checkpoints").iterdir()] == ["it00020.npz"]
+    mine = {k: v for k, v in _tree(tmp_path).items() if not k.startswith(("runs/viapoint_switch/reward_em", "runs/multirun.yaml"))}
+    assert mine == before
+
+    # a file the study did not write in its own run's checkpoints/: one line, status 5, nothing deleted
+    (study / "seed1" / "checkpoints" / "it00010.npz").write_bytes((out / "viapoint_switch" / "mine" / "seed0" / "checkpoints"
+                                                                  / "it00010.npz").read_bytes())  # another run's
+    (study / "seed0" / "checkpoints" / "notes.txt").write_text("mine too\n")
+    capsys.readouterr()
+    now = _tree(tmp_path)
+    assert mi_study.main(_study(out, "viapoint_switch", "--seeds", "2")) == 5
+    (line,) = stderr_lines(capsys.readouterr().err)
+    assert line == (f"error: {study / 'seed0' / 'checkpoints' / 'notes.txt'} is no kept checkpoint of the study's run "
+                    "viapoint_switch/reward_em/seed0 (it<iteration>.npz, a file): the study deletes only what it made; nothing deleted")
+    (study / "seed0" / "checkpoints" / "notes.txt").unlink()
+    assert mi_study.main(_study(out, "viapoint_switch", "--seeds", "2")) == 5
+    (line,) = stderr_lines(capsys.readouterr().err)
+    assert line.startswith(f"error: {study / 'seed1' / 'checkpoints' / 'it00010.npz'} is no kept checkpoint of the study's run "
+                           "viapoint_switch/reward_em/seed1 (was written by another configuration (seed=0->1; "), line
+    (study / "seed0" / "checkpoints" / "notes.txt").write_text("mine too\n")
+    assert _tree(tmp_path) == now
+
+
+def test_mi_study_dry_run_prints_only_lines_that_would_run_shell_quoted(tmp_path, capsys):
+    """--dry-run checks every line as sweeps/run.py would (a first seed whose last is past 2**32,
+    an --out with spaces at its ends, a newline or a comma, which Hydra reads as another path or
+    two) and refuses in one line instead of printing lines every run would refuse; a selection
+    of no run is refused too; what it prints, the shell reads back as the lines themselves."""
+    import shlex
+
+    from mjx_mips.analysis.mi_study import command_lines
+    from mjx_mips.commands import mi_study
+
+    out = str(tmp_path / "my runs")
+    assert mi_study.main(["--part", "fixed", "--task", "viapoint", "--configs", "confirm", "--dry-run", "--out", out]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    lines = command_lines("fixed", out, 256, ["confirm"], task="viapoint")
+    assert [shlex.split(x) for x in printed] == [["python", "sweeps/run.py", *line] for line in lines] and len(lines) == 1
+    refused = [
+        (["--out", str(tmp_path / "x "), "--task", "viapoint"], f"error: --out='{tmp_path / 'x '}': must be a path without spaces at its start or end"),
+        (["--out", f"{tmp_path}/a\nb", "--task", "viapoint"], "must be a path without control characters (newline, tab, ...)"),
+        (["--out", f"{tmp_path}/a,b", "--task", "viapoint"], "choose an --out without Hydra's special characters"),
+        (["--out", out, "--task", "viapoint", "--first-seed", str(2**32 - 1), "--seeds", "2"],
+         "would be refused: n_seeds=2: seed + n_seeds must stay below 4294967296"),
+        (["--out", out, "--configs", ""], "error: --configs='': name one or more of main, controls, confirm, comma-separated"),
+        (["--out", out, "--configs", ","], "error: --configs=',': name one or more of main, controls, confirm, comma-separated"),
+    ]
+    for argv, needle in refused:
+        assert mi_study.main(["--part", "fixed", "--dry-run", *argv]) == 2, argv
+        captured = capsys.readouterr()
+        (line,) = stderr_lines(captured.err)
+        assert needle in line and captured.out == "", (argv, line)
+    assert not any(tmp_path.iterdir())

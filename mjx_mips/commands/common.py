@@ -27,12 +27,27 @@ class Refused(Exception):
         self.exit_status = exit_status
 
 
+class Exit(Exception):
+    """argparse's own exit (after --help) as the status main returns (one_line_refusals), not
+    SystemExit: a command called from Python returns, as it does for every refusal."""
+
+    def __init__(self, status: int):
+        super().__init__(status)
+        self.status = status
+
+
 class Parser(argparse.ArgumentParser):
     """argparse whose errors raise Refused (one line, exit status 2) instead of printing the usage
-    and exiting: the scripts' `main` returns every failure as a status."""
+    and exiting, and whose --help raises Exit(0) once printed: the scripts' `main` returns every
+    outcome as a status, never SystemExit."""
 
     def error(self, message):
         raise Refused(message)
+
+    def exit(self, status=0, message=None):
+        if message:
+            print(message, end="", file=sys.stderr)
+        raise Exit(status)
 
     def parse(self, argv):
         """parse_args(argv). Raises Refused."""
@@ -42,7 +57,7 @@ class Parser(argparse.ArgumentParser):
 def one_line_refusals(main):
     """A command's main(argv) -> exit status, a Refused raised anywhere in it (Parser's errors
     included) returned as its one line and status, so that main can refuse where it finds the
-    bad input."""
+    bad input; --help's Exit as its status (0)."""
 
     @functools.wraps(main)
     def checked(argv=None) -> int:
@@ -50,6 +65,8 @@ def one_line_refusals(main):
             return main(argv)
         except Refused as e:
             return fail(e)
+        except Exit as e:
+            return e.status
 
     return checked
 
@@ -92,14 +109,49 @@ def out_path(text: str) -> str:
 
 
 def positive_float(text: str) -> float:
-    """A finite number > 0 (float() takes "nan" and "inf", which no setting here means)."""
+    """A finite number > 0 as sweeps/run.py's settings take one (`validation.number`: within
+    float32's range, at least its smallest normal number: the device computes in float32, where
+    1e39 is inf and 1e-39 is 0). float() takes "nan" and "inf", which no option here means."""
+    from mjx_mips.validation import ConfigError, number
+
     try:
         x = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not (math.isfinite(x) and x > 0):
         raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
-    return x
+    try:
+        return number(positive=True)("", x)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(f"{text} {e.allowed}") from None
+
+
+def rate(text: str) -> float:
+    """A rate in (0, 1] (a success-rate threshold), as positive_float checks a number."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < x <= 1:  # NaN fails this too
+        raise argparse.ArgumentTypeError(f"{text} must be a rate in (0, 1]")
+    return positive_float(text)
+
+
+# The largest input file a command reads whole (a benchmarks.json: ~1 KB a record; an --extra's
+# Markdown): more is no such file's, and reading it could take the memory.
+MAX_INPUT_BYTES = 2**26
+
+
+def read_input(path, option: str | None = None, limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of an input file, a regular file of at most `limit` bytes (store.read_regular: a
+    named pipe would block the command forever, /dev/zero fill its memory), or its one line,
+    status 2: "<option> <path>: <why>". Raises Refused."""
+    from mjx_mips.experiment.store import read_regular
+
+    try:
+        return read_regular(path, limit)
+    except OSError as e:
+        raise Refused(f"{option + ' ' if option else ''}{path}: {e.strerror or e}") from None
 
 
 def open_run(folder, physics: bool = False):
@@ -132,6 +184,12 @@ def run_name(run) -> str:
 
 
 def fail(e: Refused) -> int:
+    """Print a refusal's one line. -> its exit status. After an interrupt recorded during a lazy
+    import, the interrupt's KeyboardInterrupt instead (interrupts.check), whose one line
+    interrupts.run_main prints: an interrupted command says that alone, not a refusal too."""
+    from mjx_mips.experiment import interrupts
+
+    interrupts.check()
     print(f"error: {e}", file=sys.stderr)
     return e.exit_status
 
