@@ -635,7 +635,7 @@ def test_every_command_returns_its_status_for_help_never_systemexit(capsys):
     exit was a SystemExit out of every command called from Python."""
     import importlib
 
-    assert len(COMMANDS) == 16
+    assert len(COMMANDS) == 17
     for name in COMMANDS:
         assert importlib.import_module(f"mjx_mips.commands.{name}").main(["--help"]) == 0, name
         captured = capsys.readouterr()
@@ -655,6 +655,7 @@ def _refused_after_parsing(name: str, tmp_path: pathlib.Path) -> list[str]:
         "relevance_map": ["--run", empty, "--out", tmp_path / "x.png"], "export": [empty], "replay": [empty], "render": [empty],
         "bench": ["--tasks", "nope", "--out", tmp_path / "bench"], "bench_report": ["--json", tmp_path / "none.json", "--out", tmp_path / "br"],
         "bench_default_run": ["--out", tmp_path / "bd", "--run", "task=nope"],
+        "precision": ["--tasks", "nope", "--out", tmp_path / "p.md"],
     }[name]]
 
 
@@ -962,8 +963,8 @@ def test_mi_study_dry_run_prints_only_lines_that_would_run_shell_quoted(tmp_path
         (["--out", f"{tmp_path}/a,b", "--task", "viapoint"], "choose an --out without Hydra's special characters"),
         (["--out", out, "--task", "viapoint", "--first-seed", str(2**32 - 1), "--seeds", "2"],
          "would be refused: n_seeds=2: seed + n_seeds must stay below 4294967296"),
-        (["--out", out, "--configs", ""], "error: --configs='': name one or more of main, controls, confirm, comma-separated"),
-        (["--out", out, "--configs", ","], "error: --configs=',': name one or more of main, controls, confirm, comma-separated"),
+        (["--out", out, "--configs", ""], "error: --configs='': name one or more of main, controls, confirm, tested, compared, comma-separated"),
+        (["--out", out, "--configs", ","], "error: --configs=',': name one or more of main, controls, confirm, tested, compared, comma-separated"),
     ]
     for argv, needle in refused:
         assert mi_study.main(["--part", "fixed", "--dry-run", *argv]) == 2, argv

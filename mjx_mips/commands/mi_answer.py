@@ -59,7 +59,14 @@ def main(argv=None) -> int:
             raise Refused(f"{flag}: {r.task}/{r.label}/seed{r.seed} is in two of the roots {', '.join(roots)}")
         frames[flag] = df
     switch_df, fixed_df = frames["--switch-root"], frames["--fixed-root"]
-    fixed_df = fixed_df[fixed_df.task.isin(mw.FIXED_TASKS)]  # a root may hold other tasks' runs too
+    # a root may hold other tasks' runs too: each side keeps its own kind, and refuses where none is left
+    switch_df = switch_df[switch_df.task.isin([t for t in switch_df.task.unique() if mw.switch_of(t) is not None])]
+    fixed_df = fixed_df[fixed_df.task.isin(mw.FIXED_TASKS)]
+    if switch_df.empty:
+        raise Refused(f"--switch-root: no finished run of a task with a switch under {', '.join(a.switch_root)}")
+    if fixed_df.empty:
+        raise Refused(f"--fixed-root: no finished run of the fixed tasks ({', '.join(mw.FIXED_TASKS)}) "
+                      f"under {', '.join(a.fixed_root)}")
     ks = sorted({int(k) for k in switch_df.batch.unique()} | {int(k) for k in fixed_df.batch.unique()})
     per_k = {}  # K -> (rows, chosen): each batch size judged on its own, against the reference at that K
     for K in ks:

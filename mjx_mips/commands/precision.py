@@ -20,7 +20,7 @@ from __future__ import annotations
 import sys
 import time
 
-from mjx_mips.commands.common import Parser, check_file_out, one_line_refusals, out_path, positive, write_report
+from mjx_mips.commands.common import Parser, Refused, check_file_out, one_line_refusals, out_path, positive, write_report
 
 
 @one_line_refusals
@@ -41,11 +41,17 @@ def main(argv=None) -> int:
     from mjx_mips.analysis.precision import device_line, markdown, part_rows, search_rows
     from mjx_mips.tasks import get_task, task_names
 
+    from mjx_mips.methods import method_names
+    from mjx_mips.methods._relevance import MEMORIES
+
+    if a.search_method not in method_names():
+        raise Refused(f"--search-method={a.search_method!r}: choose among {', '.join(method_names())}")
+    if a.search_memory not in MEMORIES:
+        raise Refused(f"--search-memory={a.search_memory!r}: choose among {', '.join(MEMORIES)}")
     names = [t for t in a.tasks.split(",") if t]
     for t in names + [a.search_task]:
         if t not in task_names():
-            print(f"error: task {t!r}: choose among {', '.join(task_names())}", file=sys.stderr)
-            return 2
+            raise Refused(f"task {t!r}: choose among {', '.join(task_names())}")
     t0 = time.time()
     parts = []
     for name in names:
