@@ -137,7 +137,8 @@ def enable_compilation_cache(path: str | None = None) -> str:
 
 
 def versions() -> dict:
-    """Versions and device a measurement was made with: jax, jaxlib, mujoco, mujoco-mjx, device."""
+    """Versions and device a measurement was made with: jax, jaxlib, mujoco, mujoco-mjx, warp-lang,
+    mujoco-warp, device."""
     import importlib.metadata as md
 
     import jaxlib
@@ -155,6 +156,7 @@ def versions() -> dict:
         "mujoco": version("mujoco"),
         "mujoco_mjx": version("mujoco-mjx"),
         "warp_lang": version("warp-lang"),
+        "mujoco_warp": version("mujoco-warp"),
         "device": f"{dev.device_kind} ({dev.platform})",
         "n_devices": jax.device_count(),
     }

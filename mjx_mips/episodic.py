@@ -66,11 +66,11 @@ def _returns(ro: Rollout) -> Array:
     return jnp.where(ro.finite, ro.returns, -jnp.inf)
 
 
-def make_evaluate(task: TaskSpec, chunk_size: int | None = None, sharding=None) -> Callable:
+def make_evaluate(task: TaskSpec, chunk_size: int | None = None, sharding=None, physics: str = "jax") -> Callable:
     """evaluate for one task, built once: (W [K, M], key) -> (returns [K], Rollout). The MJCF is
-    loaded and checked here (ValueError on a mismatch); chunk_size and sharding as in
-    `mjx_mips.rollout.make_rollout`."""
-    simulate = make_rollout(task, chunk_size=chunk_size, sharding=sharding)
+    loaded and checked here (ValueError on a mismatch); chunk_size, sharding and physics ("jax":
+    MJX's JAX implementation, "warp": MuJoCo Warp) as in `mjx_mips.rollout.make_rollout`."""
+    simulate = make_rollout(task, chunk_size=chunk_size, sharding=sharding, physics=physics)
 
     def evaluate_w(W: Array, key: Array | None = None) -> tuple[Array, Rollout]:
         del key  # the tasks here are deterministic (module docstring)

@@ -3,6 +3,7 @@
     fn = make_rollout(task, chunk_size=None)    # checks the MJCF against the task, once
     ro = fn(W)                                  # W [K, M] -> Rollout; pure, jittable
     ro = rollout(task, W)                       # the same, jitted and cached per task
+    fn = make_rollout(task, physics="warp")     # the same episodes simulated by MuJoCo Warp
 
 What one rollout does (all K at once: jax.vmap over worlds, jax.lax.scan over time):
 1. q_des = Psi^T w [T, D] and qd_des [T, D] (`trajectories` with phi and dphi).
@@ -34,6 +35,11 @@ jax.lax.map, so live simulation memory is that of chunk_size worlds; the padding
 
 A task without physics (`task.load_model()` is None) returns the same Rollout with q = q_des,
 qvel = qd_des and ee = the first (up to three) dimensions of q_des, zero-padded to 3.
+
+Physics (`physics=`, PHYSICS): "jax", MJX's JAX implementation (`_simulate`, the default), or
+"warp", MuJoCo Warp through Warp's JAX FFI (mjx_mips.warp_physics: the same records of the same
+states, one call per batch; one device, no sharding). Everything before and after the simulation
+is the same program for both.
 """
 from __future__ import annotations
 
@@ -174,20 +180,31 @@ def model_fingerprint(m) -> str:
     return hashlib.sha1(buf.tobytes()).hexdigest()
 
 
-_PHYSICS: dict[tuple, object] = {}  # compiled simulations by (model fingerprint, layout, substeps)
+PHYSICS = ("jax", "warp")  # the simulations a rollout can run: MJX's JAX implementation, MuJoCo Warp
+_PHYSICS: dict[tuple, object] = {}  # compiled simulations by (physics, model fingerprint, layout, substeps)
 
 
-def shared_physics(m, layout: ModelLayout, substeps: int):
-    """The compiled simulation (q0 [K, D], ctrl [K, T, nu]) -> `_simulate`'s outputs of MjModel m.
+def simulation(m, layout: ModelLayout, substeps: int, physics: str = "jax"):
+    """The traceable simulation (q0 [K, D], ctrl [K, T, nu]) -> `_simulate`'s outputs (q, v, ee,
+    pen) of MjModel m with `physics` (PHYSICS)."""
+    if physics == "warp":
+        from mjx_mips import warp_physics
+
+        return warp_physics.physics(m, layout, substeps)
+    model = backend.mjx().put_model(m)
+    return lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps)
+
+
+def shared_physics(m, layout: ModelLayout, substeps: int, physics: str = "jax"):
+    """The compiled `simulation` of MjModel m.
 
     The model is a constant of the program (XLA folds it in: 1.7x faster on the CPU than passing
     it as an argument), and the program is kept by the model's fingerprint, so every task,
     method and search on the same arm, substeps and layout shares one compilation per batch size.
     """
-    key = (model_fingerprint(m), layout, substeps)
+    key = (physics, model_fingerprint(m), layout, substeps)
     if key not in _PHYSICS:
-        model = backend.mjx().put_model(m)
-        _PHYSICS[key] = backend.jit(at_precision("physics")(lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps)))
+        _PHYSICS[key] = backend.jit(at_precision("physics")(simulation(m, layout, substeps, physics)))
     return _PHYSICS[key]
 
 
@@ -221,7 +238,7 @@ def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
     return jax.vmap(one)(q0, ctrl)
 
 
-def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
+def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, physics: str = "jax"):
     """A pure, jittable function W [K, M] -> Rollout for `task` (see the module docstring).
 
     The MJCF is loaded, checked against the task (ValueError on a mismatch) and put on the
@@ -229,9 +246,15 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
     sharding: a NamedSharding of the K axis over devices (mjx_mips.search.batch_sharding), or
     None. With chunks, each chunk is split over the devices (chunk_size must divide evenly), so
     every device works on every chunk instead of the chunks being spread over devices.
+    physics: "jax" or "warp" (PHYSICS; warp: one device, so no sharding, and a model MuJoCo Warp
+    can simulate: ConfigError naming what is missing, the packages or a feature of the model).
     """
     if chunk_size is not None and int(chunk_size) < 1:
         raise ValueError(f"chunk_size={chunk_size}: must be a positive integer or None")
+    if physics not in PHYSICS:
+        raise ValueError(f"physics={physics!r}: choose one of {', '.join(PHYSICS)}")
+    if physics == "warp" and sharding is not None:
+        raise ValueError("physics='warp' runs on one device: sharding needs physics='jax'")
     phi, dphi = task.basis()
     D, F = len(task.joints), phi.shape[-1]
     M = D * F
@@ -239,18 +262,22 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
 
     if mj_model is not None:
         layout = check_model(task, mj_model)
-        compiled_physics = shared_physics(mj_model, layout, task.substeps)
-        model = backend.mjx().put_model(mj_model)
+        if physics == "warp":
+            from mjx_mips import warp_physics
+
+            warp_physics.check_model(task, mj_model)
+        compiled_physics = shared_physics(mj_model, layout, task.substeps, physics)
+        traced_physics = simulation(mj_model, layout, task.substeps, physics)
         qpos_adr = jnp.asarray(layout.qpos_adr)
 
         def prepare(W: Array):
             q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
             return q_des, qd_des, q_des[:, 0], controls(q_des, qd_des, layout)
 
-        def physics(q0: Array, ctrl: Array):
+        def simulate(q0: Array, ctrl: Array):
             """-> (q, v, ee, pen); inside a caller's trace, inlined with the caller's options."""
             if isinstance(q0, jax.core.Tracer):
-                return _simulate(model, q0, ctrl, layout, task.substeps)
+                return traced_physics(q0, ctrl)
             return compiled_physics(q0, ctrl)
     else:
 
@@ -258,7 +285,7 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
             q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
             return q_des, qd_des, None, None
 
-        physics = None
+        simulate = None
 
     def finish(W: Array, q_des: Array, qd_des: Array, sim) -> Rollout:
         if sim is None:  # no physics: the rollout is the desired trajectory
@@ -282,7 +309,7 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
 
     def run(W: Array) -> Rollout:
         q_des, qd_des, q0, ctrl = prepare(W)
-        return finish(W, q_des, qd_des, None if physics is None else physics(q0, ctrl))
+        return finish(W, q_des, qd_des, None if simulate is None else simulate(q0, ctrl))
 
     def chunked(W: Array) -> Rollout:
         K = W.shape[0]
@@ -315,16 +342,16 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
         if chunk_size is not None and W.shape[0] > chunk_size:
             return chunked(W) if isinstance(W, jax.core.Tracer) else chunked_c(W)
         q_des, qd_des, q0, ctrl = prepare_c(W)
-        return finish_c(W, q_des, qd_des, None if physics is None else physics(q0, ctrl))
+        return finish_c(W, q_des, qd_des, None if simulate is None else simulate(q0, ctrl))
 
     return fn
 
 
 @functools.lru_cache(maxsize=32)
-def _jitted(task, chunk_size):
-    return backend.jit(make_rollout(task, chunk_size))
+def _jitted(task, chunk_size, physics):
+    return backend.jit(make_rollout(task, chunk_size, physics=physics))
 
 
-def rollout(task: TaskSpec, W: Array, chunk_size: int | None = None) -> Rollout:
-    """make_rollout(task, chunk_size)(W), jitted; the compiled function is cached per task."""
-    return _jitted(task, chunk_size)(W)
+def rollout(task: TaskSpec, W: Array, chunk_size: int | None = None, physics: str = "jax") -> Rollout:
+    """make_rollout(task, chunk_size, physics=physics)(W), jitted; the compiled function is cached per task."""
+    return _jitted(task, chunk_size, physics)(W)

@@ -144,6 +144,7 @@ def make_search(
     chunk_size: int | None = None,
     shard: bool = False,
     n_seeds: int = 1,
+    physics: str = "jax",
 ) -> Search:
     """Build the phases of policy search with `method` (its batch is K) on `task`.
 
@@ -159,6 +160,8 @@ def make_search(
     takes and returns states and keys with a leading axis S, init() gives S identical states,
     the method's ask / tell are vmapped over seeds, and the S * K rollouts and the S mean
     trajectories are simulated in one call. Metrics come back as [S] arrays.
+    physics: the simulation, "jax" (MJX's JAX implementation) or "warp" (MuJoCo Warp, one device:
+    not with shard); see mjx_mips.rollout.
     """
     if fit_to not in FIT_TARGETS:
         raise ValueError(f"fit_to={fit_to!r}: choose one of {', '.join(FIT_TARGETS)}")
@@ -177,10 +180,11 @@ def make_search(
         (mjx_mips.episodic) that any user-written optimizer uses too."""
         variant = task.at_iteration(i)
         if variant not in evaluators:
-            evaluators[variant] = make_evaluate(variant, chunk_size=chunk_size, sharding=sharding)
+            evaluators[variant] = make_evaluate(variant, chunk_size=chunk_size, sharding=sharding, physics=physics)
         return evaluators[variant](rows)[1]
 
-    evaluators[task.at_iteration(0)] = make_evaluate(task.at_iteration(0), chunk_size=chunk_size, sharding=sharding)  # checks the MJCF now
+    evaluators[task.at_iteration(0)] = make_evaluate(task.at_iteration(0), chunk_size=chunk_size, sharding=sharding,
+                                                     physics=physics)  # checks the MJCF now
 
     @jax.jit
     @at_precision("update")  # the method's ask: sampling from its distribution

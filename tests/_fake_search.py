@@ -14,9 +14,10 @@ import numpy as np
 from mjx_mips.search import Sampled, Search, Updated
 
 
-def make_fake_search(task, method, mi=None, fit_to="desired", chunk_size=None, shard=False, n_seeds=1,
+def make_fake_search(task, method, mi=None, fit_to="desired", chunk_size=None, shard=False, n_seeds=1, physics="jax",
                      interrupt_at=None) -> Search:
-    """interrupt_at: the rollout phase of that iteration raises KeyboardInterrupt (as Ctrl-C would)."""
+    """interrupt_at: the rollout phase of that iteration raises KeyboardInterrupt (as Ctrl-C would);
+    physics is taken and not used (nothing is simulated)."""
     S = n_seeds
     host = lambda tree: jax.tree.map(np.asarray, tree)  # noqa: E731
 

@@ -20,6 +20,7 @@ from typing import Any, Optional, Union
 from mjx_mips.methods import Params, get_method, method_names
 from mjx_mips.mi import MISettings
 from mjx_mips.experiment.sinks import check_sink
+from mjx_mips.rollout import PHYSICS
 from mjx_mips.search import FIT_TARGETS
 from mjx_mips.validation import (
     ConfigError,
@@ -79,6 +80,8 @@ class RunSettings(Settings):
     fit_to: str = setting("desired", "trajectories the EM fits: desired (commanded) | executed (simulated)", choice(FIT_TARGETS))
     chunk: Optional[int] = setting(None, "simulate at most this many worlds at a time (bounds memory); null: all", optional(integer(1)))
     shard: bool = setting(False, "split the K rollouts over every visible device; batch must divide evenly", boolean)
+    physics: str = setting("jax", "the simulation: jax (MJX's JAX implementation) | warp (MuJoCo Warp, one device; "
+                           "pip install -e '.[warp]')", choice(PHYSICS))
     out: str = setting("runs", "results root: runs go to <out>/<task>/<label>/seed<k>/", _non_empty_path)
     label: Optional[str] = setting(None, "run folder name instead of the method's (default: method + variant)", optional(_folder_name))
     overwrite: bool = setting(False, "redo a finished run / replace a run made with another configuration", boolean)
@@ -94,10 +97,18 @@ class RunSettings(Settings):
 NON_IDENTITY = frozenset({"out", "overwrite", "checkpoint_every", "keep_checkpoints", "progress", "debug", "label", "chunk", "shard", "n_seeds", "log"})
 
 
+# Settings added after runs had been made without them, with the value those runs ran with: a run
+# at that value keeps the identity it had before the setting existed, so its folder is resumed
+# and skipped as before (and its checkpoints, which digest the identity, still verify).
+LATER_DEFAULTS = {"physics": "jax"}
+
+
 def identity_of(config: dict) -> dict:
     """The result-deciding part of a configuration as `Experiment.to_dict` writes it (a run
-    folder's config.yaml adds the run's id, which is not a setting)."""
-    return {k: v for k, v in config.items() if k not in NON_IDENTITY and k != "run_id"}
+    folder's config.yaml adds the run's id, which is not a setting), LATER_DEFAULTS at their
+    value left out."""
+    return {k: v for k, v in config.items()
+            if k not in NON_IDENTITY and k != "run_id" and not (k in LATER_DEFAULTS and v == LATER_DEFAULTS[k])}
 
 
 def resolve_batch(batch: Union[int, str]) -> int:
@@ -195,6 +206,8 @@ def experiment_from_config(config: dict, method: str) -> Experiment:
     get_task(run.task)  # an unknown task: its one-line ConfigError
     if run.seed + run.n_seeds > SEED_LIMIT:
         raise ConfigError("n_seeds", run.n_seeds, f"seed + n_seeds must stay below {SEED_LIMIT}")
+    if run.physics == "warp" and run.shard:
+        raise ConfigError("shard", run.shard, "physics=warp runs on one device: shard=true needs physics=jax")
     run = dataclasses.replace(run, batch=resolve_batch(run.batch))
     mi = _settings(MISettings, mi_values, "mi.", method)
     try:

@@ -64,7 +64,7 @@ def experiment(task: str, method: str = "mi_em", *, params: dict | None = None, 
                **run) -> Experiment:
     """The checked Experiment of a search from Python: task and method by name, the method's
     settings (params, e.g. {"epsilon": 0.5}), the MI estimator's (mi) and the run settings
-    (iterations, batch, seed, n_seeds, fit_to, chunk, shard). Raises ConfigError naming a bad or
+    (iterations, batch, seed, n_seeds, fit_to, chunk, shard, physics). Raises ConfigError naming a bad or
     unknown value."""
     for key in run:
         if key in _FOLDER_SETTINGS:
@@ -85,7 +85,8 @@ def search_of(exp: Experiment, task, n_seeds: int | None = None, shard: bool | N
     from mjx_mips.search import make_search
 
     return make_search(task, method_of(exp, task), exp.mi, exp.run.fit_to, exp.run.chunk,
-                       exp.run.shard if shard is None else shard, exp.run.n_seeds if n_seeds is None else n_seeds)
+                       exp.run.shard if shard is None else shard, exp.run.n_seeds if n_seeds is None else n_seeds,
+                       physics=exp.run.physics)
 
 
 def seed_keys_of(exp: Experiment, n_seeds: int | None = None):

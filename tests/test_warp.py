@@ -1,0 +1,211 @@
+"""physics=warp: MuJoCo Warp's rollout (on Warp's CPU device here) against MuJoCo C in float64 and
+against MJX's JAX implementation, a short run of every method with it, and what it refuses.
+
+References and tolerances. MuJoCo Warp runs MuJoCo's algorithms (recursive Newton-Euler bias
+forces, composite-rigid-body inertia and its factorization, the implicitfast step) on the same
+model in float32, so without contacts it differs from MuJoCo C's float64 path by rounding alone,
+and the float32 bound of mjx_mips.analysis.replay_bound (tests/test_replay.py derives it term by
+term) bounds it per record, joints and end-effector site alike, until the first contact. After
+a contact no bound is derived (tests/test_replay.py says why); MuJoCo Warp runs MuJoCo's solver
+and line search, and stays ~1e-5 rad of MuJoCo C on hole_insert's motions, which touch a wall
+from record 1 to 6 on (MJX's JAX solver: ~1e-4 there, 7e-4 on test_rollout's hole paths, whose
+ceiling is 1e-2): the ceiling after a contact is 1e-3 rad. The rounding difference from the JAX
+rollout is of the same order as either's from MuJoCo C (~1e-7 rad without contacts on 2 CPU
+cores): test_rollout's 1e-4 rad / m holds for both against each other; with contacts MJX's own
+ceiling against MuJoCo C, 1e-2 rad. Scores: returns within 1e-4 of MuJoCo C's score of its own
+path (measured <= 1.2e-5, with contacts too), the same success.
+"""
+import dataclasses
+import functools
+import json
+import math
+
+import jax
+import numpy as np
+import pytest
+import yaml
+
+from _fake_search import cli_run
+from _tiers import fast_first
+from mjx_mips import warp_physics
+from mjx_mips.analysis.replay_bound import rounding_bound
+from mjx_mips.experiment.config import LATER_DEFAULTS, experiment_from_config, identity_of
+from mjx_mips.methods import make_method, method_names
+from mjx_mips.motion import replay
+from mjx_mips.promp import sample_weights
+from mjx_mips.rollout import check_model, make_rollout
+from mjx_mips.tasks import get_task, task_names
+from mjx_mips.validation import ConfigError
+
+needs_warp = pytest.mark.skipif(warp_physics.missing() is not None, reason=f"physics=warp {warp_physics.missing()}")
+PHYSICS_TASKS = [n for n in task_names() if get_task(n).physics]
+ARMS = ["viapoint", "reach7", "hole", "hole_insert"]  # the four models (the other planar tasks: viapoint's arm)
+K = 8  # test_rollout's batch and samples: the JAX rollouts here reuse its compiled programs
+CONTACT_CEILING = 1e-3  # rad, Warp against MuJoCo C after a contact (module docstring)
+
+
+@functools.lru_cache(maxsize=None)
+def short(name, horizon=30):
+    return dataclasses.replace(get_task(name), horizon=horizon)
+
+
+def samples(task, k=K, seed=0):
+    return np.array(sample_weights(task.init_promp(), jax.random.PRNGKey(seed), k))
+
+
+def first_contacts(penetration: np.ndarray) -> np.ndarray:
+    """[K]: the first record in contact of each row, T where none."""
+    inside = penetration > 0
+    return np.where(inside.any(1), inside.argmax(1), penetration.shape[1])
+
+
+def contact_records_agree(a: np.ndarray, c: np.ndarray) -> bool:
+    """Warp's records in contact (a [T] bool) are MuJoCo's (c) except next to a record where Warp
+    starts or stops touching (tests/test_replay.py: an onset moves by rounding only there)."""
+    edges = np.flatnonzero(np.diff(a.astype(int)) != 0) + 1
+    near = np.zeros_like(a)
+    for e in edges:
+        near[max(e - 1, 0): e + 1] = True
+    return bool(np.all((a == c) | near))
+
+
+# ---- against MuJoCo C: the float32 bound ------------------------------------------------------
+@needs_warp
+@pytest.mark.parametrize("name", ARMS)
+def test_warp_stays_within_the_float32_bound_of_mujoco_c(name):
+    """4 samples of the initial distribution over 30 records (hole's stay clear of the walls,
+    hole_insert's touch them from record 1-6 on): every record before a contact within the bound,
+    joints and site; the records in contact MuJoCo's; after a contact within CONTACT_CEILING."""
+    task = short(name)
+    W = samples(task, 4)
+    ro = make_rollout(task, physics="warp")(W)
+    mj = replay.mujoco_paths(task, W)
+    qadr = list(check_model(task, task.load_model()).qpos_adr)
+    q, ee, pen = np.asarray(ro.q_joints, np.float64), np.asarray(ro.ee, np.float64), np.asarray(ro.penetration)
+    # the site is where the arm is, never the origin (MJX's drop-in impl="warp" returned all zeros)
+    assert np.all(np.isfinite(ee)) and np.linalg.norm(ee, axis=-1).min() > 0.1
+    np.testing.assert_array_equal(q[:, 0], np.asarray(ro.q_des[:, 0], np.float64))
+    assert np.all(np.asarray(ro.qvel[:, 0]) == 0)
+    q_dev, ee_dev = np.abs(q - mj.q[..., qadr]).max(-1), np.linalg.norm(ee - mj.ee, axis=-1)
+    for k, w in enumerate(W):
+        b = rounding_bound(task, w)
+        before = slice(None) if b["first_contact"] is None else slice(0, b["first_contact"])
+        assert np.all(q_dev[k][before] <= b["q"][before]), (k, q_dev[k][before].max(), b["q"][before].max())
+        assert np.all(ee_dev[k][before] <= b["ee"][before]), (k, ee_dev[k][before].max(), b["ee"][before].max())
+        assert contact_records_agree(pen[k] > 0, mj.penetration[k] > 0), (k, np.flatnonzero((pen[k] > 0) != (mj.penetration[k] > 0)))
+    assert q_dev.max() < CONTACT_CEILING
+    if name == "hole_insert":  # the contact part was exercised
+        assert np.all(first_contacts(mj.penetration) < task.horizon)
+    s = replay.score(task, mj)
+    np.testing.assert_array_equal(np.asarray(ro.success), s["success"])
+    assert np.max(np.abs(np.asarray(ro.returns, np.float64) - s["returns"])) < 1e-4
+
+
+# ---- every physics task: the JAX rollout's records, scores and success ----------------------
+@functools.lru_cache(maxsize=None)
+def hits(name):
+    """Weights whose motion meets the task's targets (test_rollout's hand-built trajectories)."""
+    from test_rollout import through_targets
+
+    return np.asarray(through_targets(get_task(name)))
+
+
+@needs_warp
+@pytest.mark.parametrize("name", PHYSICS_TASKS)
+def test_warp_gives_the_jax_rollouts_records_scores_and_success(name):
+    """The initial samples of test_rollout (K = 8, the whole horizon), on viapoint and
+    multi_viapoint the first replaced by a motion through the targets (a success)."""
+    task = get_task(name)
+    W = samples(task)
+    if name in ("viapoint", "multi_viapoint"):
+        W[0] = hits(name)
+    jx, wa = make_rollout(task)(W), make_rollout(task, physics="warp")(W)
+    mj = replay.mujoco_paths(task, W)
+    s = replay.score(task, mj)
+    contacts = bool((mj.penetration > 0).any())
+    assert np.all(np.asarray(wa.finite)) and np.all(np.asarray(wa.finite) == np.asarray(jx.finite))
+    for field, ref in (("q", mj.q), ("ee", mj.ee)):
+        x = np.asarray(getattr(wa, field), np.float64)
+        assert np.abs(x - ref).max() < (CONTACT_CEILING if contacts else 1e-4), field
+        assert np.abs(x - np.asarray(getattr(jx, field), np.float64)).max() < (1e-2 if contacts else 1e-4), field
+    np.testing.assert_array_equal(np.asarray(wa.success), np.asarray(jx.success))
+    np.testing.assert_array_equal(np.asarray(wa.success), s["success"])
+    if name in ("viapoint", "multi_viapoint"):
+        assert bool(wa.success[0])
+    assert np.max(np.abs(np.asarray(wa.returns, np.float64) - s["returns"])) < 1e-4
+    if not contacts:
+        assert np.max(np.abs(np.asarray(wa.returns) - np.asarray(jx.returns))) < 1e-4
+        assert np.all(np.asarray(wa.penetration) == 0)
+
+
+@needs_warp
+def test_a_call_depends_on_its_inputs_alone_and_repeats_bitwise():
+    """The Warp data are reset at every call: W1, W2, W1 gives the first answer again, bitwise;
+    the same under jit, and with the batch in chunks (lax.map over the FFI call)."""
+    task = short("hole_insert")
+    W1, W2 = samples(task, 4, seed=0), samples(task, 4, seed=1)
+    fn = make_rollout(task, physics="warp")
+    a, _, b = fn(W1), fn(W2), fn(W1)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    np.testing.assert_array_equal(np.asarray(jax.jit(lambda w: fn(w).q)(W1)), np.asarray(a.q))
+    chunked = make_rollout(task, chunk_size=3, physics="warp")(W1)  # 4 rows: chunks of 3, one padded
+    np.testing.assert_array_equal(np.asarray(chunked.q), np.asarray(a.q))
+
+
+# ---- every method, for real ------------------------------------------------------------------
+@needs_warp
+@pytest.mark.parametrize("method", fast_first(method_names()))
+def test_every_method_finishes_a_short_run_with_warp_physics(tmp_path, capsys, method):
+    status, lines = cli_run(capsys, "task=viapoint", "physics=warp", f"method={method}", "batch=16", "mi.n_bins=4",
+                            "iterations=2", "progress=false", f"out={tmp_path}")
+    assert status == 0, lines
+    folder = tmp_path / "viapoint" / make_method(method, 16, get_task("viapoint").n_weights).label / "seed0"
+    rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [0, 1] and rows[-1]["rollouts"] == 32
+    assert all(math.isfinite(v) for r in rows for v in r.values() if isinstance(v, (int, float)))
+    assert yaml.safe_load((folder / "config.yaml").read_text())["physics"] == "warp"
+    assert json.loads((folder / "summary.json").read_text())["method"] == method
+
+
+# ---- what physics=warp refuses, in one line ------------------------------------------------
+def test_without_the_packages_physics_warp_is_one_line_before_anything_compiles(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(warp_physics, "PACKAGES", (("warp-lang", "warp_is_not_here"), ("mujoco-warp", "mujoco_warp_is_not_here")))
+    status, lines = cli_run(capsys, "task=viapoint", "physics=warp", "batch=16", "iterations=2", f"out={tmp_path / 'out'}")
+    assert status == 2 and lines == ["error: [viapoint/mi_em/seed0] physics='warp': needs warp-lang and mujoco-warp, "
+                                     "not installed here: pip install -e \".[warp]\""], lines
+    assert not (tmp_path / "out").exists()
+
+
+def test_settings_physics_warp_cannot_run_with_are_one_line(tmp_path, capsys):
+    for args, message in ((["physics=warp", "shard=true"], "error: shard=True: physics=warp runs on one device: shard=true needs physics=jax"),
+                          (["physics=mjx"], "error: physics='mjx': choose one of jax, warp")):
+        status, lines = cli_run(capsys, "task=viapoint", *args, f"out={tmp_path / 'out'}")
+        assert status == 2 and lines == [message], lines
+    assert not (tmp_path / "out").exists()
+
+
+@needs_warp
+def test_a_model_warp_cannot_simulate_is_refused_naming_what_it_lacks(tmp_path):
+    """MuJoCo Warp has the CG and Newton solvers, not PGS: the model's line says so."""
+    t = get_task("viapoint")
+    pgs = t.xml_path.read_text().replace('integrator="implicitfast"', 'integrator="implicitfast" solver="PGS"')
+    assert "PGS" in pgs
+    (tmp_path / "pgs.xml").write_text(pgs)
+    with pytest.raises(ConfigError) as e:
+        make_rollout(dataclasses.replace(t, name="viapoint_pgs", xml=str(tmp_path / "pgs.xml")), physics="warp")
+    message = str(e.value)
+    assert "\n" not in message and message.startswith("physics='warp': MuJoCo Warp ") and message.endswith(
+        "cannot simulate task 'viapoint_pgs': mjSOL_PGS is unsupported"), message
+
+
+def test_runs_made_before_the_setting_keep_their_identity():
+    """A config.yaml without `physics` (every run before it existed) is a physics=jax run: the
+    same identity, so its folder is resumed and skipped as before; physics=warp is another run."""
+    exp = experiment_from_config({"task": "viapoint", "batch": 16}, "mi_em")
+    config = exp.to_dict()
+    assert config["physics"] == "jax" == LATER_DEFAULTS["physics"]
+    before = {k: v for k, v in config.items() if k != "physics"}
+    assert identity_of(config) == identity_of(before)
+    warp = experiment_from_config({"task": "viapoint", "batch": 16, "physics": "warp"}, "mi_em").to_dict()
+    assert identity_of(warp) == identity_of(before) | {"physics": "warp"}
