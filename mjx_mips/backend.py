@@ -32,7 +32,7 @@ CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 # What mujoco.mjx prints on import when warp-lang is missing (it uses print, not logging or warnings).
 _WARP_IMPORT_LINES = ("Failed to import warp", "Failed to import mujoco_warp")
-warp_import_message: str | None = None  # what mujoco.mjx said about warp, if anything
+warp_import_message: str | None = None  # what mujoco.mjx said about warp, if anything (None where mjx() hid it)
 
 
 @functools.lru_cache(maxsize=None)
@@ -99,23 +99,36 @@ def install_device_put_replicated() -> bool:
 
 
 def mjx():
-    """The `mujoco.mjx` module, imported without the two lines it prints when warp-lang is absent.
+    """The `mujoco.mjx` module, imported without its own MuJoCo Warp route and without the two
+    lines it prints when warp-lang is absent.
 
-    Those lines go to `warp_import_message` instead (shown when a warp implementation is asked
-    for); anything else MJX prints on import is passed through.
+    mujoco.mjx imports warp-lang and its bundled copy of MuJoCo Warp whenever warp-lang is
+    installed, for its impl="warp", which nothing here uses (physics=warp is mjx_mips.warp_physics,
+    on the mujoco-warp package): 3.6 s more per process on 2 CPU cores (4.3 s -> 7.9 s, 2026-12-22).
+    So unless warp is imported already, that import runs with warp hidden (sys.modules["warp"]
+    None, removed right after: a later `import warp` imports it as usual) and MJX takes warp for
+    absent. The lines MJX prints about warp go to `warp_import_message` (None when it was
+    hidden); anything else it prints on import is passed through.
     """
     global warp_import_message
     if "mujoco.mjx" in sys.modules:
         return sys.modules["mujoco.mjx"]
+    hide = "warp" not in sys.modules
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        from mujoco import mjx as module
+    try:
+        if hide:
+            sys.modules["warp"] = None
+        with contextlib.redirect_stdout(buf):
+            from mujoco import mjx as module
+    finally:
+        if hide and "warp" in sys.modules and sys.modules["warp"] is None:
+            del sys.modules["warp"]
     kept, warp = [], []
     for line in buf.getvalue().splitlines():
         (warp if line.startswith(_WARP_IMPORT_LINES) else kept).append(line)
     if kept:
         print("\n".join(kept))
-    warp_import_message = "; ".join(warp) or None
+    warp_import_message = None if hide else "; ".join(warp) or None
     return module
 
 

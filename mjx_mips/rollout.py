@@ -5,7 +5,7 @@
     ro = rollout(task, W)                       # the same, jitted and cached per task
     fn = make_rollout(task, physics="warp")     # the same episodes simulated by MuJoCo Warp
 
-What one rollout does (all K at once: jax.vmap over worlds, jax.lax.scan over time):
+What one rollout does (all K at once: jax.lax.scan over time of the step jax.vmap-ed over worlds):
 1. q_des = Psi^T w [T, D] and qd_des [T, D] (`trajectories` with phi and dphi).
 2. The initial state is q = q_des[0] on the controlled joints (the model's qpos0 elsewhere),
    qvel = 0, at record 0.
@@ -209,33 +209,45 @@ def shared_physics(m, layout: ModelLayout, substeps: int, physics: str = "jax"):
 
 
 def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
+    """(q0 [K, D], ctrl [K, T, nu]) -> q [K, T, nq], v [K, T, nv], ee [K, T, 3], pen [K, T] of
+    mjx.Model m (the module docstring says what each record is).
+
+    The K worlds are vmapped inside the time loops (a scan over control steps of a scan over
+    substeps of the vmapped step), not one world's loops vmapped: the same computation (its
+    outputs are bitwise those of the other form, checked on every arm and contacts), traced in a
+    third of the time, since vmap of a scan batches the scan's traced body again, twice per
+    nested scan, to find which of its carries are batched (viapoint, K = 257, 2 CPU cores:
+    8.0 s -> 2.4 s; reach7 9.7 -> 2.6 s)."""
     mjx = backend.mjx()
     qadr = jnp.asarray(layout.qpos_adr)
 
-    def one(q0, ctrl):
+    def start(q0):
         d = mjx.make_data(m)
-        d = d.replace(qpos=d.qpos.at[qadr].set(q0))
+        return d.replace(qpos=d.qpos.at[qadr].set(q0))
 
-        def substep(d, _):
-            d = mjx.step(m, d)
-            # site_xpos and contacts were computed for the state at the start of this substep
-            return d, (d.site_xpos[layout.site], contact_penetration(d))
+    step = jax.vmap(mjx.step, in_axes=(None, 0))
 
-        def control_step(d, u):
-            d, (ee, pen) = jax.lax.scan(substep, d.replace(ctrl=u), None, length=substeps)
-            return d, (d.qpos, d.qvel, ee[0], jnp.max(pen))
+    def substep(d, _):
+        d = step(m, d)
+        # site_xpos and contacts were computed for the state at the start of this substep
+        return d, (d.site_xpos[:, layout.site], jax.vmap(contact_penetration)(d))
 
-        # Interval i (1 .. T-1) runs from record i-1 to record i; its first substep computes the
-        # kinematics of record i-1, so ee comes one interval late and one extra interval
-        # (holding the last control) yields ee of record T-1. Its end state is dropped. This
-        # avoids a separate mjx.kinematics per record (the costliest part to compile).
-        _, (q, v, ee, pen) = jax.lax.scan(control_step, d, jnp.concatenate([ctrl[1:], ctrl[-1:]]))
-        q = jnp.concatenate([d.qpos[None], q[:-1]])
-        v = jnp.concatenate([d.qvel[None], v[:-1]])
-        pen = jnp.concatenate([jnp.zeros((1,), pen.dtype), pen[:-1]])
-        return q, v, ee, pen
+    def control_step(d, u):
+        d, (ee, pen) = jax.lax.scan(substep, d.replace(ctrl=u), None, length=substeps)
+        return d, (d.qpos, d.qvel, ee[0], jnp.max(pen, axis=0))
 
-    return jax.vmap(one)(q0, ctrl)
+    # Interval i (1 .. T-1) runs from record i-1 to record i; its first substep computes the
+    # kinematics of record i-1, so ee comes one interval late and one extra interval
+    # (holding the last control) yields ee of record T-1. Its end state is dropped. This
+    # avoids a separate mjx.kinematics per record (the costliest part to compile).
+    d = jax.vmap(start)(q0)
+    u = jnp.swapaxes(jnp.concatenate([ctrl[:, 1:], ctrl[:, -1:]], axis=1), 0, 1)  # [T, K, nu]: time first
+    _, (q, v, ee, pen) = jax.lax.scan(control_step, d, u)
+    q, v, ee, pen = (jnp.swapaxes(x, 0, 1) for x in (q, v, ee, pen))  # [K, T, ...]
+    q = jnp.concatenate([d.qpos[:, None], q[:, :-1]], axis=1)
+    v = jnp.concatenate([d.qvel[:, None], v[:, :-1]], axis=1)
+    pen = jnp.concatenate([jnp.zeros((pen.shape[0], 1), pen.dtype), pen[:, :-1]], axis=1)
+    return q, v, ee, pen
 
 
 def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, physics: str = "jax"):
@@ -344,6 +356,21 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, p
         q_des, qd_des, q0, ctrl = prepare_c(W)
         return finish_c(W, q_des, qd_des, None if simulate is None else simulate(q0, ctrl))
 
+    def shapes(K: int) -> Rollout:
+        """fn's Rollout for K weight vectors as ShapeDtypeStructs, found without tracing the
+        simulation: its outputs are stated (`_simulate`'s, either physics: q [K, T, nq],
+        v [K, T, nv], ee [K, T, 3], pen [K, T], float32) and only prepare and finish traced."""
+        def stand_in(W):
+            q_des, qd_des, q0, ctrl = prepare(W)
+            sim = None
+            if simulate is not None:
+                n, T = ctrl.shape[:2]
+                sim = tuple(jnp.zeros(s, jnp.float32) for s in ((n, T, mj_model.nq), (n, T, mj_model.nv), (n, T, 3), (n, T)))
+            return finish(W, q_des, qd_des, sim)
+
+        return jax.eval_shape(stand_in, jax.ShapeDtypeStruct((K, M), jnp.float32))
+
+    fn.shapes = shapes
     return fn
 
 

@@ -4,7 +4,12 @@ iterations=100` from a cold compilation cache (an empty folder), then again warm
     python sweeps/bench_default_run.py --out results          # appends to results/benchmarks.json
 
 Each run is a fresh process, timed from its start to its exit, so interpreter and JAX start-up,
-tracing, compilation (or cache reads), the 100 iterations and the file writes all count.
+tracing, compilation (or cache reads), the 100 iterations and the file writes all count. Where
+the compile time goes: each run logs JAX's compilations (JAX_LOG_COMPILES=1), and its record
+keeps the seconds of tracing and of XLA's compilation per program (`compile_by_program`: the
+jitted function's name, e.g. `<lambda>` the physics, `update_one` the update phase, `sample`
+the method's ask; a warm run's cache reads are not compilations). A cold run also starts with an
+empty Warp kernel cache ($WARP_CACHE_PATH), which only physics=warp reads.
 
 benchmarks.json is renamed into place whole (a kill leaves the old list or the new one). Exit
 status: 0 done, a failed run's own status with its line (2 a bad --run override, 3 a run that
@@ -15,10 +20,12 @@ for, and the temporary folders removed).
 """
 from __future__ import annotations
 
+import collections
 import importlib.util
 import json
 import os
 import pathlib
+import re
 import statistics
 import subprocess
 import sys
@@ -66,11 +73,26 @@ def stop(proc: subprocess.Popen) -> None:
             stream.close()
 
 
+_LOGGED = re.compile(r"Finished (tracing|XLA compilation of) (?:jit\()?(.+?)\)?(?: for jit)? in ([0-9.eE+-]+) sec")
+
+
+def compile_by_program(log: str) -> dict:
+    """{program: {"trace_s", "compile_s"}} summed over JAX's compile log (JAX_LOG_COMPILES=1) in
+    a process's stderr, the programs that took longest first (those over 0.05 s)."""
+    seconds = collections.defaultdict(lambda: {"trace_s": 0.0, "compile_s": 0.0})
+    for what, name, s in _LOGGED.findall(log):
+        seconds[name]["trace_s" if what == "tracing" else "compile_s"] += float(s)
+    ranked = sorted(seconds.items(), key=lambda kv: -(kv[1]["trace_s"] + kv[1]["compile_s"]))
+    return {k: {x: round(y, 3) for x, y in v.items()} for k, v in ranked if v["trace_s"] + v["compile_s"] > 0.05}
+
+
 def timed_run(args: list[str], cache: str, out: str) -> dict:
-    """`python sweeps/run.py <args>` into out with the compilation cache at cache: its task (from
-    its config.yaml), wall, compile and loop seconds, median iteration and versions. Raises
-    Refused with run.py's own status and last line if it fails."""
-    env = dict(os.environ, MJX_MIPS_CACHE=cache, PYTHONUNBUFFERED="1")
+    """`python sweeps/run.py <args>` into out with the compilation cache at cache (and Warp's
+    kernel cache beside it): its task (from its config.yaml), wall, compile and loop seconds,
+    median iteration, where the compile time went, and versions. Raises Refused with run.py's own
+    status and last line if it fails."""
+    env = dict(os.environ, MJX_MIPS_CACHE=cache, WARP_CACHE_PATH=cache + "-warp", PYTHONUNBUFFERED="1",
+               JAX_LOG_COMPILES="1")
     cmd = [sys.executable, RUN_SCRIPT, *args, f"out={out}", "progress=false"]
     t0 = time.perf_counter()
     r = run_child(cmd, env)
@@ -84,7 +106,8 @@ def timed_run(args: list[str], cache: str, out: str) -> dict:
     rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
     task = yaml.safe_load((folder / "config.yaml").read_text())["task"]
     return {"task": task, "wall_s": wall, "compile_s": summary["compile_s"], "loop_s": summary["wall_s_this_session"],
-            "median_iteration_ms": statistics.median(r["t_iter_ms"] for r in rows), "versions": summary["versions"]}
+            "median_iteration_ms": statistics.median(r["t_iter_ms"] for r in rows), "versions": summary["versions"],
+            "compile_by_program": compile_by_program(r.stderr)}
 
 
 @one_line_refusals
@@ -108,8 +131,10 @@ def main(argv=None) -> int:
             records.append({"task": r["task"], "impl": f"default run, {which} cache", "K": None, "T": None,
                             "device": r["versions"]["device"], "date": time.strftime("%Y-%m-%d %H:%M"),
                             "command": f"python sweeps/run.py {' '.join(args)}", **r})
+            top = ", ".join(f"{k} {v['trace_s']:.1f} + {v['compile_s']:.1f}" for k, v in list(r["compile_by_program"].items())[:5])
             print(f"{which} cache: {r['wall_s']:.1f} s wall (compile {r['compile_s']:.1f} s, iterations "
-                  f"{r['loop_s']:.1f} s, median {r['median_iteration_ms']:.1f} ms/iteration)")
+                  f"{r['loop_s']:.1f} s, median {r['median_iteration_ms']:.1f} ms/iteration); "
+                  f"tracing + compiling, s: {top}")
     interrupts.check()
     try:
         add_records(out / "benchmarks.json", records)
