@@ -56,6 +56,10 @@ from mjx_mips.validation import ConfigError
 INSTALL = 'pip install -e ".[warp]"'
 PACKAGES = (("warp-lang", "warp"), ("mujoco-warp", "mujoco_warp"))  # (distribution, module)
 
+# How a GPU runs an episode: Warp captures it as one CUDA graph against staging buffers of its own
+# ("staged", the default), or against XLA's buffers, recaptured when they move ("warp"), or
+# launches it kernel by kernel ("none"). $MJX_MIPS_WARP_GRAPH picks another, for measurements.
+GRAPH_MODES = {"staged": "WARP_STAGED", "warp": "WARP", "none": "NONE"}
 init_message: str | None = None  # what Warp's native code printed when it started (e.g. no CUDA driver)
 _EPISODES: dict[tuple, Callable] = {}  # FFI callables by (model fingerprint, layout, substeps, K, T, device)
 
@@ -67,6 +71,16 @@ def missing() -> str | None:
     if not absent:
         return None
     return f"needs {' and '.join(absent)}, not installed here: {INSTALL}"
+
+
+def unavailable() -> str | None:
+    """Why physics=warp cannot run on JAX's default device here (`missing`, or Warp without a
+    device for it), or None. Starts Warp where it is installed."""
+    try:
+        _device()
+    except ConfigError as e:
+        return e.allowed
+    return None
 
 
 @contextlib.contextmanager
@@ -114,12 +128,15 @@ def _started():
 
 
 def _device():
-    """The Warp device of JAX's default device (a GPU JAX sees needs a CUDA device Warp sees)."""
+    """The Warp device of JAX's default device (a GPU JAX sees needs a CUDA device Warp sees, the
+    CPU a Warp built with its CPU backend). Raises ConfigError naming what is missing."""
     import jax
 
     wp, _ = _modules()
     dev = jax.devices()[0]
     if dev.platform == "cpu":
+        if not wp.is_cpu_available():
+            raise ConfigError("physics", "warp", "this Warp has no CPU backend (warp/bin/warp-clang.so): JAX runs on the CPU")
         return wp.get_device("cpu")
     if dev.platform != "gpu" or not wp.is_cuda_available():
         raise ConfigError("physics", "warp", f"JAX runs on {dev.device_kind} ({dev.platform}) but Warp sees no CUDA device"
@@ -139,6 +156,15 @@ def check_model(task, m) -> None:
         what = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise ConfigError("physics", "warp", f"MuJoCo Warp {mjw.__version__} cannot simulate task {task.name!r}: "
                           f"{what.rstrip('.')}") from None
+
+
+def graph_mode() -> str:
+    """The GPU's graph mode (GRAPH_MODES' key): $MJX_MIPS_WARP_GRAPH, default "staged". Raises
+    ConfigError for another value."""
+    mode = os.environ.get("MJX_MIPS_WARP_GRAPH", "staged")
+    if mode not in GRAPH_MODES:
+        raise ConfigError("MJX_MIPS_WARP_GRAPH", mode, f"choose one of {', '.join(GRAPH_MODES)}")
+    return mode
 
 
 def _constraint_free(m, model) -> bool:
@@ -220,7 +246,7 @@ def _episodes(m, layout, substeps: int, K: int, T: int) -> Callable:
 
     wp, mjw = _modules()
     device = _device()
-    key = (model_fingerprint(m), layout, substeps, K, T, str(device))
+    key = (model_fingerprint(m), layout, substeps, K, T, str(device), graph_mode())
     if key in _EPISODES:
         return _EPISODES[key]
     start, controls, site, contact_depth, deepest, record = _kernels()
@@ -259,7 +285,7 @@ def _episodes(m, layout, substeps: int, K: int, T: int) -> Callable:
 
     # The FFI target is named after the function: one name per key, the same in every process.
     episode.__name__ = episode.__qualname__ = "episode_" + hashlib.sha1(repr(key).encode()).hexdigest()[:16]
-    graph = wp.JaxCallableGraphMode.WARP_STAGED if device.is_cuda else wp.JaxCallableGraphMode.NONE
+    graph = getattr(wp.JaxCallableGraphMode, GRAPH_MODES[graph_mode()] if device.is_cuda else "NONE")
     fn = wp.jax_callable(episode, num_outputs=4, graph_mode=graph, vmap_method="sequential",
                          output_dims={"q": (K, T, m.nq), "v": (K, T, m.nv), "ee": (K, T, 3), "pen": (K, T)})
     _EPISODES[key] = fn

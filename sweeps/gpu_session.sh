@@ -15,11 +15,22 @@
 #                                                  # float32, into $OUT/precision.md
 #   bash sweeps/gpu_session.sh study NAME "ARGS" ...   # one `python sweeps/mi_study.py ARGS --out $RUNS/NAME` per
 #                                                  # argument, packed into $OUT/NAME.tgz (resuming .gpu_runs/NAME.tgz)
+#   bash sweeps/gpu_session.sh stage               # keep the carried .warp/part-* (sweeps/stage_warp.sh, one or more a
+#                                                  # call, calls back to back); once all are here, unpack them into
+#                                                  # /tmp/site (the project's wheels and MuJoCo Warp: no .whl needed);
+#                                                  # exit 3 while parts are still to come
+#   bash sweeps/gpu_session.sh warp                # physics=warp against physics=jax: sweeps/bench.py --physics jax,warp
+#                                                  # --seeds 10 (WARP_BENCH_ARGS, e.g. "--tasks viapoint,reach7"), into $OUT/warp
+#   bash sweeps/gpu_session.sh startup             # the main job's wall time, cold and warm, with each physics installed
+#                                                  # and where its compile time goes (sweeps/bench_default_run.py), into $OUT/startup
 # WITH_TESTS=1 also runs the CPU test suite in the background of a sweep (the host's spare cores).
 # SECONDS_LEFT bounds the whole call (default 520 s) so that what finished is packed before a kill.
 set -uo pipefail
-# Installed once per machine, so that two modes can share one call (WHEELS: another wheel folder).
-[ -f /tmp/site/.installed ] || { python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site "${WHEELS:-.whl}"/*.whl && touch /tmp/site/.installed; } || exit 1
+# Installed once per machine, so that two modes can share one call (WHEELS: another wheel folder);
+# `stage` installs from the staged parts instead.
+if [ "${1:-bench}" != stage ]; then
+  [ -f /tmp/site/.installed ] || { python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site "${WHEELS:-.whl}"/*.whl && touch /tmp/site/.installed; } || exit 1
+fi
 # The host runs the checkout uninstalled (PYTHONPATH): link tasks/ and sweeps/ in where an install
 # puts them (pyproject's package-dir: mjx_mips.tasks, mjx_mips.sweeps).
 for d in tasks sweeps; do [ -e "mjx_mips/$d" ] || ln -s "../$d" "mjx_mips/$d"; done
@@ -85,6 +96,36 @@ study() {
   ls -la "$OUT"
 }
 
+stage() {
+  [ -f .warp/SHA256SUMS ] || { echo "stage: no .warp/SHA256SUMS here: carry it with the parts (sweeps/stage_warp.sh)"; return 2; }
+  mkdir -p /tmp/stage /tmp/site && cp .warp/SHA256SUMS /tmp/stage/ && cp .warp/part-* /tmp/stage/ 2>/dev/null
+  local missing
+  missing=$(cd /tmp/stage && awk '{print $2}' SHA256SUMS | while read -r f; do [ -f "$f" ] || printf '%s ' "$f"; done)
+  if [ -n "$missing" ]; then echo "stage: kept $(cd /tmp/stage && ls part-* | tr '\n' ' ')- still to carry: $missing"; return 3; fi
+  (cd /tmp/stage && sha256sum --quiet -c SHA256SUMS) || { echo "stage: a part differs from SHA256SUMS (stage them again)"; return 1; }
+  cat /tmp/stage/part-* | xz -d | tar -x -C /tmp/site && touch /tmp/site/.installed && rm -f /tmp/stage/part-* \
+    && echo "stage: unpacked into /tmp/site" | tee -a "$OUT/gpu.txt"
+}
+
+warp() {
+  python3 -c "import warp, mujoco_warp; print('warp-lang', warp.__version__, 'mujoco-warp', mujoco_warp.__version__)" 2>&1 \
+    | tee -a "$OUT/gpu.txt"
+  mkdir -p "$OUT/warp"
+  timeout "$((end - SECONDS))" python3 sweeps/bench.py --physics jax,warp --seeds 10 --skip em,fused --repeats 3 \
+    --out "$OUT/warp" ${WARP_BENCH_ARGS:-} 2>&1 | tee "$OUT/warp.log"
+}
+
+startup() {
+  mkdir -p "$OUT/startup"
+  local physics=jax
+  python3 -c "import warp, mujoco_warp" 2>/dev/null && physics="jax warp"
+  for p in $physics; do
+    left=$((end - SECONDS)); [ "$left" -gt 60 ] || break
+    timeout "$left" python3 sweeps/bench_default_run.py --out "$OUT/startup" \
+      --run task=viapoint batch=4096 iterations=100 physics=$p ${DEFAULT_RUN_ARGS:-} 2>&1 | tee -a "$OUT/startup.log"
+  done
+}
+
 precision() {
   timeout "$((end - SECONDS))" python3 sweeps/precision.py --out "$OUT/precision.md" ${PRECISION_ARGS:-} 2>&1 | tee "$OUT/precision.log"
 }
@@ -101,5 +142,8 @@ case "$what" in
   suite) suite ;;
   install) ;;
   precision) precision ;;
-  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | precision | study NAME ARGS..." >&2; exit 2 ;;
+  stage) stage ;;
+  warp) warp ;;
+  startup) startup ;;
+  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | precision | study NAME ARGS... | stage | warp | startup" >&2; exit 2 ;;
 esac

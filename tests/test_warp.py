@@ -29,7 +29,8 @@ from _fake_search import cli_run
 from _tiers import fast_first
 from mjx_mips import warp_physics
 from mjx_mips.analysis.replay_bound import rounding_bound
-from mjx_mips.experiment.config import LATER_DEFAULTS, experiment_from_config, identity_of
+from mjx_mips.experiment import config as config_module
+from mjx_mips.experiment.config import LATER_DEFAULTS, experiment_from_config, experiment_from_saved, identity_of
 from mjx_mips.methods import make_method, method_names
 from mjx_mips.motion import replay
 from mjx_mips.promp import sample_weights
@@ -37,7 +38,7 @@ from mjx_mips.rollout import check_model, make_rollout
 from mjx_mips.tasks import get_task, task_names
 from mjx_mips.validation import ConfigError
 
-needs_warp = pytest.mark.skipif(warp_physics.missing() is not None, reason=f"physics=warp {warp_physics.missing()}")
+needs_warp = pytest.mark.skipif(warp_physics.unavailable() is not None, reason=f"physics=warp {warp_physics.unavailable()}")
 PHYSICS_TASKS = [n for n in task_names() if get_task(n).physics]
 ARMS = ["viapoint", "reach7", "hole", "hole_insert"]  # the four models (the other planar tasks: viapoint's arm)
 K = 8  # test_rollout's batch and samples: the JAX rollouts here reuse its compiled programs
@@ -119,7 +120,10 @@ def test_warp_gives_the_jax_rollouts_records_scores_and_success(name):
     W = samples(task)
     if name in ("viapoint", "multi_viapoint"):
         W[0] = hits(name)
-    jx, wa = make_rollout(task)(W), make_rollout(task, physics="warp")(W)
+    warp_fn = make_rollout(task, physics="warp")
+    jx, wa = make_rollout(task)(W), warp_fn(W)
+    assert jax.tree.map(lambda x: (x.shape, x.dtype), wa) == jax.tree.map(lambda x: (x.shape, x.dtype), jx) == jax.tree.map(
+        lambda s: (s.shape, s.dtype), warp_fn.shapes(K))
     mj = replay.mujoco_paths(task, W)
     s = replay.score(task, mj)
     contacts = bool((mj.penetration > 0).any())
@@ -179,7 +183,7 @@ def test_without_the_packages_physics_warp_is_one_line_before_anything_compiles(
 
 def test_settings_physics_warp_cannot_run_with_are_one_line(tmp_path, capsys):
     for args, message in ((["physics=warp", "shard=true"], "error: shard=True: physics=warp runs on one device: shard=true needs physics=jax"),
-                          (["physics=mjx"], "error: physics='mjx': choose one of jax, warp")):
+                          (["physics=mjx"], "error: physics='mjx': choose one of auto, jax, warp")):
         status, lines = cli_run(capsys, "task=viapoint", *args, f"out={tmp_path / 'out'}")
         assert status == 2 and lines == [message], lines
     assert not (tmp_path / "out").exists()
@@ -209,3 +213,62 @@ def test_runs_made_before_the_setting_keep_their_identity():
     assert identity_of(config) == identity_of(before)
     warp = experiment_from_config({"task": "viapoint", "batch": 16, "physics": "warp"}, "mi_em").to_dict()
     assert identity_of(warp) == identity_of(before) | {"physics": "warp"}
+
+
+def test_physics_auto_is_jax_on_the_cpu_and_the_measured_choice_on_a_gpu(monkeypatch):
+    """auto: GPU_PHYSICS's choice per task on a GPU (jax for a task it does not list, or where
+    MuJoCo Warp is missing), jax on the CPU; a config.yaml without physics (a run made before
+    the setting) stays a jax run on a GPU too, whatever GPU_PHYSICS says now."""
+    assert experiment_from_config({"task": "viapoint", "batch": 16}, "mi_em").run.physics == "jax"  # this CPU
+    monkeypatch.setattr(config_module, "GPU_PHYSICS", {"viapoint": "warp"})
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    warp = "jax" if warp_physics.missing() else "warp"
+    assert config_module.resolve_physics("auto", "viapoint") == warp and config_module.resolve_physics("auto", "reach7") == "jax"
+    assert config_module.resolve_physics("jax", "viapoint") == "jax"
+    exp = experiment_from_config({"task": "viapoint", "batch": 16}, "mi_em")
+    assert exp.run.physics == warp
+    old = {k: v for k, v in exp.to_dict().items() if k != "physics"}
+    assert experiment_from_saved(old).run.physics == "jax"
+    assert experiment_from_config({"task": "viapoint", "batch": 16, "shard": True}, "mi_em").run.physics == "jax"
+
+
+# ---- the benchmarks' Warp rows ---------------------------------------------------------------
+def _record(impl, physics=None, **values):
+    rec = {"task": "reach7", "K": 4096, "T": 100, "impl": impl, "device": "a card", "date": "2026-12-22",
+           "command": "python sweeps/bench.py", "versions": {}, "substeps": 2} | values
+    return rec if physics is None else rec | {"physics": physics}
+
+
+def test_the_benchmark_report_has_the_warp_rows_and_names_the_faster_physics(tmp_path):
+    """bench_report: a row per physics (records older than physics=warp are jax), the targets
+    read off the better one, the faster physics per task by its iteration at K = 4096 (by the
+    rollouts' steps/s at the largest K both reached where no iteration was measured)."""
+    from mjx_mips.analysis import benchmarks
+
+    recs = [_record("mujoco.rollout (16 threads)", steps_per_s=2e6),
+            _record("mjx", K=65536, steps_per_s=5e7, ratio=25.0, compile_s=9.0, rollout_ms=270.0),  # an old record
+            _record("mujoco_warp", "warp", K=65536, steps_per_s=2e8, ratio=100.0, compile_s=30.0, rollout_ms=65.0),
+            _record("iteration (mi_em)", "jax", iteration_ms=46.0, compile_s=18.0, phases_ms={"rollout_ms": 41.0, "update_ms": 4.0}),
+            _record("iteration (mi_em)", "warp", iteration_ms=12.0, compile_s=9.0, phases_ms={"rollout_ms": 8.0, "update_ms": 4.0}),
+            _record("seeds (mi_em)", "warp", iteration_ms=80.0, n_seeds=10, seed_iterations_per_s=125.0, compile_s=20.0),
+            _record("mjx", task="hole", K=16384, steps_per_s=1e7, ratio=3.0, compile_s=9.0, rollout_ms=600.0),
+            _record("mujoco_warp", "warp", task="hole", K=16384, steps_per_s=5e6, ratio=1.5, compile_s=9.0, rollout_ms=1200.0)]
+    assert benchmarks.faster_physics(recs) == {
+        "hole": {"faster": "jax", "by": 2.0, "what": "steps/s, K = 16384"},
+        "reach7": {"faster": "warp", "by": 46.0 / 12.0, "what": "iteration ms, K = 4096"}}
+    text = benchmarks.report(recs)
+    assert "| reach7 | jax | 65536 | 99 x 2 | 5e+07 |" in text and "| reach7 | warp | 65536 | 99 x 2 | 2e+08 |" in text
+    assert "| reach7 physics steps/s, K = 65536 | >= 2.5e8 | 2e+08 (MuJoCo Warp) |" in text
+    assert "| one iteration, reach7, K = 4096 (ms) | <= 15 | 12.0 (MuJoCo Warp) |" in text
+    assert "| reach7 | warp | 4096 | mi_em | 10 | 125.0 | 80.0 | 20.0 |" in text
+    assert "| reach7 | warp | 3.83x | iteration ms, K = 4096 |" in text and "| hole | jax | 2.00x | steps/s, K = 16384 |" in text
+    benchmarks.plot(recs, tmp_path / "benchmarks.png")  # both physics' lines
+    assert (tmp_path / "benchmarks.png").stat().st_size > 0
+
+
+def test_bench_refuses_an_unknown_physics_in_one_line_before_any_work(tmp_path, capsys):
+    from mjx_mips.commands import bench
+
+    assert bench.main(["--tasks", "viapoint", "--physics", "jax,mjx", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "error: --physics='jax,mjx': name one or more of jax, warp, comma-separated" and not (tmp_path / "out").exists()

@@ -1,10 +1,13 @@
 """Benchmarks of the rollout engine and of one search iteration (`python sweeps/bench.py`), and
 their report (`python sweeps/bench_report.py`; results/benchmarks.md).
 
-Measuring: `bench_mjx` (batched MJX rollouts, steps/s), `bench_cpu` (mujoco.rollout over the same
-controls, the CPU reference), `bench_iteration` (one policy-search iteration by phase), `bench_em`
-(the EM update against the printed equations in float64, mjx_mips.oracles); each returns one
-record (a dict). Reporting: the tables of a list of records (`report`) and the steps/s plot.
+Measuring: `bench_mjx` (batched rollouts, steps/s, with either physics: MJX's JAX implementation
+or MuJoCo Warp), `bench_cpu` (mujoco.rollout over the same controls, the CPU reference),
+`bench_iteration` (one policy-search iteration by phase), `bench_seeds` (the seed-iterations per
+second of a program of S seeds), `bench_em` (the EM update against the printed equations in
+float64, mjx_mips.oracles); each returns one record (a dict). Reporting: the tables of a list of
+records (`report`) and the steps/s plot. A record's `physics` is "jax" or "warp" (records made
+before physics=warp existed have none: "jax").
 """
 from __future__ import annotations
 
@@ -19,6 +22,12 @@ import numpy as np
 from mjx_mips import backend
 
 DEFAULT_TASKS = ("viapoint", "reach7", "hole", "hole_insert")
+ROLLOUT_IMPL = {"jax": "mjx", "warp": "mujoco_warp"}  # a rollout record's impl by its physics
+
+
+def physics_of(rec: dict) -> str:
+    """The physics a record was measured with ("jax" for records older than physics=warp)."""
+    return rec.get("physics", "jax")
 
 
 def peak_memory_bytes() -> int | None:
@@ -50,12 +59,15 @@ def sample_weights(task, K: int, seed: int = 0):
     return sample(task.init_promp(), jax.random.PRNGKey(seed), K)
 
 
-def bench_mjx(task, K: int, repeats: int, chunk: int | None) -> dict:
-    """K rollouts as the search runs them (make_rollout: three programs, the physics shared)."""
+def bench_mjx(task, K: int, repeats: int, chunk: int | None, physics: str = "jax") -> dict:
+    """K rollouts as the search runs them (make_rollout: three programs, the physics shared), with
+    `physics` (mjx_mips.rollout.PHYSICS). compile_s: the first call's extra time (tracing and
+    XLA's compilation; for warp also Warp's kernels where its kernel cache lacks them, and the
+    capture of the episode's CUDA graph)."""
     from mjx_mips.rollout import make_rollout
 
     W = sample_weights(task, K)
-    first, t = timed(make_rollout(task, chunk_size=chunk), W, repeats=repeats)
+    first, t = timed(make_rollout(task, chunk_size=chunk, physics=physics), W, repeats=repeats)
     return {"compile_s": first - t, "seconds": t, "steps_per_s": physics_steps(task, K) / t}
 
 
@@ -104,7 +116,7 @@ def bench_cpu(task, K: int, nthread: int) -> dict:
     return {"seconds": t, "steps_per_s": physics_steps(task, K) / t, "nthread": nthread}
 
 
-def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True) -> dict:
+def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True, physics: str = "jax") -> dict:
     """One policy-search iteration at K as the runner runs it (rollout phase: sample, one
     simulation of the K samples plus the mean, score; update phase: MI, REPS, EM), and the same
     iteration compiled as one program."""
@@ -112,7 +124,7 @@ def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True)
     from mjx_mips.methods import make_method
     from mjx_mips.search import iteration_key, make_search
 
-    search = make_search(task, make_method(method, K, task.n_weights))
+    search = make_search(task, make_method(method, K, task.n_weights), physics=physics)
     state = search.init()
     key = iteration_key(jax.random.PRNGKey(0), 0)
     first_rollout, rollout_s = timed(search.rollout_phase, state, key, repeats=repeats)
@@ -135,6 +147,24 @@ def bench_iteration(task, K: int, repeats: int, method: str, fused: bool = True)
         out["fused_compile_s"] = time.perf_counter() - t0
         out["fused_iteration_ms"] = 1e3 * timed(fused_c, state, key, repeats=repeats)[1]
     return out
+
+
+def bench_seeds(task, K: int, n_seeds: int, repeats: int, method: str, physics: str = "jax") -> dict:
+    """A program of S = n_seeds seeds at K (`n_seeds=S`: one simulation of S * K worlds and the S
+    means, the updates vmapped), iterated as the runner iterates it (train.steps, each phase
+    waited for). -> compile_s (the first iteration's extra time), iteration_ms (the median of
+    `repeats` iterations after it), seed_iterations_per_s = S / iteration time."""
+    from mjx_mips.experiment.train import steps
+    from mjx_mips.methods import make_method
+    from mjx_mips.search import make_search, seed_keys
+
+    search = make_search(task, make_method(method, K, task.n_weights), n_seeds=n_seeds, physics=physics)
+    keys = seed_keys(list(range(n_seeds)))
+    state, times = search.init(), []
+    for step in steps(search, state, keys, 0, repeats + 1):
+        times.append(step.rollout_s + step.update_s)
+    t = statistics.median(times[1:])
+    return {"compile_s": times[0] - t, "iteration_ms": 1e3 * t, "n_seeds": n_seeds, "seed_iterations_per_s": n_seeds / t}
 
 
 def bench_em(task, K: int, repeats: int) -> dict:
@@ -163,18 +193,23 @@ def _g(x, fmt=".3g") -> str:
     return "-" if x is None else format(x, fmt)
 
 
+def _rollouts(recs: list[dict]) -> list[dict]:
+    """The batched-rollout records (either physics), by task, physics and K."""
+    return sorted((r for r in recs if r["impl"] in ROLLOUT_IMPL.values()), key=lambda r: (r["task"], physics_of(r), r["K"]))
+
+
 def rollout_table(recs: list[dict]) -> str:
     lines = [
-        "| task | K | T x substeps | MJX steps/s | compile s | rollout ms | mujoco.rollout steps/s (host threads, K) | ratio | peak GiB |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| task | physics | K | T x substeps | steps/s | compile s | rollout ms | mujoco.rollout steps/s (host threads, K) | ratio | peak GiB |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     cpu = {r["task"]: r for r in recs if r["impl"].startswith("mujoco.rollout")}
-    for r in sorted((r for r in recs if r["impl"] == "mjx"), key=lambda r: (r["task"], r["K"])):
+    for r in _rollouts(recs):
         c = cpu.get(r["task"])
         cpu_cell = f"{_g(c['steps_per_s'])} ({c['impl'].split('(')[1].rstrip(')')}, K={c['K']})" if c else "-"
         peak = r.get("peak_bytes")
         lines.append(
-            f"| {r['task']} | {r['K']} | {r['T'] - 1} x {r.get('substeps', '?')} | {_g(r['steps_per_s'])} | "
+            f"| {r['task']} | {physics_of(r)} | {r['K']} | {r['T'] - 1} x {r.get('substeps', '?')} | {_g(r['steps_per_s'])} | "
             f"{_g(r['compile_s'], '.1f')} | {_g(r.get('rollout_ms'), '.1f')} | {cpu_cell} | {_g(r['ratio'], '.1f')} | "
             f"{_g(peak / 2**30 if peak else None, '.2f')} |"
         )
@@ -182,17 +217,57 @@ def rollout_table(recs: list[dict]) -> str:
 
 
 def iteration_table(recs: list[dict]) -> str:
-    lines = ["| task | K | method | iteration ms (as the runner runs it) | rollout phase ms (K + 1 rows) | update phase ms | "
+    lines = ["| task | physics | K | method | iteration ms (as the runner runs it) | rollout phase ms (K + 1 rows) | update phase ms | "
              "compile s | one fused program: ms | its compile s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in recs:
         if r["impl"].startswith("iteration"):
             p = r.get("phases_ms", {})
             lines.append(
-                f"| {r['task']} | {r['K']} | {r['impl'][11:-1]} | {_g(r['iteration_ms'], '.2f')} | {_g(p.get('rollout_ms'), '.2f')} | "
-                f"{_g(p.get('update_ms'), '.2f')} | {_g(r.get('compile_s'), '.1f')} | {_g(r.get('fused_iteration_ms'), '.2f')} | "
-                f"{_g(r.get('fused_compile_s'), '.1f')} |"
+                f"| {r['task']} | {physics_of(r)} | {r['K']} | {r['impl'][11:-1]} | {_g(r['iteration_ms'], '.2f')} | "
+                f"{_g(p.get('rollout_ms'), '.2f')} | {_g(p.get('update_ms'), '.2f')} | {_g(r.get('compile_s'), '.1f')} | "
+                f"{_g(r.get('fused_iteration_ms'), '.2f')} | {_g(r.get('fused_compile_s'), '.1f')} |"
             )
+    return "\n".join(lines) + "\n"
+
+
+def seeds_table(recs: list[dict]) -> str:
+    lines = ["| task | physics | K | method | seeds | seed-iterations / s | ms / iteration (all seeds) | compile s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in recs:
+        if r["impl"].startswith("seeds"):
+            lines.append(f"| {r['task']} | {physics_of(r)} | {r['K']} | {r['impl'][7:-1]} | {r['n_seeds']} | "
+                         f"{_g(r['seed_iterations_per_s'], '.1f')} | {_g(r['iteration_ms'], '.1f')} | {_g(r.get('compile_s'), '.1f')} |")
+    return "\n".join(lines) + "\n"
+
+
+def faster_physics(recs: list[dict]) -> dict[str, dict]:
+    """Per task measured with both physics: {task: {"faster": "jax" | "warp", "by": the ratio of
+    the faster's to the slower's, "what": the measure}}. The measure is the iteration at K = 4096
+    (what a run spends) where both have one, else the rollout's steps/s at the largest K both reached."""
+    out = {}
+    for task in sorted({r["task"] for r in recs}):
+        its = {physics_of(r): r["iteration_ms"] for r in recs if r["task"] == task and r["impl"].startswith("iteration") and r["K"] == 4096}
+        if len(its) == 2:
+            fast = min(its, key=its.get)
+            out[task] = {"faster": fast, "by": max(its.values()) / its[fast], "what": "iteration ms, K = 4096"}
+            continue
+        by_k = defaultdict(dict)
+        for r in _rollouts(recs):
+            if r["task"] == task:
+                by_k[r["K"]][physics_of(r)] = r["steps_per_s"]
+        both = [k for k, v in by_k.items() if len(v) == 2]
+        if both:
+            sps = by_k[max(both)]
+            fast = max(sps, key=sps.get)
+            out[task] = {"faster": fast, "by": sps[fast] / min(sps.values()), "what": f"steps/s, K = {max(both)}"}
+    return out
+
+
+def faster_table(recs: list[dict]) -> str:
+    lines = ["| task | faster physics | by | measured on |", "|---|---|---|---|"]
+    for task, f in faster_physics(recs).items():
+        lines.append(f"| {task} | {f['faster']} | {f['by']:.2f}x | {f['what']} |")
     return "\n".join(lines) + "\n"
 
 
@@ -219,35 +294,40 @@ def default_run_table(recs: list[dict]) -> str:
 
 
 # The performance targets (one H100): (what, task, how to read it off the records, target, unit).
+# With both physics measured, each target reads the better of the two.
 def _mjx(recs, task, K=65536):
-    return next((r for r in recs if r["impl"] == "mjx" and r["task"] == task and r["K"] == K), None)
+    rows = [r for r in recs if r["impl"] in ROLLOUT_IMPL.values() and r["task"] == task and r["K"] == K]
+    return max(rows, key=lambda r: r["steps_per_s"], default=None)
 
 
 def _iteration(recs, task, K=4096):
-    return next((r for r in recs if r["impl"].startswith("iteration") and r["task"] == task and r["K"] == K), None)
+    rows = [r for r in recs if r["impl"].startswith("iteration") and r["task"] == task and r["K"] == K]
+    return min(rows, key=lambda r: r["iteration_ms"], default=None)
 
 
 def _default(recs, which):
     return next((r for r in recs if r["impl"] == f"default run, {which} cache"), None)
 
 
-TARGETS = (
-    ("reach7 physics steps/s, K = 65536", lambda R: (_mjx(R, "reach7") or {}).get("steps_per_s"), ">= 2.5e8", ".3g"),
-    ("reach7 vs mujoco.rollout on all host threads", lambda R: (_mjx(R, "reach7") or {}).get("ratio"), ">= 100x", ".1f"),
-    ("planar 5-link (viapoint) physics steps/s, K = 65536", lambda R: (_mjx(R, "viapoint") or {}).get("steps_per_s"), ">= 4e8", ".3g"),
-    ("hole vs mujoco.rollout on all host threads", lambda R: (_mjx(R, "hole") or {}).get("ratio"), ">= 10x", ".1f"),
-    ("one iteration, reach7, K = 4096 (ms)", lambda R: (_iteration(R, "reach7") or {}).get("iteration_ms"), "<= 15", ".1f"),
-    ("one iteration, viapoint, K = 4096 (ms)", lambda R: (_iteration(R, "viapoint") or {}).get("iteration_ms"), "<= 15", ".1f"),
-    ("default run, cold cache, start to exit (s)", lambda R: (_default(R, "cold") or {}).get("wall_s"), "<= 20", ".1f"),
-    ("default run, warm cache, start to exit (s)", lambda R: (_default(R, "warm") or {}).get("wall_s"), "<= 10", ".1f"),
+TARGETS = (  # (what, the record it is read off, its field, goal, format); issue 38's for the iteration and the main job
+    ("reach7 physics steps/s, K = 65536", lambda R: _mjx(R, "reach7"), "steps_per_s", ">= 2.5e8", ".3g"),
+    ("reach7 vs mujoco.rollout on all host threads", lambda R: _mjx(R, "reach7"), "ratio", ">= 100x", ".1f"),
+    ("planar 5-link (viapoint) physics steps/s, K = 65536", lambda R: _mjx(R, "viapoint"), "steps_per_s", ">= 4e8", ".3g"),
+    ("hole vs mujoco.rollout on all host threads", lambda R: _mjx(R, "hole"), "ratio", ">= 10x", ".1f"),
+    ("one iteration, reach7, K = 4096 (ms)", lambda R: _iteration(R, "reach7"), "iteration_ms", "<= 15", ".1f"),
+    ("one iteration, viapoint, K = 4096 (ms)", lambda R: _iteration(R, "viapoint"), "iteration_ms", "<= 15", ".1f"),
+    ("default run, cold cache, start to exit (s)", lambda R: _default(R, "cold"), "wall_s", "<= 15", ".1f"),
+    ("default run, warm cache, start to exit (s)", lambda R: _default(R, "warm"), "wall_s", "<= 8", ".1f"),
 )
 
 
 def targets_table(recs: list[dict]) -> str:
     lines = ["| target | goal | measured |", "|---|---|---|"]
-    for what, read, goal, fmt in TARGETS:
-        v = read(recs)
-        lines.append(f"| {what} | {goal} | {'not measured' if v is None else format(v, fmt)} |")
+    for what, pick, field, goal, fmt in TARGETS:
+        r = pick(recs) or {}
+        v = r.get(field)
+        by = " (MuJoCo Warp)" if v is not None and physics_of(r) == "warp" else ""
+        lines.append(f"| {what} | {goal} | {'not measured' if v is None else format(v, fmt) + by} |")
     return "\n".join(lines) + "\n"
 
 
@@ -265,17 +345,19 @@ def plot(recs: list[dict], path: pathlib.Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    by_task = defaultdict(list)
-    for r in recs:
-        if r["impl"] == "mjx":
-            by_task[r["task"]].append((r["K"], r["steps_per_s"]))
-    for i, (task, pts) in enumerate(sorted(by_task.items())):
+    by_task, colors = defaultdict(list), {}
+    for r in _rollouts(recs):
+        by_task[(r["task"], physics_of(r))].append((r["K"], r["steps_per_s"]))
+    for (task, physics), pts in sorted(by_task.items()):  # MJX's JAX implementation solid, MuJoCo Warp dashed
         pts.sort()
-        line, = ax.loglog(*zip(*pts), "o-", label=f"{task} MJX")
+        color = colors.setdefault(task, f"C{len(colors)}")
+        ax.loglog(*zip(*pts), "o-" if physics == "jax" else "s--", color=color,
+                  label=f"{task} {'MJX (JAX)' if physics == 'jax' else 'MuJoCo Warp'}")
+        if physics == "warp" and (task, "jax") in by_task:
+            continue  # the task's mujoco.rollout line is drawn once
         cpu = [r for r in recs if r["task"] == task and r["impl"].startswith("mujoco.rollout")]
         if cpu:
-            ax.axhline(cpu[0]["steps_per_s"], color=line.get_color(), ls="--", lw=1,
-                       label=f"{task} {cpu[0]['impl']}")
+            ax.axhline(cpu[0]["steps_per_s"], color=color, ls=":", lw=1, label=f"{task} {cpu[0]['impl']}")
     ax.set_xlabel("K (parallel rollouts)")
     ax.set_ylabel("physics steps / s")
     ax.grid(which="both", alpha=0.3)
@@ -293,7 +375,7 @@ def report(recs: list[dict], extra: str = "") -> str:
     devices = sorted({r["device"] for r in recs})
     dates = sorted({r["date"] for r in recs})
     commands = sorted({r.get("command", "") for r in recs})
-    stacks = sorted({", ".join(f"{k} {v}" for k, v in r["versions"].items() if k in ("jax", "jaxlib", "mujoco", "mujoco_mjx", "warp_lang") and v)
+    stacks = sorted({", ".join(f"{k} {v}" for k, v in r["versions"].items() if k in ("jax", "jaxlib", "mujoco", "mujoco_mjx", "warp_lang", "mujoco_warp") and v)
                      for r in recs if r.get("versions")})
     head = (
         "# Benchmarks\n\n"
@@ -306,9 +388,11 @@ def report(recs: list[dict], extra: str = "") -> str:
     return (
         head
         + "## Targets\n\n" + targets_table(recs)
-        + "\n## Batched MJX rollouts against mujoco.rollout\n\n![steps/s](benchmarks.png)\n\n"
+        + "\n## Batched rollouts (MJX's JAX implementation, MuJoCo Warp) against mujoco.rollout\n\n![steps/s](benchmarks.png)\n\n"
         + rollout_table(recs)
         + _section("One policy-search iteration, by phase", iteration_table(recs))
+        + _section("A program of several seeds (`n_seeds`)", seeds_table(recs))
+        + _section("The faster physics per task", faster_table(recs))
         + _section("EM update against the printed equations in float64 NumPy", em_table(recs))
         + _section("The main job, start to exit (`sweeps/bench_default_run.py`)", default_run_table(recs))
         + extra

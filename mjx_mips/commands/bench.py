@@ -3,6 +3,12 @@ and the EM update against the printed equations in float64 NumPy.
 
     python sweeps/bench.py                                   # viapoint, reach7, hole, hole_insert; K up to 65536
     python sweeps/bench.py --tasks viapoint --K 1024,4096 --cpu-K 1024 --out /tmp/bench
+    python sweeps/bench.py --physics jax,warp --seeds 10     # both physics; and a program of 10 seeds at --iter-K
+
+--physics: the simulations measured, each a row of its own (jax: MJX's JAX implementation, the
+default; warp: MuJoCo Warp, `pip install -e ".[warp]"`); the rollouts, the iteration and the
+seed program are measured with each, mujoco.rollout and the EM update once. --seeds S adds the
+seed-iterations per second of one program of S seeds (`n_seeds=S`) at --iter-K.
 
 The default tasks are the three arms and hole_insert, the redesigned slot task (the other planar
 tasks simulate the same arm as viapoint). Appends one record per measurement to <out>/benchmarks.json (also, as it goes, to
@@ -26,10 +32,11 @@ import sys
 import time
 
 from mjx_mips import backend
-from mjx_mips.analysis.benchmarks import DEFAULT_TASKS, bench_cpu, bench_em, bench_iteration, bench_mjx, peak_memory_bytes
+from mjx_mips.analysis.benchmarks import (DEFAULT_TASKS, ROLLOUT_IMPL, bench_cpu, bench_em, bench_iteration, bench_mjx,
+                                          bench_seeds, peak_memory_bytes)
 from mjx_mips.commands.bench_report import add_records, read_records
-from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, one_line_refusals,
-                                      out_path, positive)
+from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, non_negative,
+                                      one_line_refusals, out_path, positive)
 from mjx_mips.experiment import interrupts
 
 
@@ -54,7 +61,7 @@ def append_line(path: pathlib.Path, rec: dict) -> None:
         f.write((b"\n" if torn else b"") + (json.dumps(rec) + "\n").encode())
 
 
-PARTS = ("mjx", "cpu", "iteration", "fused", "em")  # what --skip can leave out
+PARTS = ("mjx", "cpu", "iteration", "fused", "em")  # what --skip can leave out (mjx: the batched rollouts, either physics)
 
 
 @one_line_refusals
@@ -70,6 +77,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=positive, default=5)
     p.add_argument("--chunk", type=positive, default=None, help="rollout chunk size (bounds memory)")
     p.add_argument("--method", default="mi_em")
+    p.add_argument("--physics", default="jax", help="comma-separated simulations to measure: jax, warp")
+    p.add_argument("--seeds", type=non_negative, default=0, help="also time one program of this many seeds at --iter-K (0: none)")
     p.add_argument("--skip", default="", help=f"comma-separated parts to skip: {','.join(PARTS)}")
     p.add_argument("--out", type=out_path, default="results")
     a = p.parse_args(argv)
@@ -83,9 +92,24 @@ def main(argv=None) -> int:
     if skip - set(PARTS):
         raise Refused(f"--skip: {', '.join(sorted(skip - set(PARTS)))} is not a part; choose from {','.join(PARTS)}")
     from mjx_mips.methods import method_names
+    from mjx_mips.rollout import PHYSICS
 
     if a.method not in method_names():
         raise Refused(f"--method={a.method!r}: choose from {', '.join(method_names())}")
+    a.physics = [x for x in a.physics.split(",") if x]
+    if not a.physics or set(a.physics) - set(PHYSICS):
+        raise Refused(f"--physics={','.join(a.physics)!r}: name one or more of {', '.join(PHYSICS)}, comma-separated")
+    if "warp" in a.physics:  # before the work: what MuJoCo Warp lacks here, or a graph mode it does not know
+        from mjx_mips import warp_physics
+        from mjx_mips.validation import ConfigError
+
+        why = warp_physics.unavailable()
+        if why:
+            raise Refused(f"--physics=warp: {why}")
+        try:
+            warp_physics.graph_mode()
+        except ConfigError as e:
+            raise Refused(str(e)) from None
     out = pathlib.Path(a.out)
     Ks = _parse_ints("--K", a.K)
     read_records(out / "benchmarks.json")  # one that is not a list of records: said before the work
@@ -104,6 +128,11 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
     nthread = os.cpu_count() or 1
     command = ("python sweeps/bench.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
     records, table = [], []
+    warp_graph = None
+    if "warp" in a.physics:
+        from mjx_mips import warp_physics
+
+        warp_graph = warp_physics.graph_mode()  # how a GPU runs the episodes ($MJX_MIPS_WARP_GRAPH)
 
     def emit(rec: dict) -> None:
         rec = {"device": versions["device"], "date": date, "command": command, "versions": versions} | rec
@@ -123,22 +152,31 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
             emit({"task": name, "K": a.cpu_K, "T": T, "impl": f"mujoco.rollout ({nthread} threads)",
                   "steps_per_s": cpu["steps_per_s"], "substeps": task.substeps})
             table.append((name, a.cpu_K, "mujoco.rollout", cpu["steps_per_s"], None, None, None))
-        if "mjx" not in skip:
-            for K in Ks:
-                r = bench_mjx(task, K, a.repeats, a.chunk)
-                ratio = r["steps_per_s"] / cpu["steps_per_s"] if cpu else None
-                emit({"task": name, "K": K, "T": T, "impl": "mjx", "steps_per_s": r["steps_per_s"],
-                      "cpu_rollout_steps_per_s": cpu["steps_per_s"] if cpu else None, "ratio": ratio,
-                      "compile_s": r["compile_s"], "rollout_ms": 1e3 * r["seconds"], "substeps": task.substeps,
+        for physics in a.physics:
+            where = "" if physics == "jax" else f" ({physics})"
+            graph = {"warp_graph": warp_graph} if physics == "warp" else {}
+            if "mjx" not in skip:
+                for K in Ks:
+                    r = bench_mjx(task, K, a.repeats, a.chunk, physics)
+                    ratio = r["steps_per_s"] / cpu["steps_per_s"] if cpu else None
+                    emit({"task": name, "K": K, "T": T, "impl": ROLLOUT_IMPL[physics], "physics": physics, **graph,
+                          "steps_per_s": r["steps_per_s"], "cpu_rollout_steps_per_s": cpu["steps_per_s"] if cpu else None,
+                          "ratio": ratio, "compile_s": r["compile_s"], "rollout_ms": 1e3 * r["seconds"],
+                          "substeps": task.substeps, "peak_bytes": peak_memory_bytes()})
+                    table.append((name, K, ROLLOUT_IMPL[physics], r["steps_per_s"], ratio, r["compile_s"], 1e3 * r["seconds"]))
+            if "iteration" not in skip:
+                r = bench_iteration(task, a.iter_K, a.repeats, a.method, fused="fused" not in skip, physics=physics)
+                emit({"task": name, "K": a.iter_K, "T": T, "impl": f"iteration ({a.method})", "physics": physics, **graph, **r,
                       "peak_bytes": peak_memory_bytes()})
-                table.append((name, K, "mjx", r["steps_per_s"], ratio, r["compile_s"], 1e3 * r["seconds"]))
-        if "iteration" not in skip:
-            r = bench_iteration(task, a.iter_K, a.repeats, a.method, fused="fused" not in skip)
-            emit({"task": name, "K": a.iter_K, "T": T, "impl": f"iteration ({a.method})", **r,
-                  "peak_bytes": peak_memory_bytes()})
-            table.append((name, a.iter_K, f"iteration {a.method}", None, None, r["compile_s"], r["iteration_ms"]))
-            if "fused_iteration_ms" in r:
-                table.append((name, a.iter_K, "  fused, one program", None, None, r["fused_compile_s"], r["fused_iteration_ms"]))
+                table.append((name, a.iter_K, f"iteration {a.method}{where}", None, None, r["compile_s"], r["iteration_ms"]))
+                if "fused_iteration_ms" in r:
+                    table.append((name, a.iter_K, "  fused, one program", None, None, r["fused_compile_s"], r["fused_iteration_ms"]))
+            if a.seeds:
+                r = bench_seeds(task, a.iter_K, a.seeds, a.repeats, a.method, physics)
+                emit({"task": name, "K": a.iter_K, "T": T, "impl": f"seeds ({a.method})", "physics": physics, **graph, **r,
+                      "peak_bytes": peak_memory_bytes()})
+                table.append((name, a.iter_K, f"{a.seeds} seeds{where}", r["seed_iterations_per_s"], None, r["compile_s"],
+                              r["iteration_ms"]))
         if "em" not in skip:
             r = bench_em(task, a.iter_K, a.repeats)
             emit({"task": name, "K": a.iter_K, "T": T, "impl": "em_step",
@@ -155,7 +193,8 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
     except OSError as e:
         raise cannot_write(out, e, folder=True) from None
     print(f"\n{versions['device']}, {date}, {nthread} host threads, jax {versions['jax']}, mujoco-mjx {versions['mujoco_mjx']}")
-    print(f"{'task':16s} {'K':>6s} {'impl':24s} {'steps/s':>10s} {'ratio':>8s} {'compile s':>9s} {'ms':>9s}")
+    print(f"{'task':16s} {'K':>6s} {'impl':24s} {'steps/s':>10s} {'ratio':>8s} {'compile s':>9s} {'ms':>9s}"
+          "   (seeds: seed-iterations/s in the steps/s column)")
     for name, K, impl, sps, ratio, comp, ms in table:
         f = lambda x, fmt: format(x, fmt) if x is not None else "-"  # noqa: E731
         print(f"{name:16s} {K:6d} {impl:24s} {f(sps, '10.3g'):>10s} {f(ratio, '8.1f'):>8s} {f(comp, '9.1f'):>9s} {f(ms, '9.2f'):>9s}")

@@ -38,6 +38,10 @@ GPU_BATCH = 4096
 CPU_BATCH = 256
 SEED_LIMIT = 2**32  # jax.random.PRNGKey keeps 32 bits of a seed: larger ones would repeat others
 BATCH_LIMIT = 2**24  # the MI histogram's float32 counts are exact up to 2^24 samples (mi.py)
+# physics=auto on a GPU: the physics measured faster for each task (`python sweeps/bench.py
+# --physics jax,warp`, results/perf-notes.md); jax for a task not listed, and everywhere on the
+# CPU, where MuJoCo Warp launches its kernels one by one. Empty until the GPU has measured both.
+GPU_PHYSICS: dict[str, str] = {}
 
 
 NAME_MAX = 255  # bytes of one file name on Linux's file systems (ext4, xfs, btrfs, tmpfs)
@@ -69,7 +73,8 @@ def _folder_name(name: str, value: Any) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class RunSettings(Settings):
-    """What to run, how big, where results go. `batch` "auto" is resolved by `resolve_batch`."""
+    """What to run, how big, where results go. `batch` and `physics` "auto" are resolved by
+    `resolve_batch` and `resolve_physics`."""
 
     task: str = setting("viapoint", "task name (tasks/README.md)")  # checked against the registry
     seed: int = setting(0, "random seed; iteration i uses fold_in(PRNGKey(seed), i)", integer(0, SEED_LIMIT))
@@ -80,8 +85,9 @@ class RunSettings(Settings):
     fit_to: str = setting("desired", "trajectories the EM fits: desired (commanded) | executed (simulated)", choice(FIT_TARGETS))
     chunk: Optional[int] = setting(None, "simulate at most this many worlds at a time (bounds memory); null: all", optional(integer(1)))
     shard: bool = setting(False, "split the K rollouts over every visible device; batch must divide evenly", boolean)
-    physics: str = setting("jax", "the simulation: jax (MJX's JAX implementation) | warp (MuJoCo Warp, one device; "
-                           "pip install -e '.[warp]')", choice(PHYSICS))
+    physics: str = setting("auto", "the simulation: jax (MJX's JAX implementation) | warp (MuJoCo Warp, one device; "
+                           "pip install -e '.[warp]') | auto: on a GPU the faster for the task (GPU_PHYSICS), else jax",
+                           choice(("auto",) + PHYSICS))
     out: str = setting("runs", "results root: runs go to <out>/<task>/<label>/seed<k>/", _non_empty_path)
     label: Optional[str] = setting(None, "run folder name instead of the method's (default: method + variant)", optional(_folder_name))
     overwrite: bool = setting(False, "redo a finished run / replace a run made with another configuration", boolean)
@@ -118,6 +124,19 @@ def resolve_batch(batch: Union[int, str]) -> int:
     import jax
 
     return GPU_BATCH if jax.default_backend() == "gpu" else CPU_BATCH
+
+
+def resolve_physics(physics: str, task: str) -> str:
+    """physics "auto": GPU_PHYSICS's choice for the task on a GPU where MuJoCo Warp is installed,
+    else "jax"."""
+    if physics != "auto":
+        return physics
+    import jax
+
+    from mjx_mips import warp_physics
+
+    choice = GPU_PHYSICS.get(task, "jax") if jax.default_backend() == "gpu" else "jax"
+    return "jax" if choice == "warp" and warp_physics.missing() else choice
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,7 +227,9 @@ def experiment_from_config(config: dict, method: str) -> Experiment:
         raise ConfigError("n_seeds", run.n_seeds, f"seed + n_seeds must stay below {SEED_LIMIT}")
     if run.physics == "warp" and run.shard:
         raise ConfigError("shard", run.shard, "physics=warp runs on one device: shard=true needs physics=jax")
-    run = dataclasses.replace(run, batch=resolve_batch(run.batch))
+    if run.physics == "auto" and run.shard:
+        run = dataclasses.replace(run, physics="jax")  # the only physics that shards
+    run = dataclasses.replace(run, batch=resolve_batch(run.batch), physics=resolve_physics(run.physics, run.task))
     mi = _settings(MISettings, mi_values, "mi.", method)
     try:
         mi.bins(run.batch)
@@ -221,7 +242,9 @@ def experiment_from_config(config: dict, method: str) -> Experiment:
 def experiment_from_saved(config: dict) -> Experiment:
     """The Experiment a run folder's config.yaml (`Experiment.to_dict`, plus its run_id) was
     written from. Raises ConfigError where a value is no longer allowed."""
-    config = {k: v for k, v in config.items() if k != "run_id"}
+    # A setting added later, absent from an older config.yaml, has the value that run ran with
+    # (not its default now: physics=auto may resolve to warp on a GPU).
+    config = LATER_DEFAULTS | {k: v for k, v in config.items() if k != "run_id"}
     for section in ("mi", "method"):
         if not isinstance(config.get(section) or {}, dict):
             raise ConfigError(section, config[section], "must be a mapping of its settings")
