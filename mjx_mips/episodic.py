@@ -78,18 +78,20 @@ def _returns(ro: Rollout) -> Array:
     return jnp.where(ro.finite, ro.returns, -jnp.inf)
 
 
-def make_evaluate(task: TaskSpec, chunk_size: int | None = None, sharding=None) -> Callable:
+def make_evaluate(task: TaskSpec, chunk_size: int | None = None, sharding=None, physics: str = "jax") -> Callable:
     """evaluate for one task, built once: (W [K, M], key) -> (returns [K], Rollout). The MJCF is
-    loaded and checked here (ValueError on a mismatch); chunk_size and sharding as in
-    `mjx_mips.rollout.make_rollout`. Raises TypeError (check_task) for a task name."""
+    loaded and checked here (ValueError on a mismatch); chunk_size, sharding and physics ("jax":
+    MJX's JAX implementation, "warp": MuJoCo Warp) as in `mjx_mips.rollout.make_rollout`. Raises
+    TypeError (check_task) for a task name."""
     check_task(task)
-    simulate = make_rollout(task, chunk_size=chunk_size, sharding=sharding)
+    simulate = make_rollout(task, chunk_size=chunk_size, sharding=sharding, physics=physics)
 
     def evaluate_w(W: Array, key: Array | None = None) -> tuple[Array, Rollout]:
         del key  # the tasks here are deterministic (module docstring)
         ro = simulate(W)
         return _returns(ro), ro
 
+    evaluate_w.shapes = simulate.shapes  # K -> the Rollout's ShapeDtypeStructs (make_rollout's)
     return evaluate_w
 
 

@@ -3,8 +3,9 @@
     fn = make_rollout(task, chunk_size=None)    # checks the MJCF against the task, once
     ro = fn(W)                                  # W [K, M] -> Rollout; pure, jittable
     ro = rollout(task, W)                       # the same, jitted and cached per task
+    fn = make_rollout(task, physics="warp")     # the same episodes simulated by MuJoCo Warp
 
-What one rollout does (all K at once: jax.vmap over worlds, jax.lax.scan over time):
+What one rollout does (all K at once: jax.lax.scan over time of the step jax.vmap-ed over worlds):
 1. q_des = Psi^T w [T, D] and qd_des [T, D] (`trajectories` with phi and dphi).
 2. The initial state is q = q_des[0] on the controlled joints (the model's qpos0 elsewhere),
    qvel = 0, at record 0.
@@ -34,6 +35,11 @@ jax.lax.map, so live simulation memory is that of chunk_size worlds; the padding
 
 A task without physics (`task.load_model()` is None) returns the same Rollout with q = q_des,
 qvel = qd_des and ee = the first (up to three) dimensions of q_des, zero-padded to 3.
+
+Physics (`physics=`, PHYSICS): "jax", MJX's JAX implementation (`_simulate`, the default), or
+"warp", MuJoCo Warp through Warp's JAX FFI (mjx_mips.warp_physics: the same records of the same
+states, one call per batch; one device, no sharding). Everything before and after the simulation
+is the same program for both.
 """
 from __future__ import annotations
 
@@ -174,54 +180,77 @@ def model_fingerprint(m) -> str:
     return hashlib.sha1(buf.tobytes()).hexdigest()
 
 
-_PHYSICS: dict[tuple, object] = {}  # compiled simulations by (model fingerprint, layout, substeps)
+PHYSICS = ("jax", "warp")  # the simulations a rollout can run: MJX's JAX implementation, MuJoCo Warp
+_PHYSICS: dict[tuple, object] = {}  # compiled simulations by (physics, model fingerprint, layout, substeps)
 
 
-def shared_physics(m, layout: ModelLayout, substeps: int):
-    """The compiled simulation (q0 [K, D], ctrl [K, T, nu]) -> `_simulate`'s outputs of MjModel m.
+def simulation(m, layout: ModelLayout, substeps: int, physics: str = "jax"):
+    """The traceable simulation (q0 [K, D], ctrl [K, T, nu]) -> `_simulate`'s outputs (q, v, ee,
+    pen) of MjModel m with `physics` (PHYSICS)."""
+    if physics == "warp":
+        from mjx_mips import warp_physics
+
+        return warp_physics.physics(m, layout, substeps)
+    model = backend.mjx().put_model(m)
+    return lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps)
+
+
+def shared_physics(m, layout: ModelLayout, substeps: int, physics: str = "jax"):
+    """The compiled `simulation` of MjModel m.
 
     The model is a constant of the program (XLA folds it in: 1.7x faster on the CPU than passing
     it as an argument), and the program is kept by the model's fingerprint, so every task,
     method and search on the same arm, substeps and layout shares one compilation per batch size.
     """
-    key = (model_fingerprint(m), layout, substeps)
+    key = (physics, model_fingerprint(m), layout, substeps)
     if key not in _PHYSICS:
-        model = backend.mjx().put_model(m)
-        _PHYSICS[key] = backend.jit(at_precision("physics")(lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps)))
+        _PHYSICS[key] = backend.jit(at_precision("physics")(simulation(m, layout, substeps, physics)))
     return _PHYSICS[key]
 
 
 def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
+    """(q0 [K, D], ctrl [K, T, nu]) -> q [K, T, nq], v [K, T, nv], ee [K, T, 3], pen [K, T] of
+    mjx.Model m (the module docstring says what each record is).
+
+    The K worlds are vmapped inside the time loops (a scan over control steps of a scan over
+    substeps of the vmapped step), not one world's loops vmapped: the same computation (its
+    outputs are bitwise those of the other form, checked on every arm and contacts), traced in a
+    third of the time, since vmap of a scan batches the scan's traced body again, twice per
+    nested scan, to find which of its carries are batched (viapoint, K = 257, 2 CPU cores:
+    8.0 s -> 2.4 s; reach7 9.7 -> 2.6 s)."""
     mjx = backend.mjx()
     qadr = jnp.asarray(layout.qpos_adr)
 
-    def one(q0, ctrl):
+    def start(q0):
         d = mjx.make_data(m)
-        d = d.replace(qpos=d.qpos.at[qadr].set(q0))
+        return d.replace(qpos=d.qpos.at[qadr].set(q0))
 
-        def substep(d, _):
-            d = mjx.step(m, d)
-            # site_xpos and contacts were computed for the state at the start of this substep
-            return d, (d.site_xpos[layout.site], contact_penetration(d))
+    step = jax.vmap(mjx.step, in_axes=(None, 0))
 
-        def control_step(d, u):
-            d, (ee, pen) = jax.lax.scan(substep, d.replace(ctrl=u), None, length=substeps)
-            return d, (d.qpos, d.qvel, ee[0], jnp.max(pen))
+    def substep(d, _):
+        d = step(m, d)
+        # site_xpos and contacts were computed for the state at the start of this substep
+        return d, (d.site_xpos[:, layout.site], jax.vmap(contact_penetration)(d))
 
-        # Interval i (1 .. T-1) runs from record i-1 to record i; its first substep computes the
-        # kinematics of record i-1, so ee comes one interval late and one extra interval
-        # (holding the last control) yields ee of record T-1. Its end state is dropped. This
-        # avoids a separate mjx.kinematics per record (the costliest part to compile).
-        _, (q, v, ee, pen) = jax.lax.scan(control_step, d, jnp.concatenate([ctrl[1:], ctrl[-1:]]))
-        q = jnp.concatenate([d.qpos[None], q[:-1]])
-        v = jnp.concatenate([d.qvel[None], v[:-1]])
-        pen = jnp.concatenate([jnp.zeros((1,), pen.dtype), pen[:-1]])
-        return q, v, ee, pen
+    def control_step(d, u):
+        d, (ee, pen) = jax.lax.scan(substep, d.replace(ctrl=u), None, length=substeps)
+        return d, (d.qpos, d.qvel, ee[0], jnp.max(pen, axis=0))
 
-    return jax.vmap(one)(q0, ctrl)
+    # Interval i (1 .. T-1) runs from record i-1 to record i; its first substep computes the
+    # kinematics of record i-1, so ee comes one interval late and one extra interval
+    # (holding the last control) yields ee of record T-1. Its end state is dropped. This
+    # avoids a separate mjx.kinematics per record (the costliest part to compile).
+    d = jax.vmap(start)(q0)
+    u = jnp.swapaxes(jnp.concatenate([ctrl[:, 1:], ctrl[:, -1:]], axis=1), 0, 1)  # [T, K, nu]: time first
+    _, (q, v, ee, pen) = jax.lax.scan(control_step, d, u)
+    q, v, ee, pen = (jnp.swapaxes(x, 0, 1) for x in (q, v, ee, pen))  # [K, T, ...]
+    q = jnp.concatenate([d.qpos[:, None], q[:, :-1]], axis=1)
+    v = jnp.concatenate([d.qvel[:, None], v[:, :-1]], axis=1)
+    pen = jnp.concatenate([jnp.zeros((pen.shape[0], 1), pen.dtype), pen[:, :-1]], axis=1)
+    return q, v, ee, pen
 
 
-def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
+def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, physics: str = "jax"):
     """A pure, jittable function W [K, M] -> Rollout for `task` (see the module docstring).
 
     The MJCF is loaded, checked against the task (ValueError on a mismatch) and put on the
@@ -229,9 +258,15 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
     sharding: a NamedSharding of the K axis over devices (mjx_mips.search.batch_sharding), or
     None. With chunks, each chunk is split over the devices (chunk_size must divide evenly), so
     every device works on every chunk instead of the chunks being spread over devices.
+    physics: "jax" or "warp" (PHYSICS; warp: one device, so no sharding, and a model MuJoCo Warp
+    can simulate: ConfigError naming what is missing, the packages or a feature of the model).
     """
     if chunk_size is not None and int(chunk_size) < 1:
         raise ValueError(f"chunk_size={chunk_size}: must be a positive integer or None")
+    if physics not in PHYSICS:
+        raise ValueError(f"physics={physics!r}: choose one of {', '.join(PHYSICS)}")
+    if physics == "warp" and sharding is not None:
+        raise ValueError("physics='warp' runs on one device: sharding needs physics='jax'")
     phi, dphi = task.basis()
     D, F = len(task.joints), phi.shape[-1]
     M = D * F
@@ -239,18 +274,22 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
 
     if mj_model is not None:
         layout = check_model(task, mj_model)
-        compiled_physics = shared_physics(mj_model, layout, task.substeps)
-        model = backend.mjx().put_model(mj_model)
+        if physics == "warp":
+            from mjx_mips import warp_physics
+
+            warp_physics.check_model(task, mj_model)
+        compiled_physics = shared_physics(mj_model, layout, task.substeps, physics)
+        traced_physics = simulation(mj_model, layout, task.substeps, physics)
         qpos_adr = jnp.asarray(layout.qpos_adr)
 
         def prepare(W: Array):
             q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
             return q_des, qd_des, q_des[:, 0], controls(q_des, qd_des, layout)
 
-        def physics(q0: Array, ctrl: Array):
+        def simulate(q0: Array, ctrl: Array):
             """-> (q, v, ee, pen); inside a caller's trace, inlined with the caller's options."""
             if isinstance(q0, jax.core.Tracer):
-                return _simulate(model, q0, ctrl, layout, task.substeps)
+                return traced_physics(q0, ctrl)
             return compiled_physics(q0, ctrl)
     else:
 
@@ -258,7 +297,7 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
             q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
             return q_des, qd_des, None, None
 
-        physics = None
+        simulate = None
 
     def finish(W: Array, q_des: Array, qd_des: Array, sim) -> Rollout:
         if sim is None:  # no physics: the rollout is the desired trajectory
@@ -282,7 +321,7 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
 
     def run(W: Array) -> Rollout:
         q_des, qd_des, q0, ctrl = prepare(W)
-        return finish(W, q_des, qd_des, None if physics is None else physics(q0, ctrl))
+        return finish(W, q_des, qd_des, None if simulate is None else simulate(q0, ctrl))
 
     def chunked(W: Array) -> Rollout:
         K = W.shape[0]
@@ -315,16 +354,31 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None):
         if chunk_size is not None and W.shape[0] > chunk_size:
             return chunked(W) if isinstance(W, jax.core.Tracer) else chunked_c(W)
         q_des, qd_des, q0, ctrl = prepare_c(W)
-        return finish_c(W, q_des, qd_des, None if physics is None else physics(q0, ctrl))
+        return finish_c(W, q_des, qd_des, None if simulate is None else simulate(q0, ctrl))
 
+    def shapes(K: int) -> Rollout:
+        """fn's Rollout for K weight vectors as ShapeDtypeStructs, found without tracing the
+        simulation: its outputs are stated (`_simulate`'s, either physics: q [K, T, nq],
+        v [K, T, nv], ee [K, T, 3], pen [K, T], float32) and only prepare and finish traced."""
+        def stand_in(W):
+            q_des, qd_des, q0, ctrl = prepare(W)
+            sim = None
+            if simulate is not None:
+                n, T = ctrl.shape[:2]
+                sim = tuple(jnp.zeros(s, jnp.float32) for s in ((n, T, mj_model.nq), (n, T, mj_model.nv), (n, T, 3), (n, T)))
+            return finish(W, q_des, qd_des, sim)
+
+        return jax.eval_shape(stand_in, jax.ShapeDtypeStruct((K, M), jnp.float32))
+
+    fn.shapes = shapes
     return fn
 
 
 @functools.lru_cache(maxsize=32)
-def _jitted(task, chunk_size):
-    return backend.jit(make_rollout(task, chunk_size))
+def _jitted(task, chunk_size, physics):
+    return backend.jit(make_rollout(task, chunk_size, physics=physics))
 
 
-def rollout(task: TaskSpec, W: Array, chunk_size: int | None = None) -> Rollout:
-    """make_rollout(task, chunk_size)(W), jitted; the compiled function is cached per task."""
-    return _jitted(task, chunk_size)(W)
+def rollout(task: TaskSpec, W: Array, chunk_size: int | None = None, physics: str = "jax") -> Rollout:
+    """make_rollout(task, chunk_size, physics=physics)(W), jitted; the compiled function is cached per task."""
+    return _jitted(task, chunk_size, physics)(W)
