@@ -84,3 +84,39 @@ def test_no_test_imports_sweeps():
     bad = [f"{f.name} imports {module}" for f in sorted(ROOT.joinpath("tests").glob("*.py"))
            for module, _ in _imports(f) if module.split(".")[0] == "sweeps" or module.startswith("mjx_mips.sweeps")]
     assert not bad, "\n".join(bad)
+
+
+def _imported_modules(f: pathlib.Path, modules: dict[str, pathlib.Path]) -> set[str]:
+    """The package's modules a file imports (`from pkg import mod` names mod; `from mod import name`, mod)."""
+    out = set()
+    for module, names in _imports(f):
+        for full in [f"{module}.{n}" for n in names if f"{module}.{n}" in modules] or [module]:
+            while full and full not in modules:
+                full = full.rpartition(".")[0]
+            if full:
+                out.add(full)
+    return out
+
+
+def test_no_modules_import_each_other_in_a_circle():
+    """Imports form no cycle, lazy ones included (config, sinks and store did: config checked the
+    log sink, the sink wrote through the store, the store read the configuration)."""
+    modules = _modules()
+    graph = {name: _imported_modules(f, modules) - {name} for name, f in modules.items()}
+    done, path, cycles = set(), [], []
+
+    def visit(name: str) -> None:
+        if name in path:
+            cycles.append(" -> ".join(path[path.index(name):] + [name]))
+            return
+        if name in done:
+            return
+        path.append(name)
+        for dep in sorted(graph[name]):
+            visit(dep)
+        path.pop()
+        done.add(name)
+
+    for name in sorted(graph):
+        visit(name)
+    assert not cycles, "\n".join(cycles)

@@ -22,6 +22,8 @@ import json
 import math
 import pathlib
 
+from mjx_mips.experiment.files import atomic_write, read_regular
+
 SINKS = ("none", "tensorboard")
 TB_FOLDER = "tb"
 WRITTEN = "written.json"  # in tb/: {"through": the last iteration the event files hold}
@@ -70,8 +72,6 @@ class TensorBoardSink:
                         writer.add_scalar(key, value, step)
         finally:
             writer.close()
-        from mjx_mips.experiment.store import atomic_write
-
         through = {"through": int(self.pending[-1]["iteration"])}
         atomic_write(self.folder / TB_FOLDER / WRITTEN, (json.dumps(through) + "\n").encode())
         self.pending = []
@@ -84,8 +84,6 @@ def written_through(tb: pathlib.Path) -> int:
     """The last iteration the event files under tb/ hold, by its record; -1 without one (no tb/,
     a tb/ of a writer killed before its first record, or a damaged record): the kept rows are then
     written again, identical to what may be there, rather than lost."""
-    from mjx_mips.experiment.store import read_regular  # (store imports config, which imports this module)
-
     try:
         through = json.loads(read_regular(tb / WRITTEN, 2**16))["through"]
     except (OSError, ValueError, KeyError, TypeError):
