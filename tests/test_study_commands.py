@@ -653,6 +653,7 @@ def _refused_after_parsing(name: str, tmp_path: pathlib.Path) -> list[str]:
         "mi_study": ["--part", "fixed", "--configs", "nope", "--out", tmp_path / "r"],
         "mi_answer": ["--switch-root", runs, "--fixed-root", runs, "--out", tmp_path / "ma"],  # the fixed runs lack the reference
         "relevance_map": ["--run", empty, "--out", tmp_path / "x.png"], "export": [empty], "replay": [empty], "render": [empty],
+        "pack": [empty],  # a folder without runs
         "bench": ["--tasks", "nope", "--out", tmp_path / "bench"], "bench_report": ["--json", tmp_path / "none.json", "--out", tmp_path / "br"],
         "bench_default_run": ["--out", tmp_path / "bd", "--run", "task=nope"],
     }[name]]

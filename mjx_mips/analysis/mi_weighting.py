@@ -14,7 +14,6 @@ and the iterations until the mean trajectory first succeeds (never: iterations +
 from __future__ import annotations
 
 import math
-import pathlib
 from typing import NamedTuple
 
 import numpy as np
@@ -364,12 +363,13 @@ def self_update_kept(method, state) -> float:
 def switch_self_updates(root, task_name: str, label: str) -> np.ndarray | None:
     """self_update_kept of each seed's distribution at the switch (the run's kept checkpoint
     it<S>.npz), for the runs <root>/<task>/<label>/seed*. None if a seed kept no such checkpoint."""
+    from mjx_mips.experiment.packed import locate
     from mjx_mips.experiment.store import (KEPT_CHECKPOINTS, SEED_FOLDER, experiment_of, kept_checkpoint_name, read_checkpoint,
                                            read_run, restore_state)
     from mjx_mips.experiment.train import method_of
     from mjx_mips.tasks import get_task
 
-    root = pathlib.Path(root)
+    root = locate(root)  # a folder, or a packed root (experiment/packed.py)
     S = switch_of(task_name)
     out = []
     for folder in sorted(f for f in (root / task_name / label).glob("seed*") if f.is_dir() and SEED_FOLDER.match(f.name)):

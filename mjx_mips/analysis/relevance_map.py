@@ -13,6 +13,7 @@ import pathlib
 import numpy as np
 
 from mjx_mips.experiment import store
+from mjx_mips.experiment.packed import locate
 from mjx_mips.experiment.store import KEPT_CHECKPOINTS, read_checkpoint
 
 
@@ -21,6 +22,7 @@ def relevance_history(run: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
     ValueError naming the folder when it kept none or its state has no remembered relevance."""
     from mjx_mips.methods import relevance_of_memory
 
+    run = locate(run)  # a folder, or a run of a packed root (experiment/packed.py)
     paths = sorted((run / KEPT_CHECKPOINTS).glob("it*.npz"), key=lambda p: int(p.stem[2:]))
     if not paths:
         raise ValueError(f"{run}: no kept checkpoints (run it with keep_checkpoints=true)")

@@ -107,11 +107,13 @@ def resimulate_switch(runs_root: pathlib.Path, ckpt_root: pathlib.Path, task_nam
     import jax
     import jax.numpy as jnp
 
+    from mjx_mips.experiment.packed import locate
     from mjx_mips.experiment.store import SEED_FOLDER, experiment_of, read_checkpoint, read_run, restore_state
     from mjx_mips.experiment.train import search_of
     from mjx_mips.search import iteration_keys, seed_keys
     from mjx_mips.tasks import get_task
 
+    runs_root = locate(runs_root)  # a folder, or a packed root (experiment/packed.py)
     seeds = sorted(int(m.group(1)) for p in (runs_root / task_name / label).glob("seed*") if (m := SEED_FOLDER.match(p.name)))
     task = get_task(task_name)
     S = task.switch_iteration

@@ -16,6 +16,8 @@ import math
 import pathlib
 import sys
 
+from mjx_mips.experiment.errors import RunError
+
 BAD_INPUT, DAMAGED, CANNOT_WRITE = 2, 5, 6
 
 
@@ -57,7 +59,8 @@ class Parser(argparse.ArgumentParser):
 def one_line_refusals(main):
     """A command's main(argv) -> exit status, a Refused raised anywhere in it (Parser's errors
     included) returned as its one line and status, so that main can refuse where it finds the
-    bad input; --help's Exit as its status (0)."""
+    bad input, and so is a RunError of what it read (a packed root whose archive is damaged: 5);
+    --help's Exit as its status (0)."""
 
     @functools.wraps(main)
     def checked(argv=None) -> int:
@@ -65,6 +68,8 @@ def one_line_refusals(main):
             return main(argv)
         except Refused as e:
             return fail(e)
+        except RunError as e:  # a root or run read that is damaged (5), busy (4), not a run (2): its status
+            return fail(Refused(str(e).splitlines()[0], e.exit_status))
         except Exit as e:
             return e.status
 
@@ -170,6 +175,17 @@ def open_run(folder, physics: bool = False):
     if physics:
         require_physics(run, folder)
     return run
+
+
+def refuse_packed_default(folder) -> None:
+    """Refuse (status 2) the default output of a command that writes into the run's folder
+    (export's, render's) where the run is one of a packed root: there is no folder to write
+    into, and its archive is read, never written. Raises Refused."""
+    from mjx_mips.experiment.packed import archive_of
+
+    archive = archive_of(folder)
+    if archive is not None:
+        raise Refused(f"{folder} is a run of the packed root {archive}, which is read, never written: name an --out")
 
 
 def require_physics(run, folder) -> None:

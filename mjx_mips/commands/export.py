@@ -53,7 +53,7 @@ import os
 import pathlib
 
 from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, one_line_refusals, open_run, out_path, prng_seed,
-                                      refuse_inside_a_run, refuse_special_file, run_name, sample_count)
+                                      refuse_inside_a_run, refuse_packed_default, refuse_special_file, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.export import FORMATS, export_arrays, write_csv, write_npz
 
@@ -90,6 +90,8 @@ def main(argv=None) -> int:
     p.add_argument("--format", choices=FORMATS, default="npz", help="npz (named arrays) or csv (a tidy table + .json)")
     p.add_argument("--out", type=out_path, default=None, help="the file to write (default: <run>/export.<format>)")
     a = p.parse(argv)
+    if a.out is None:
+        refuse_packed_default(a.run)
     run = open_run(a.run)
     path = output_path(a.out, pathlib.Path(a.run), run_name(run).replace("/", "-"), a.format)
     arrays = export_arrays(run, a.samples, a.seed)

@@ -31,6 +31,7 @@ def main(argv=None) -> int:
 
     from mjx_mips.analysis import mi_weighting as mw
     from mjx_mips.experiment.results import finished_only, load_runs, mean_ci
+    from mjx_mips.experiment.packed import locate
     from mjx_mips.experiment.store import atomic_write
 
     interrupts.check()  # a signal recorded during these imports: stop before any work (it went on to the end)
@@ -46,7 +47,7 @@ def main(argv=None) -> int:
     for flag, roots in (("--switch-root", a.switch_root), ("--fixed-root", a.fixed_root)):
         dfs = []
         for root in map(pathlib.Path, roots):
-            if not root.is_dir():
+            if not locate(root).is_dir():  # a folder, or a packed root
                 raise Refused(f"{flag}={root}: not a folder of runs")
             df = load_runs(root)
             if df.empty:
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
     for root in a.switch_root:
         for task in sorted(switch_df.task.unique()):
             for label in sorted(switch_df[switch_df.task == task].label.unique()):
-                if label.startswith(("mi_em_cond", "mi_em_mix")) and (pathlib.Path(root) / task / label).is_dir():
+                if label.startswith(("mi_em_cond", "mi_em_mix")) and (locate(root) / task / label).is_dir():
                     v = mw.switch_self_updates(root, task, label)
                     if v is not None:
                         kept.append(f"| {task} | {label} | {mw._ci(mean_ci(v), 4)} | {v.min():.4f} |")

@@ -38,7 +38,7 @@ import sys
 
 from mjx_mips import gl
 from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, check_folder_out, one_line_refusals, open_run, out_path,
-                                      positive, require_physics, run_name, sample_count)
+                                      positive, refuse_packed_default, require_physics, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.render import (MAX_GEOM, MAX_SIZE, checkpoints, filmstrip, frames_per_row, render_frames, rerun,
                                     sample_room, trajectories, write_outputs)
@@ -101,6 +101,8 @@ def main(argv=None) -> int:
             raise Refused(f"argument --size: need H and W <= {MAX_SIZE} (got {a.size[0]} {a.size[1]})")
         if a.out:
             check_folder_out(a.out)  # before the work: a bad --out is said at once
+        else:
+            refuse_packed_default(a.run)
         run = open_run(a.run)  # imports no mujoco: its GL backend is still open
         check_steps(a, run.task)
         gl.choose()  # before mujoco is imported (MuJoCo reads MUJOCO_GL then)

@@ -18,6 +18,7 @@ from mjx_mips.experiment.checkpoint import Checkpoint, read_checkpoint
 from mjx_mips.experiment.config import Experiment, identity_of
 from mjx_mips.experiment.errors import Damaged, NotARun, damaged, why_damaged
 from mjx_mips.experiment.files import read_regular
+from mjx_mips.experiment.packed import locate
 
 RUN_FILES = ("config.yaml", "metrics.jsonl", "checkpoint.npz", "summary.json")  # what a run folder holds
 SEED_FOLDER = re.compile(r"^seed(\d+)$")  # a run's folder name
@@ -300,8 +301,9 @@ def read_run(folder, in_place: bool = True) -> RunFiles:
     iterations before the checkpoint and none past the configured iterations
     (`check_rows_within`); a finished run is whole and its summary's final values are its last
     row's (`check_finished`). Raises NotARun (no folder, no config.yaml) or Damaged, one line
-    naming the file and why."""
-    folder = pathlib.Path(folder)
+    naming the file and why. A run of a packed root is read from its archive (`packed.locate`),
+    checked alike."""
+    folder = locate(folder)
     if not folder.is_dir():
         raise NotARun(f"{folder} is not a run folder (not a directory)")
     path = folder / "config.yaml"

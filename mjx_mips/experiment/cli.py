@@ -33,6 +33,7 @@ import tempfile
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
                                         register_hydra_configs)
+from mjx_mips.experiment.packed import archive_of
 from mjx_mips.experiment.runner import RunError, check_folders, execute
 from mjx_mips.experiment.store import RunFolder, Unwritable, enclosing_run
 from mjx_mips.validation import ConfigError
@@ -221,10 +222,15 @@ def _existing(path: pathlib.Path, out: str) -> pathlib.Path:
 
 def check_out(out: str) -> None:
     """out= is, or can be made as, a folder: no dangling or looping link on its way, not a file,
-    and neither a run's folder nor inside one (through links too: a run would be written into
+    not a packed root (its runs are in an archive: a run would start afresh beside them), and
+    neither a run's folder nor inside one (through links too: a run would be written into
     another). Raises ConfigError."""
     path = pathlib.Path(os.path.abspath(out))
     _existing(path, out)
+    archive = archive_of(path)
+    if archive is not None:
+        raise ConfigError("out", out, f"{path} is packed in {archive}, which is read, never written: unpack it "
+                          f"(tar -xf {archive.name} in {archive.parent}) to add runs to it, or choose another out=")
     folder = enclosing_run(path)
     if folder is not None:
         where = str(folder) if pathlib.Path(os.path.realpath(path)) == path else f"{folder} (where {path} leads)"

@@ -43,7 +43,11 @@ def read_regular(path, limit: int = MAX_FILE_BYTES) -> bytes:
     """The bytes of path (links followed), a regular file of at most `limit` bytes. Raises
     OSError (its message one line) for anything else: a named pipe would block the read until
     some process wrote to it, a device such as /dev/zero would be read until memory ran out.
-    Opened without blocking, so a pipe is refused at once."""
+    Opened without blocking, so a pipe is refused at once. A member of a packed root
+    (packed.PackedPath) is read from its archive, with the same checks."""
+    reader = getattr(path, "read_limited", None)
+    if reader is not None:  # duck-typed: packed.py reads its archives with this function
+        return reader(limit)
     too_big = OSError(f"larger than {limit} bytes, more than a file of its kind holds")
     with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC), "rb") as f:  # closes the descriptor
         st = os.fstat(f.fileno())

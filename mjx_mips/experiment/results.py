@@ -16,6 +16,11 @@ edited rows, rows short of the checkpoint or past the configured iterations, a s
 or value this version refuses, a finished run that is not whole or whose summary's final values are
 not its last row's) are skipped, each with one warning naming it and why (`strict=True` raises
 Damaged instead). `mean_ci`, `value_at` and `iterations_to` are the statistics the tables use.
+
+A root packed by `python sweeps/pack.py` (results/cpu_runs.tar.xz beside where results/cpu_runs
+was) is read under either name, the folder's or the archive's, and so is a run of it
+(`load_run("results/cpu_runs/viapoint/mi_em/seed0")`), checked as a folder is (experiment/packed.py).
+Its table reads in a fraction of a second: `load_runs("results/cpu_runs.parquet")` (tables.py).
 """
 from __future__ import annotations
 
@@ -26,6 +31,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from mjx_mips.experiment.packed import locate
+from mjx_mips.experiment.tables import is_table, read_table
 from mjx_mips.experiment.store import SEED_FOLDER, Damaged, NotARun, RunError, experiment_of, read_run, restore_state
 
 _FOLDER = ("task", "label", "seed")
@@ -135,10 +142,17 @@ def load_runs(root, strict: bool = False) -> "pandas.DataFrame":
     """Every run folder <root>/<task>/<label>/seed<k>/ with metrics, each checked as the runner
     checks it (`store.read_run`). -> DataFrame (empty if none). Folders that are not runs or are
     damaged are skipped with a warning each naming it and why; strict=True raises Damaged at the
-    first instead."""
+    first instead. A packed root reads as its folder did (`packed.locate`: the folder's name or
+    its archive's), and a table sweeps/pack.py wrote (<root>.parquet) as the DataFrame it holds,
+    which is this one of the root it was packed from (`tables.read_table`)."""
     import pandas as pd
 
-    frames = list(_run_frames(pathlib.Path(root), strict))
+    if is_table(root):
+        try:
+            return read_table(root)
+        except (OSError, ValueError, KeyError, TypeError) as e:  # pyarrow's ArrowInvalid is a ValueError
+            raise Damaged(f"{root} is not a table of runs ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+    frames = list(_run_frames(locate(root), strict))
     if not frames:
         return pd.DataFrame(columns=[*_FOLDER, "iteration"])
     df = pd.concat(frames, ignore_index=True)

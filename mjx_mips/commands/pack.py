@@ -1,0 +1,96 @@
+"""Pack a results root: its runs as one table (Parquet and CSV.gz), its folders as one archive.
+
+    python sweeps/pack.py results/cpu_runs                # cpu_runs.tar.xz, .parquet, .csv.gz, .meta.json beside it
+    python sweeps/pack.py results/cpu_runs --remove       # and the folder removed once the archive holds it
+    python sweeps/pack.py --all results --remove          # every root of results/, then which pages name which
+
+Beside each root <root>/ it writes <root>.tar.xz (or .zip, --format) holding every file of the
+root, <root>.parquet and <root>.csv.gz holding the DataFrame `load_runs(root)` returns (one row
+per run and iteration, the settings as columns), and <root>.meta.json saying how they were made
+(this command, the date, the card the runs ran on, the columns, each file's sha256); the Parquet
+file carries the same in its metadata. Everything is checked before it is written: a damaged run
+refuses the packing, the archive must hold every file as it is and read, through load_runs, as
+the same DataFrame as the folder, and so must the table. The archive is then read wherever the
+folder was (`load_runs("results/cpu_runs")`, `load_run("results/cpu_runs/viapoint/mi_em/seed0")`,
+`--root results/cpu_runs` of every study command: mjx_mips/experiment/packed.py), the table with
+`load_runs("results/cpu_runs.parquet")` or any Parquet reader. --remove deletes the folder after
+all is written, each file found again as it was packed (mjx_mips/experiment/packing.py). `tar
+-xJf cpu_runs.tar.xz` in results/ gives the folder back.
+
+--all packs every folder directly under the given one that holds run folders, then prints, for
+every Markdown page there, the tables of the roots it names (the text a page needs to say which
+table it reads), and the size and file count of the folder.
+
+Exit status: 0 packed, 2 bad input (an option, not a root of runs, a link in it, what a killed run
+left), 4 a run of it is being written, 5 a run of it is damaged, 6 a file could not be written (the
+folder is kept), 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line).
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import shlex
+import sys
+
+from mjx_mips.commands.common import Parser, Refused, cannot_write, one_line_refusals
+from mjx_mips.experiment import interrupts
+
+
+def _size(data_bytes: int) -> str:
+    return f"{data_bytes / 1e6:.2f} MB" if data_bytes >= 10**5 else f"{data_bytes / 1e3:.1f} kB"
+
+
+def _line(root: pathlib.Path, about: dict, removed: bool) -> str:
+    files = ", ".join(f"{name} ({_size(f['bytes'])})" for name, f in about["files"].items())
+    return (f"packed {root}: {about['runs']} runs, {about['rows']} rows ({about['card']}) -> {files}, "
+            f"{root.name}.meta.json{'; the folder removed' if removed else ''}")
+
+
+def _tree_size(folder: pathlib.Path) -> tuple[int, int]:
+    """(bytes, files) under a folder, links not followed."""
+    total = count = 0
+    for here, _, names in os.walk(folder):
+        for n in names:
+            st = os.lstat(os.path.join(here, n))
+            total, count = total + st.st_size, count + 1
+    return total, count
+
+
+@one_line_refusals
+def main(argv=None) -> int:
+    p = Parser(description=__doc__.splitlines()[0])
+    p.add_argument("roots", nargs="*", help="results roots that sweeps/run.py wrote (out=)")
+    p.add_argument("--all", metavar="FOLDER", help="pack every root of runs directly under FOLDER (e.g. results)")
+    p.add_argument("--format", choices=["tar.xz", "zip"], default="tar.xz", help="the archive's format (default tar.xz)")
+    p.add_argument("--remove", action="store_true", help="remove each root's folder once its archive and table are written")
+    a = p.parse(argv)
+    if bool(a.roots) == bool(a.all):
+        raise Refused("name the roots to pack, or --all FOLDER, not both" if a.roots else "name the roots to pack, or --all FOLDER")
+    from mjx_mips.experiment.packing import pack, packed_roots, pages_naming, roots_under
+
+    interrupts.check()  # a signal recorded during a lazy import: stop before reading anything
+    command = "python sweeps/pack.py " + shlex.join(sys.argv[1:] if argv is None else [str(x) for x in argv])
+    if a.all:
+        folder = pathlib.Path(a.all)
+        if not folder.is_dir():
+            raise Refused(f"--all {a.all}: not a folder")
+        roots = roots_under(folder)
+        if not roots and not packed_roots(folder):
+            raise Refused(f"--all {a.all}: no folder of runs (<root>/<task>/<label>/seed<k>/) directly under it")
+    else:
+        roots = [pathlib.Path(r) for r in a.roots]
+    for root in roots:
+        try:
+            about = pack(root, "." + a.format, command, remove=a.remove)
+        except OSError as e:
+            raise cannot_write(getattr(e, "filename", None) or root, e) from None
+        print(_line(root, about, a.remove), flush=True)
+        interrupts.check()
+    if a.all:
+        names = packed_roots(folder)
+        print(f"\npages under {folder} and the tables of the roots they name:")
+        for page, named in pages_naming(folder, names).items():
+            print(f"- {page}: {', '.join(f'{n}.parquet' for n in named)}")
+        size, count = _tree_size(folder)
+        print(f"\n{folder}: {_size(size)} in {count} files")
+    return 0
