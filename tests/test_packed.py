@@ -312,7 +312,9 @@ def test_an_archive_that_does_not_decompress_is_one_line(made, tmp_path, fmt, ca
     (warning,) = _warned(root)
     assert warning.startswith(f"load_runs: skipped {archive}/synthetic/mi_em/seed0: {archive}/synthetic/mi_em/seed0/metrics.jsonl "
                               "is damaged (OSError: its archive member does not decompress (")
-    assert "\n" not in warning and len(load_runs(root)) == 8
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the warning above, again
+        assert "\n" not in warning and len(load_runs(root)) == 8
 
 
 # ---- what packing refuses ---------------------------------------------------------------------
@@ -377,7 +379,7 @@ def test_a_run_cannot_be_written_into_a_packed_root(made, tmp_path, capsys, fake
     status, lines = cli_run(capsys, "task=synthetic", "batch=8", "iterations=4", "progress=false", f"out={root}")
     archive = outputs(root)["archive"]
     assert status == 2 and lines == [f"error: out='{root}': {root} is packed in {archive}, which is read, never written: unpack it "
-                                     f"(tar -xf {archive.name} in {archive.parent}) to add runs to it, or choose another out="]
+                                     f"(unzip {archive.name} in {archive.parent}) to add runs to it, or choose another out="]
     assert fake == [] and not root.exists()
     assert export.main([str(root / "synthetic" / "mi_em" / "seed0")]) == 2
     assert capsys.readouterr().err.strip() == (f"error: {root / 'synthetic/mi_em/seed0'} is a run of the packed root {archive}, "

@@ -1,10 +1,10 @@
 """Pack a results root: its runs as one table (Parquet and CSV.gz), its folders as one archive.
 
-    python sweeps/pack.py results/cpu_runs                # cpu_runs.tar.xz, .parquet, .csv.gz, .meta.json beside it
+    python sweeps/pack.py results/cpu_runs                # cpu_runs.zip, .parquet, .csv.gz, .meta.json beside it
     python sweeps/pack.py results/cpu_runs --remove       # and the folder removed once the archive holds it
     python sweeps/pack.py --all results --remove          # every root of results/, then which pages name which
 
-Beside each root <root>/ it writes <root>.tar.xz (or .zip, --format) holding every file of the
+Beside each root <root>/ it writes <root>.zip (or .tar.xz, --format) holding every file of the
 root, <root>.parquet and <root>.csv.gz holding the DataFrame `load_runs(root)` returns (one row
 per run and iteration, the settings as columns), and <root>.meta.json saying how they were made
 (this command, the date, the card the runs ran on, the columns, each file's sha256); the Parquet
@@ -14,8 +14,9 @@ the same DataFrame as the folder, and so must the table. The archive is then rea
 folder was (`load_runs("results/cpu_runs")`, `load_run("results/cpu_runs/viapoint/mi_em/seed0")`,
 `--root results/cpu_runs` of every study command: mjx_mips/experiment/packed.py), the table with
 `load_runs("results/cpu_runs.parquet")` or any Parquet reader. --remove deletes the folder after
-all is written, each file found again as it was packed (mjx_mips/experiment/packing.py). `tar
--xJf cpu_runs.tar.xz` in results/ gives the folder back.
+all is written, each file found again as it was packed (mjx_mips/experiment/packing.py). `unzip
+cpu_runs.zip` in results/ gives the folder back. zip loads fastest, tar.xz is 2.2 times smaller
+(mjx_mips/experiment/packed.py has the measurements).
 
 --all packs every folder directly under the given one that holds run folders, then prints, for
 every Markdown page there, the tables of the roots it names (the text a page needs to say which
@@ -61,7 +62,8 @@ def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("roots", nargs="*", help="results roots that sweeps/run.py wrote (out=)")
     p.add_argument("--all", metavar="FOLDER", help="pack every root of runs directly under FOLDER (e.g. results)")
-    p.add_argument("--format", choices=["tar.xz", "zip"], default="tar.xz", help="the archive's format (default tar.xz)")
+    p.add_argument("--format", choices=["zip", "tar.xz"], default="zip",
+                   help="the archive's format: zip (the default) loads fastest, tar.xz is 2.2 times smaller")
     p.add_argument("--remove", action="store_true", help="remove each root's folder once its archive and table are written")
     a = p.parse(argv)
     if bool(a.roots) == bool(a.all):

@@ -229,8 +229,9 @@ def check_out(out: str) -> None:
     _existing(path, out)
     archive = archive_of(path)
     if archive is not None:
+        unpack = "unzip" if archive.name.endswith(".zip") else "tar -xf"
         raise ConfigError("out", out, f"{path} is packed in {archive}, which is read, never written: unpack it "
-                          f"(tar -xf {archive.name} in {archive.parent}) to add runs to it, or choose another out=")
+                          f"({unpack} {archive.name} in {archive.parent}) to add runs to it, or choose another out=")
     folder = enclosing_run(path)
     if folder is not None:
         where = str(folder) if pathlib.Path(os.path.realpath(path)) == path else f"{folder} (where {path} leads)"

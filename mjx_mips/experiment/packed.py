@@ -1,12 +1,12 @@
 """A results root packed into one archive, read wherever its folder is read.
 
     results/cpu_runs/          a root: <task>/<label>/seed<k>/ run folders (and multirun.yaml, logs)
-    results/cpu_runs.tar.xz    the same root, packed (`python sweeps/pack.py results/cpu_runs`)
+    results/cpu_runs.zip       the same root, packed (`python sweeps/pack.py results/cpu_runs`)
 
 A packed root is named by either of two names: the folder it was packed from, which is no longer
 on disk (results/cpu_runs, results/cpu_runs/viapoint/mi_em/seed0: the archive beside where the
-folder was stands for it), or the archive itself (results/cpu_runs.tar.xz,
-results/cpu_runs.tar.xz/viapoint/mi_em/seed0, as zipimport names a module inside a zip). A
+folder was stands for it), or the archive itself (results/cpu_runs.zip,
+results/cpu_runs.zip/viapoint/mi_em/seed0, as zipimport names a module inside a zip). A
 folder on disk comes first: an archive stands only for a folder that is not there. `locate(path)`
 makes that choice and returns a `pathlib.Path` or a `PackedPath`, the pathlib methods the readers
 use (/, name, parent, exists, is_dir, is_file, iterdir, glob) over the archive's members;
@@ -14,10 +14,16 @@ use (/, name, parent, exists, is_dir, is_file, iterdir, glob) over the archive's
 `load_run`, `load_runs` and every study command, reads a packed run with every check it makes of
 a folder, and refuses a damaged one with the same line, the file named `<archive>/<member>`.
 
-The archive holds every regular file of the root under one top folder, the root's name (`tar -xJf
-cpu_runs.tar.xz` or `unzip cpu_runs.zip` in results/ gives the folder back), sorted, with one
+The archive holds every regular file of the root under one top folder, the root's name (`unzip
+cpu_runs.zip` or `tar -xJf cpu_runs.tar.xz` in results/ gives the folder back), sorted, with one
 fixed time and mode: packing the same folder twice gives the same bytes (`archive_bytes`). Two
-formats, tar.xz and zip (FORMATS); both are read whatever the packer chose. An archive is
+formats (FORMATS), both read whatever the packer chose. zip, the default, loads fastest: each
+member is compressed alone, so one run is read without the rest; a tar.xz is 2.2 to 2.3 times
+smaller (compressed as one stream) but decompressed whole when opened. Measured on results/
+(2026-12-22, 2 cores with a study running beside): cpu_runs (325 runs) 2.57 MB as zip, 1.12 MB as
+tar.xz, opened in 0.02 s and 0.28 s, load_runs 7.5 s and 8.3 s (the folder: 7.9 s), one run's
+load_run 0.04 s and 0.30 s; cpu_mi_switch_runs (180 runs, 27 MB) 8.2 MB and 4.6 MB, opened in
+0.02 s and 0.74 s, load_runs 5.8 s and 6.6 s (the folder: 5.9 s). An archive is
 foreign, and refused whole in one line, if a member's name leaves the top folder (absolute, '..',
 an empty part), is not under the one top folder, or appears twice; a member that is not a regular
 file (a link, a device) stays in the listing but is never read, as a pipe in a run folder is
@@ -39,8 +45,8 @@ import zlib
 from mjx_mips.experiment.errors import Damaged
 from mjx_mips.experiment.files import MAX_FILE_BYTES, read_regular
 
-FORMATS = (".tar.xz", ".zip")  # what a packed root's archive is named with; DEFAULT_FORMAT: what pack writes
-DEFAULT_FORMAT = ".tar.xz"
+FORMATS = (".zip", ".tar.xz")  # what a packed root's archive is named with; DEFAULT_FORMAT: what pack writes
+DEFAULT_FORMAT = ".zip"
 # The most a packed root may hold, decompressed (a tar.xz is decompressed whole when opened, and
 # held): far beyond any study's (the largest in results/ is 27 MB), so that an archive that claims
 # more is refused before the memory runs out.

@@ -1,6 +1,6 @@
 """A results root packed: its runs as one table, its folders as one archive beside it.
 
-    python sweeps/pack.py results/cpu_runs             # beside it: cpu_runs.tar.xz, .parquet, .csv.gz, .meta.json
+    python sweeps/pack.py results/cpu_runs             # beside it: cpu_runs.zip, .parquet, .csv.gz, .meta.json
     python sweeps/pack.py results/cpu_runs --remove    # and the folder removed, once the archive holds it
     python sweeps/pack.py --all results --remove       # every root under results/; which pages name which
 

@@ -17,7 +17,7 @@ or value this version refuses, a finished run that is not whole or whose summary
 not its last row's) are skipped, each with one warning naming it and why (`strict=True` raises
 Damaged instead). `mean_ci`, `value_at` and `iterations_to` are the statistics the tables use.
 
-A root packed by `python sweeps/pack.py` (results/cpu_runs.tar.xz beside where results/cpu_runs
+A root packed by `python sweeps/pack.py` (results/cpu_runs.zip beside where results/cpu_runs
 was) is read under either name, the folder's or the archive's, and so is a run of it
 (`load_run("results/cpu_runs/viapoint/mi_em/seed0")`), checked as a folder is (experiment/packed.py).
 Its table reads in a fraction of a second: `load_runs("results/cpu_runs.parquet")` (tables.py).
