@@ -132,6 +132,20 @@ def mjx():
     return module
 
 
+def model_fingerprint(m) -> str:
+    """A digest of a MuJoCo model's compiled contents (its MJB bytes): equal for equal models.
+    Here, below both simulations (mjx_mips.rollout, mjx_mips.warp_physics), which key their
+    compiled programs by it."""
+    import hashlib
+
+    import mujoco
+    import numpy as np
+
+    buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
+    mujoco.mj_saveModel(m, None, buf)
+    return hashlib.sha1(buf.tobytes()).hexdigest()
+
+
 def enable_compilation_cache(path: str | None = None) -> str:
     """Turn on JAX's persistent compilation cache, so a rerun does not compile again.
 

@@ -52,6 +52,7 @@ import numpy as np
 from jax import Array
 
 from mjx_mips import backend
+from mjx_mips.backend import model_fingerprint
 from mjx_mips.numerics import at_precision
 from mjx_mips.promp import trajectories
 from mjx_mips.task import TaskSpec
@@ -167,17 +168,6 @@ def controls(q_des: Array, qd_des: Array, layout: ModelLayout) -> Array:
     """Actuator controls of desired positions/velocities. [..., T, D] -> ctrl [..., T, nu]."""
     u = q_des + jnp.asarray(layout.ff_gain, q_des.dtype) * qd_des
     return u[..., jnp.asarray(layout.act_dim)]
-
-
-def model_fingerprint(m) -> str:
-    """A digest of a MuJoCo model's compiled contents (its MJB bytes): equal for equal models."""
-    import hashlib
-
-    import mujoco
-
-    buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
-    mujoco.mj_saveModel(m, None, buf)
-    return hashlib.sha1(buf.tobytes()).hexdigest()
 
 
 PHYSICS = ("jax", "warp")  # the simulations a rollout can run: MJX's JAX implementation, MuJoCo Warp

@@ -242,7 +242,7 @@ def _kernels():
 def _episodes(m, layout, substeps: int, K: int, T: int) -> Callable:
     """The FFI callable (q0 [K, D], ctrl [K, T, nu]) -> (q, v, ee, pen) of model m (the module
     docstring), made once per (model, layout, substeps, K, T, device)."""
-    from mjx_mips.rollout import model_fingerprint
+    from mjx_mips.backend import model_fingerprint
 
     wp, mjw = _modules()
     device = _device()

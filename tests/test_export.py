@@ -157,7 +157,7 @@ def test_the_export_alone_replays_in_mujoco_c_to_the_float32_bound(npz):
     import mujoco
 
     from mjx_mips.analysis.replay_bound import rounding_bound
-    from mjx_mips.rollout import model_fingerprint
+    from mjx_mips.backend import model_fingerprint
 
     task = get_task("viapoint")
     m = task.load_model()

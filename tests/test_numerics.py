@@ -171,3 +171,21 @@ def test_mi_em_cond_under_emulated_tf32_stays_finite_and_psd_for_300_updates(mem
         assert float(info["cond_fallback"]) == 0, i
         traces.append(np.trace(S))
     assert max(traces) <= 2 * trace0, (trace0, max(traces))
+
+
+@pytest.mark.slow
+def test_the_precision_measurement_emulates_tf32_in_the_update_on_any_machine():
+    """sweeps/precision.py's search at "tf32-emulated" really rounds the update's products (on a
+    CPU "default" and "highest" are the same program): on viapoint_switch100 at K = 64, whose
+    updates condition on relevant timesteps, both runs stay finite without a fallback, and their
+    distributions part (a float32 update run twice is bitwise the same, so any difference is the
+    rounding's)."""
+    from mjx_mips.analysis.precision import EMULATED, search_rows
+    from mjx_mips.tasks import get_task
+
+    rows = search_rows(get_task("viapoint_switch100"), "mi_em_cond", 64, 3, precisions=("highest", EMULATED))
+    assert [r["precision"] for r in rows] == ["highest", EMULATED]
+    for r in rows:
+        assert r["iterations_run"] == 3 and r["first_non_finite"] is None and np.isfinite(r["sigma_trace_last"]), r
+        assert r["cond_fallbacks"] == 0, r
+    assert rows[0]["sigma_trace_last"] != rows[1]["sigma_trace_last"], rows

@@ -635,7 +635,7 @@ def test_every_command_returns_its_status_for_help_never_systemexit(capsys):
     exit was a SystemExit out of every command called from Python."""
     import importlib
 
-    assert len(COMMANDS) == 17
+    assert len(COMMANDS) == 18
     for name in COMMANDS:
         assert importlib.import_module(f"mjx_mips.commands.{name}").main(["--help"]) == 0, name
         captured = capsys.readouterr()

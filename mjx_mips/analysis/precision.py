@@ -7,8 +7,11 @@ its numbers move, and the search that exploded on a GPU run again at both.
     search_rows(task, method, K, iterations)    -> one row per precision: the run's sigma_trace and when
                                                    (if ever) it turned non-finite
 
-On a CPU both precisions compute the same float32 products, so every deviation there is 0: the
-numbers mean something on a GPU (sweeps/precision.py, results/precision.md).
+On a CPU "default" and "highest" compute the same float32 products, so their deviation there is 0;
+EMULATED ("tf32-emulated") rounds both operands of every product to TF32's 10-bit mantissa
+(numerics.with_rounded_products) on any machine: what a GPU's default products compute, without
+its time. In a search it applies to the update phase (the EM, the conditional, the relevance): the
+rollout phase stays at the policy's, as the GPU failure of 2026-12-21 was the update's.
 """
 from __future__ import annotations
 
@@ -21,6 +24,17 @@ import numpy as np
 from mjx_mips import numerics
 
 PRECISIONS = ("default", "highest")
+EMULATED = "tf32-emulated"
+CHOICES = PRECISIONS + (EMULATED,)
+
+
+def _traced(make, precision: str, part: str | None):
+    """The function `make()` returns, traced with `part`'s products (every part's if None) at
+    `precision`: one of CHOICES."""
+    if precision == EMULATED:
+        return jax.jit(numerics.with_rounded_products(make()))
+    with numerics.products_at(precision, part=part):
+        return make()
 
 
 def _timed(fn, *args, repeats: int):
@@ -57,9 +71,9 @@ def _batch_of_one_iteration(task, K: int, method_name: str, params: dict):
     return exp, search, sampled, batch
 
 
-def part_rows(task, K: int, repeats: int = 5) -> list[dict]:
-    """Each part of one mi_em_cond iteration (memory=test) at K on `task`, traced at each precision
-    in PRECISIONS (that part alone; the others at the policy's): its median time, and the largest
+def part_rows(task, K: int, repeats: int = 5, precisions=PRECISIONS) -> list[dict]:
+    """Each part of one mi_em_cond iteration (memory=test) at K on `task`, traced at each of
+    `precisions` (of CHOICES; that part alone, the others at the policy's): its median time, and the largest
     deviation of its outputs from the same part's at full float32 ("vs_highest", relative to the
     largest output) and, for the EM, from mjx_mips.oracles' float64 equations ("vs_float64").
     -> rows {part, precision, ms, vs_highest, vs_float64}."""
@@ -102,36 +116,41 @@ def part_rows(task, K: int, repeats: int = 5) -> list[dict]:
     rows = []
     for part, make in parts.items():
         outs = {}
-        for precision in ("highest", "default"):
+        for precision in ("highest",) + tuple(p for p in precisions if p != "highest"):
             # "physics" covers the rollout's three programs: its own part and the trajectory maps
-            with numerics.products_at(precision, part=None if part in ("physics", "update") else part):
-                fn = make()
+            scope = None if part in ("physics", "update") else part
+            fn = _traced(make, precision, scope)
+            with numerics.products_at(precision if precision != EMULATED else "highest", part=scope):
                 out, seconds = _timed(fn, *inputs[part], repeats=repeats)
             outs[precision] = out
             row = {"part": part if part != "physics" else "physics+trajectories", "precision": precision, "ms": 1e3 * seconds,
                    "vs_highest": _deviation(out, outs["highest"]), "vs_float64": None}
             if part == "em":
-                with numerics.products_at(precision, part="em"):
-                    small = jax.block_until_ready(make()(*sub))
+                small = jax.block_until_ready(_traced(make, precision, "em")(*sub))
                 row["vs_float64"] = _deviation((small.mu_w, small.Sigma_w), (em_ref[0], em_ref[1]))
             if part == "physics":
                 row["vs_highest"] = _deviation((out.q_joints, out.ee), (outs["highest"].q_joints, outs["highest"].ee))
-            rows.append(row)
+            if precision in precisions:
+                rows.append(row)
     return rows
 
 
-def search_rows(task, method: str, K: int, iterations: int, params: dict | None = None, seed: int = 0) -> list[dict]:
-    """The search of `method` at K on `task` for `iterations`, traced entirely at each precision in
-    PRECISIONS. -> rows {precision, iterations_run, first_non_finite (iteration or None),
+def search_rows(task, method: str, K: int, iterations: int, params: dict | None = None, seed: int = 0,
+                precisions=PRECISIONS) -> list[dict]:
+    """The search of `method` at K on `task` for `iterations`, traced entirely at each of
+    `precisions` (EMULATED: the update phase's products rounded to TF32, the rollout's at the
+    policy's). -> rows {precision, iterations_run, first_non_finite (iteration or None),
     sigma_trace_max, sigma_trace_last, success_last, cond_fallbacks (mi_em_cond), seconds}."""
     from mjx_mips.experiment.train import experiment, search_of, steps
     from mjx_mips.search import seed_keys
 
     rows = []
-    for precision in PRECISIONS:
-        with numerics.products_at(precision):
+    for precision in precisions:
+        with numerics.products_at(precision if precision != EMULATED else "highest"):
             exp = experiment(task.name, method, batch=K, iterations=iterations, seed=seed, params=params or {})
             search = search_of(exp, task)
+            if precision == EMULATED:
+                search = search._replace(update_phase=jax.jit(numerics.with_rounded_products(search.update_phase)))
             state, traces, bad, fallbacks, ran = search.init(), [], None, 0.0, 0
             t0 = time.perf_counter()
             last = {}

@@ -1,7 +1,8 @@
 """What the numerical policy buys and costs: each part at the default matrix-product precision
 (TF32 on recent NVIDIA GPUs) against full float32, and the search that exploded at both.
 
-    python sweeps/precision.py --out results/precision.md          # on a GPU; on a CPU every deviation is 0
+    python sweeps/precision.py --out results/precision.md          # on a GPU
+    python sweeps/precision.py --precisions highest,tf32-emulated  # anywhere: TF32 emulated (mjx_mips.numerics)
 
 Per task of --tasks: one mi_em_cond iteration (memory=test) at --K, each part (the rollout with its
 physics and trajectory maps, the MI profile and its null, REPS, the EM, the conditional, the whole
@@ -34,15 +35,22 @@ def main(argv=None) -> int:
     p.add_argument("--search-memory", default="max", help="the remembering methods' method.memory (max: the configuration "
                    "that exploded on the H200, 2026-12-21)")
     p.add_argument("--search-iterations", type=positive, default=70)
+    p.add_argument("--precisions", default="default,highest", help="comma-separated, of default (the backend's own: "
+                   "TF32 on recent NVIDIA GPUs, float32 on a CPU), highest (full float32), tf32-emulated (every product's "
+                   "operands rounded to TF32's mantissa, on any machine; in the search, the update phase's)")
     p.add_argument("--out", type=out_path, help="write the Markdown here as well")
     a = p.parse_args(argv)
+    from mjx_mips.analysis.precision import CHOICES
+
+    precisions = tuple(x for x in a.precisions.split(",") if x)
+    if not precisions or any(x not in CHOICES for x in precisions) or len(set(precisions)) < len(precisions):
+        raise Refused(f"--precisions={a.precisions!r}: name one or more of {', '.join(CHOICES)}, comma-separated, each once")
     if a.out:
         check_file_out(a.out)
     from mjx_mips.analysis.precision import device_line, markdown, part_rows, search_rows
     from mjx_mips.tasks import get_task, task_names
 
-    from mjx_mips.methods import method_names
-    from mjx_mips.methods._relevance import MEMORIES
+    from mjx_mips.methods import MEMORIES, method_names
 
     if a.search_method not in method_names():
         raise Refused(f"--search-method={a.search_method!r}: choose among {', '.join(method_names())}")
@@ -55,11 +63,11 @@ def main(argv=None) -> int:
     t0 = time.time()
     parts = []
     for name in names:
-        parts += [r | {"task": name} for r in part_rows(get_task(name), a.K, a.repeats)]
+        parts += [r | {"task": name} for r in part_rows(get_task(name), a.K, a.repeats, precisions)]
         print(f"[{name}] parts measured ({time.time() - t0:.0f} s)", file=sys.stderr)
     params = {"memory": a.search_memory} if a.search_method in ("mi_em_cond", "mi_em_mix") else {}
     search = [r | {"task": a.search_task, "method": a.search_method + (f" (memory={a.search_memory})" if params else ""),
-                   "K": a.K} for r in search_rows(get_task(a.search_task), a.search_method, a.K, a.search_iterations, params)]
+                   "K": a.K} for r in search_rows(get_task(a.search_task), a.search_method, a.K, a.search_iterations, params, precisions=precisions)]
     header = (f"# The numerical policy, measured\n\nMade by `python sweeps/precision.py {' '.join(argv or [])}` on "
               f"{device_line()}, {time.strftime('%Y-%m-%d')} ({time.time() - t0:.0f} s). \"default\" is the backend's own "
               "matrix-product precision (TF32 on this kind of GPU), \"highest\" full float32, the policy's "

@@ -22,7 +22,7 @@ Adding a method: a module defining a `Method` subclass (name, Params, tell), and
 from __future__ import annotations
 
 from mjx_mips.methods._em import EMMethod, EMParams
-from mjx_mips.methods._relevance import RememberingEM, relevance, relevance_of_memory, remembered_relevance
+from mjx_mips.methods._relevance import MEMORIES, RememberingEM, relevance, relevance_of_memory, remembered_relevance
 from mjx_mips.methods.base import Batch, Method, Params, SearchState, apply_floor
 from mjx_mips.methods.cmaes import CMAES
 from mjx_mips.methods.evosax_es import EvosaxES
@@ -38,7 +38,7 @@ from mjx_mips.validation import ConfigError
 # EMMethod / EMParams: the EM methods' base (a new EM method defines delta); RememberingEM: the
 # running-maximum relevance the mi_em_cond family keeps; relevance: e_t [T] of a batch under an
 # MI variant's Params (the studies read it as the methods do)
-__all__ = ["Batch", "EMMethod", "EMParams", "Method", "Params", "RememberingEM", "SearchState", "apply_floor", "get_method",
+__all__ = ["Batch", "EMMethod", "EMParams", "MEMORIES", "Method", "Params", "RememberingEM", "SearchState", "apply_floor", "get_method",
            "make_method", "method_names", "register", "relevance", "relevance_of_memory",
            "remembered_relevance"]
 

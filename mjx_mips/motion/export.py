@@ -48,7 +48,8 @@ def servo_law(task, q_des: np.ndarray, qd_des: np.ndarray) -> dict:
     substeps, physics_dt, hold, mjcf and its digest. Empty for a task without physics."""
     import mujoco
 
-    from mjx_mips.rollout import check_model, controls, model_fingerprint, servo_gains
+    from mjx_mips.backend import model_fingerprint
+    from mjx_mips.rollout import check_model, controls, servo_gains
 
     m = task.load_model()
     if m is None:
