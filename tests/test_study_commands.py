@@ -376,11 +376,11 @@ def test_export_csv_killed_at_each_write(tmp_path):
     assert json.loads((out / "motion.json").read_text())["csv_sha256"] == digest()
 
 
-def answer_roots(root: pathlib.Path, m_first: int) -> dict[str, pathlib.Path]:
-    """Finished runs of mi_answer's study, made up: viapoint_switch100 and 200 (reward_em and "m",
-    four seeds each, re-succeeding 2 to 30 iterations after the switch) and the fixed tasks
-    viapoint and reach7 (the same labels, two seeds, the mean succeeding from iteration 5, and
-    m_first for "m"). -> {"switch": root, "fixed": root}."""
+def answer_roots(root: pathlib.Path, m_first: int, batch: int = 8) -> dict[str, pathlib.Path]:
+    """Finished runs of mi_answer's study at K = batch, made up: viapoint_switch100 and 200
+    (reward_em and "m", four seeds each, re-succeeding 2 to 30 iterations after the switch) and
+    the fixed tasks viapoint and reach7 (the same labels, two seeds, the mean succeeding from
+    iteration 5, and m_first for "m"). -> {"switch": root, "fixed": root}."""
     import yaml
 
     def write(part, task, label, seed, rows):
@@ -388,21 +388,43 @@ def answer_roots(root: pathlib.Path, m_first: int) -> dict[str, pathlib.Path]:
         folder.mkdir(parents=True)
         (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
         (folder / "config.yaml").write_text(yaml.safe_dump(
-            {"task": task, "seed": seed, "batch": 8, "iterations": len(rows), "method": {"name": label}}))
+            {"task": task, "seed": seed, "batch": batch, "iterations": len(rows), "method": {"name": label}}))
 
     for label, after in (("reward_em", [3, 20, 8, 12]), ("m", [2, 4, 6, 30])):
         for S in (100, 200):
             for seed, n in enumerate(after):
                 write("switch", f"viapoint_switch{S}", label, seed, [
-                    {"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": 0.0, "success_rate": 0.8,
+                    {"iteration": i, "rollouts": batch * (i + 1), "mean_traj_reward": 0.0, "success_rate": 0.8,
                      "mean_traj_success": float(i < S or i >= S + n - 1)} for i in range(S + 25)])
         for task in ("viapoint", "reach7"):
             for seed in range(2):
                 first = 5 if label == "reward_em" else m_first
                 write("fixed", task, label, seed, [
-                    {"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": 0.0, "mean_traj_success": float(i >= first - 1),
+                    {"iteration": i, "rollouts": batch * (i + 1), "mean_traj_reward": 0.0, "mean_traj_success": float(i >= first - 1),
                      "success_rate": 0.9 if i >= first - 1 else 0.1} for i in range(20)])
     return {"switch": root / "switch", "fixed": root / "fixed"}
+
+
+def test_mi_answer_judges_each_k_alone_and_refuses_a_run_twice_or_roots_without_its_tasks(tmp_path, capsys):
+    """The same labels and seeds at two K are two studies (one answer each, against the reference
+    at that K), not a run twice; a root given twice is refused, and so are roots holding no run
+    of a switching task or of a fixed task (once an empty answer with status 0)."""
+    from mjx_mips.commands import mi_answer
+
+    small, large = answer_roots(tmp_path / "k8", 9, batch=8), answer_roots(tmp_path / "k16", 12, batch=16)
+    out = tmp_path / "answer"
+    argv = ["--switch-root", str(small["switch"]), str(large["switch"]), "--fixed-root", str(small["fixed"]), str(large["fixed"])]
+    assert mi_answer.main([*argv, "--out", str(out)]) == 0
+    text = (out.with_suffix(".md")).read_text()
+    assert "**At K = 8.**" in text and "**At K = 16.**" in text and "| 16 | m |" in text and "| 8 | m |" in text
+    capsys.readouterr()
+    twice = ["--switch-root", str(small["switch"]), str(small["switch"]), "--fixed-root", str(small["fixed"])]
+    assert mi_answer.main([*twice, "--out", str(tmp_path / "no")]) == 2
+    assert "viapoint_switch100/m/seed0 at K = 8 is in two of the roots" in capsys.readouterr().err
+    swapped = ["--switch-root", str(small["fixed"]), "--fixed-root", str(small["switch"])]
+    assert mi_answer.main([*swapped, "--out", str(tmp_path / "no")]) == 2
+    assert "--switch-root: no finished run of a task with a switch" in capsys.readouterr().err
+    assert not list(tmp_path.glob("no*"))
 
 
 @pytest.mark.slow

@@ -39,6 +39,7 @@ def main(argv=None) -> int:
     p.add_argument("--switch-root", required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
     p.add_argument("--fixed-root", required=True, nargs="+", help="runs of the fixed tasks")
     p.add_argument("--reference", default="reward_em")
+    p.add_argument("--rules", default="results/mi_weighting.md", help="the page whose rules, written before the runs, are applied")
     p.add_argument("--out", type=out_path, default="results/mi_answer", help="writes <out>.md and <out>.png")
     p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
     a = p.parse_args(argv)
@@ -54,10 +55,11 @@ def main(argv=None) -> int:
                 raise Refused(f"{flag}={root}: no runs under it")
             dfs.append(df)
         df = finished_only(pd.concat(dfs, ignore_index=True))
-        twice = df[df.duplicated(["task", "label", "seed", "iteration"])]
+        # the same run twice; the same task, label and seed at two K are two runs (each K is judged alone)
+        twice = df[df.duplicated(["task", "label", "seed", "batch", "iteration"])]
         if not twice.empty:
             r = twice.iloc[0]
-            raise Refused(f"{flag}: {r.task}/{r.label}/seed{r.seed} is in two of the roots {', '.join(roots)}")
+            raise Refused(f"{flag}: {r.task}/{r.label}/seed{r.seed} at K = {r.batch} is in two of the roots {', '.join(roots)}")
         frames[flag] = df
     switch_df, fixed_df = frames["--switch-root"], frames["--fixed-root"]
     # a root may hold other tasks' runs too: each side keeps its own kind, and refuses where none is left
@@ -84,11 +86,13 @@ def main(argv=None) -> int:
                 if label.startswith(("mi_em_cond", "mi_em_mix")) and (locate(root) / task / label).is_dir():
                     v = mw.switch_self_updates(root, task, label)
                     if v is not None:
-                        kept.append(f"| {task} | {label} | {mw._ci(mean_ci(v), 4)} | {v.min():.4f} |")
+                        where = f" {root} |" if len(ks) > 1 else ""  # each K's runs are a root of their own
+                        kept.append(f"| {task} | {label} |{where} {mw._ci(mean_ci(v), 4)} | {v.min():.4f} |")
     kept_md = ("" if not kept else "\n## The update with itself at the switch\n\nThe distribution at the switch (each seed's kept "
                "checkpoint) updated towards itself with the relevance it remembers: the share of the end point's spread "
                "kept (root of the trace of the covariance at the last record; mi_em_blend's projection kept 0.977-0.984, "
-               "results/blend_step.md).\n\n| task | method | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|\n"
+               "results/blend_step.md).\n\n" + ("| task | method | runs | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|---|\n"
+               if len(ks) > 1 else "| task | method | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|\n")
                + "\n".join(kept) + "\n")
     many = len(ks) > 1
     conclusion = "\n\n".join((f"**At K = {K}.** " if many else "") + mw.conclusion(*per_k[K]) for K in ks)
@@ -104,7 +108,7 @@ def main(argv=None) -> int:
         fixed_md += (f"## The fixed tasks{f' at K = {K}' if many else ''} ({a.reference}'s seeds: {counts}; mean ± 95% CI; "
                      f"ratio: to {a.reference}'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n\n")
     text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
-            f"The rules (results/mi_weighting.md, written before the runs): the target is the mean re-succeeding within "
+            f"The rules ({a.rules}, written before the runs): the target is the mean re-succeeding within "
             f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at S = 100 and at S = 200, "
             f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success (or, where {a.reference}'s "
             f"end below that, no lower than its less {mw.SLACK * 100:.0f} points) with the mean succeeding "
