@@ -58,6 +58,13 @@ def _deviation(a, b) -> float:
     return worst
 
 
+def _distribution(out):
+    """The search distribution a conditional (ProMP, info) or an update (SearchState, metrics) returns."""
+    first = out[0]
+    promp = getattr(first, "promp", first)
+    return promp.mu_w, promp.Sigma_w
+
+
 def _batch_of_one_iteration(task, K: int, method_name: str, params: dict):
     """A search's first rollout and the Batch its update sees. -> (search, state, W, rollout, batch)."""
     from mjx_mips.experiment.train import experiment, search_of
@@ -75,7 +82,7 @@ def part_rows(task, K: int, repeats: int = 5, precisions=PRECISIONS) -> list[dic
     """Each part of one mi_em_cond iteration (memory=test) at K on `task`, traced at each of
     `precisions` (of CHOICES; that part alone, the others at the policy's): its median time, and the largest
     deviation of its outputs from the same part's at full float32 ("vs_highest", relative to the
-    largest output) and, for the EM, from mjx_mips.oracles' float64 equations ("vs_float64").
+    largest output; for the conditional and the whole update, of the distribution it returns) and, for the EM, from mjx_mips.oracles' float64 equations ("vs_float64").
     -> rows {part, precision, ms, vs_highest, vs_float64}."""
     from mjx_mips import em, oracles, reps, weighting
     from mjx_mips import promp as pm
@@ -130,6 +137,9 @@ def part_rows(task, K: int, repeats: int = 5, precisions=PRECISIONS) -> list[dic
                 row["vs_float64"] = _deviation((small.mu_w, small.Sigma_w), (em_ref[0], em_ref[1]))
             if part == "physics":
                 row["vs_highest"] = _deviation((out.q_joints, out.ee), (outs["highest"].q_joints, outs["highest"].ee))
+            if part in ("conditional", "update"):  # the distribution, not the diagnostics beside it (a
+                # canonical correlation of 1e-7 read as 4e-4 is TF32's rounding, relative to nothing)
+                row["vs_highest"] = _deviation(_distribution(out), _distribution(outs["highest"]))
             if precision in precisions:
                 rows.append(row)
     return rows

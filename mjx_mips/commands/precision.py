@@ -18,6 +18,7 @@ any instant: one line).
 """
 from __future__ import annotations
 
+import shlex
 import sys
 import time
 
@@ -68,8 +69,8 @@ def main(argv=None) -> int:
     params = {"memory": a.search_memory} if a.search_method in ("mi_em_cond", "mi_em_mix") else {}
     search = [r | {"task": a.search_task, "method": a.search_method + (f" (memory={a.search_memory})" if params else ""),
                    "K": a.K} for r in search_rows(get_task(a.search_task), a.search_method, a.K, a.search_iterations, params, precisions=precisions)]
-    header = (f"# The numerical policy, measured\n\nMade by `python sweeps/precision.py {' '.join(argv or [])}` on "
+    header = (f"# The numerical policy, measured\n\nMade by `python sweeps/precision.py {shlex.join(sys.argv[1:] if argv is None else argv)}` on "
               f"{device_line()}, {time.strftime('%Y-%m-%d')} ({time.time() - t0:.0f} s). \"default\" is the backend's own "
-              "matrix-product precision (TF32 on this kind of GPU), \"highest\" full float32, the policy's "
+              "matrix-product precision (TF32 on recent NVIDIA GPUs; on a CPU float32), \"highest\" full float32, the policy's "
               "(mjx_mips/numerics.py, docs/method.md \"Numerical policy\").")
     return write_report(markdown(parts, search, header), a.out)
