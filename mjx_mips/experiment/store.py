@@ -51,6 +51,9 @@ their public names (every `from mjx_mips.experiment.store import ...` keeps work
     checkpoint.py  the checkpoint file: write, read and verify, restore into a state
     checks.py      the layout (seed<k>, staging), metrics rows parsed, the checks, `read_run`, `experiment_of`
     folder.py      RunFolder: the one writer, its lock, staging and swap, resume and finish
+
+A root packed into one archive (python sweeps/pack.py) is read by `read_run` where its folder
+was, with the same checks and refusals: packed.py, which checks.py reads through.
 """
 from __future__ import annotations
 
