@@ -14,11 +14,14 @@ EXIT_STATUS. Hydra's configuration is the primary config that `register_hydra_co
 its ConfigStore (no config files), and only Hydra's public API is used.
 
 Of Hydra's own settings the command line may pick a launcher and set its options
-(`hydra/launcher=joblib hydra.launcher.n_jobs=4`) and the sweep's folder (`hydra.sweep.dir=`);
+(`hydra/launcher=joblib hydra.launcher.n_jobs=4`, `hydra/launcher=submitit_slurm
+hydra.launcher.gpus_per_node=1`: docs/cluster.md) and the sweep's folder (`hydra.sweep.dir=`);
 anything else of Hydra's (its sweeper, config files, working directory) would run other jobs
-than the ones checked, and is refused. Each job reports its exit status back to this process
-(a file per job, which also works from a launcher's worker processes), a worker process stops
-when this process dies, and a SIGTERM is handled as Ctrl-C is.
+than the ones checked, and is refused. Each job reports its exit status back to this process (a
+file per job, which also works from a launcher's worker processes; a Submitit job's in the
+sweep's folder, which a cluster's nodes share, with its one line, since its stderr is its log),
+a worker process this one started, directly or through Submitit's controller, stops when this
+process dies, and a SIGTERM is handled as Ctrl-C is.
 """
 from __future__ import annotations
 
@@ -310,30 +313,100 @@ def sweep_folder(exps: list[Experiment]) -> tuple[str, bool]:
     return tempfile.mkdtemp(prefix="mjx_mips-sweep-"), True
 
 
-def _report(folder: str, num: int, status: int) -> None:
-    """A job's exit status, for the process that launched it (the job may run in another process)."""
+def _report(folder: str, num: int, status: int, line: str = "") -> None:
+    """A job's exit status, for the process that launched it (the job may run in another process),
+    and its one line where the job's stderr is not the launcher's (a Submitit job's goes to its log)."""
     try:
-        pathlib.Path(folder, f"{num}.status").write_text(str(status))
+        pathlib.Path(folder, f"{num}.status").write_text(f"{status}\n{line}")
     except OSError:
-        pass  # a launcher on other hosts: the folder is not there; main() falls back on the run folders
+        pass  # a launcher on other hosts, its folder not shared: main() falls back on the run folders
 
 
-def _reported(folder: str) -> dict[int, int]:
+def _reported(folder: str) -> dict[int, tuple[int, str]]:
+    """{job: (status, its line or "")} of the jobs that reported."""
     out = {}
     for f in pathlib.Path(folder).glob("*.status"):
         try:
-            out[int(f.stem)] = int(f.read_text())
+            status, _, line = f.read_text().partition("\n")
+            out[int(f.stem)] = (int(status), line.strip())
         except (OSError, ValueError):
             pass
     return out
 
 
-_FOLLOWING: list[int] = []
+SUBMITIT = "submitit_"  # the prefix of the Submitit launchers' names (submitit_local, submitit_slurm)
 
 
-def _follow_parent(parent: int) -> None:
-    """In a launcher's worker process: Ctrl-C and SIGTERM stop the job as they stop a run, and the
-    worker stops (SIGTERM to itself) when the process that launched it dies, even by SIGKILL."""
+def _launcher_name(argv: list[str]) -> str:
+    """The launcher the command line picks (hydra/launcher=<name>), "" for Hydra's basic one."""
+    return next((w.partition("=")[2] for w in override_words(argv) if w.partition("=")[0] == "hydra/launcher"), "")
+
+
+def _in_submitit_job() -> bool:
+    """This process runs a job Submitit started (locally or on a cluster's node): its stderr is
+    the job's log, and a job that raises is a traceback in the launcher."""
+    return bool(os.environ.get("SUBMITIT_EXECUTOR"))
+
+
+def _job_log() -> str:
+    """Where this Submitit job's stderr goes (its log), for the line its launcher prints; "" if unknown."""
+    try:
+        import submitit
+
+        return str(submitit.JobEnvironment().paths.stderr)
+    except Exception:  # noqa: BLE001 - a line without the log's name is still the line
+        return ""
+
+
+def _group_name(exp: Experiment) -> str:
+    """<task>/<label>/seed<k>, or seed<k>..<k + n - 1> for the seeds of one program."""
+    last = exp.run.seed + exp.run.n_seeds - 1
+    return exp.name if last == exp.run.seed else f"{exp.name}..{last}"
+
+
+def _relayed(line: str) -> str:
+    """A Submitit job's line as its launcher prints it: the job's log named (its stderr went there)."""
+    log = _job_log()
+    return f"{line} (its log: {log})" if log else line
+
+
+def _ancestors() -> list[int]:
+    """The pids of this process's parent, its parent's, ... (from /proc; the parent alone elsewhere)."""
+    out, pid = [os.getppid()], os.getppid()
+    while pid > 1:
+        try:
+            stat = pathlib.Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            break
+        pid = int(stat.rpartition(")")[2].split()[1])  # the field after the state, past the command's parentheses
+        out.append(pid)
+    return out
+
+
+def this_process() -> tuple[str, int]:
+    """(host, pid): a process named so that a job on another host (a cluster's node) never takes
+    a process of its own host that has the launcher's pid for the launcher."""
+    import socket
+
+    return socket.gethostname(), os.getpid()
+
+
+def _launched_by(launcher: tuple[str, int]) -> bool:
+    """Whether the process `launcher` (host, pid) started this one, directly (joblib's workers) or
+    through another (Submitit's local jobs run under a controller process), and is still alive."""
+    host, pid = launcher
+    return host == this_process()[0] and pid in _ancestors()
+
+
+_FOLLOWING: list[tuple[str, int]] = []
+
+
+def _follow_parent(parent: tuple[str, int]) -> None:
+    """In a launcher's worker process: Ctrl-C and SIGTERM stop the job as they stop a run, and,
+    where the process that launched it is among its ancestors (joblib's workers, Submitit's local
+    jobs), the worker stops (SIGTERM to itself) when that process dies, even by SIGKILL. A job
+    the launcher did not start on this host (Submitit on a cluster's node) is stopped by its
+    scheduler's signals alone: its SIGTERM is a clean stop too."""
     if _FOLLOWING:
         return
     _FOLLOWING.append(parent)
@@ -346,8 +419,11 @@ def _follow_parent(parent: int) -> None:
     except ValueError:  # not the worker's main thread: its own handling stays
         pass
 
+    if not _launched_by(parent):
+        return
+
     def watch() -> None:
-        while os.getppid() == parent:
+        while _launched_by(parent):
             time.sleep(0.2)
         os.kill(os.getpid(), signal.SIGTERM)
 
@@ -390,6 +466,10 @@ def failure(e: BaseException, exp: Experiment | None = None) -> tuple[int, str]:
     if isinstance(e, OSError):
         target = f" {e.filename}" if getattr(e, "filename", None) else ""
         return EXIT_RESOURCES, f"{where}cannot write{target}: {e.strerror or first}; finished work and the last checkpoint are kept"
+    if type(e).__name__ == "UncompletedJobError" and type(e).__module__.startswith("submitit"):
+        # raised by Submitit's handler of the signal a scheduler sends before a job's time limit
+        return EXIT_INTERRUPTED, (f"{where}stopped by its scheduler (the job's time limit, hydra.launcher.timeout_min, "
+                                  "or a preemption); rerun the same command to resume")
     if "RESOURCE_EXHAUSTED" in first or "out of memory" in first.lower():
         batch = exp.run.batch if exp is not None else "?"
         return EXIT_RESOURCES, (f"{where}out of device memory at batch={batch}: set chunk= (e.g. chunk=1024) to simulate "
@@ -426,15 +506,15 @@ def main(argv: list[str]) -> int:
 
         sweep_dir, temporary = sweep_folder(exps) if is_multirun(argv) else (None, False)
         register_hydra_configs(sweep_dir)
-        reports = tempfile.mkdtemp(prefix="mjx_mips-jobs-")
+        reports = job_reports_folder(sweep_dir if _launcher_name(argv).startswith(SUBMITIT) and not temporary else None)
     except KeyboardInterrupt:
         print("interrupted before any run started", file=sys.stderr)
         return EXIT_INTERRUPTED
-    launcher, statuses = os.getpid(), []
+    launcher, statuses = this_process(), []
 
     @hydra.main(config_path=None, config_name="config", version_base=None)
     def hydra_entry(cfg) -> None:
-        worker = os.getpid() != launcher
+        worker, submitit = this_process() != launcher, _in_submitit_job()
         if worker:
             _follow_parent(launcher)
         num = HydraConfig.get().job.get("num") or 0
@@ -445,27 +525,44 @@ def main(argv: list[str]) -> int:
             interrupts.check()
             run_experiment(exp)
         except KeyboardInterrupt:
-            _report(reports, num, EXIT_INTERRUPTED)
-            if worker and os.getppid() != launcher:  # the launching process is gone: nobody to tell
+            _report(reports, num, EXIT_INTERRUPTED, _relayed(f"[{exp.name}] {INTERRUPTED}") if submitit else "")
+            if worker and not _launched_by(launcher) and not submitit:  # the launching process is gone: nobody to tell
                 print(f"[{exp.name}] {INTERRUPTED}", file=sys.stderr)
                 os._exit(EXIT_INTERRUPTED)
+            if submitit:  # reported; a job that raised would be a traceback in its launcher
+                print(f"[{exp.name}] {INTERRUPTED}", file=sys.stderr)
+                return
             raise
         except Exception as e:  # noqa: BLE001 - one failed run must not cost a sweep its other runs
             if interrupts.interrupted():  # the error came of the interrupt
-                _report(reports, num, EXIT_INTERRUPTED)
+                _report(reports, num, EXIT_INTERRUPTED, _relayed(f"[{exp.name}] {INTERRUPTED}") if submitit else "")
+                if submitit:
+                    print(f"[{exp.name}] {INTERRUPTED}", file=sys.stderr)
+                    return
                 raise KeyboardInterrupt from None
             status, message = failure(e, exp)
-            _report(reports, num, status)
+            _report(reports, num, status, _relayed(f"error: {message}") if submitit else "")
             if debug:
                 raise
             print(f"error: {message}", file=sys.stderr)
+            statuses.append(status)
+            return
         statuses.append(status)
-        _report(reports, num, status)
+        _report(reports, num, status, _relayed(f"[{_group_name(exp)}] done") if submitit else "")
 
-    saved_argv = sys.argv
+    saved_argv, saved_full_error = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
     sys.argv = [saved_argv[0]] + hydra_argv(argv)  # hydra.main reads the command line from sys.argv
+    # A launcher's own error (a job that ended without a result: killed) raised to here, not
+    # printed by Hydra as a traceback: it is one line, and the jobs that reported still count.
+    os.environ["HYDRA_FULL_ERROR"] = "1"
+    launcher_error = None
     try:
-        hydra_entry()
+        try:
+            hydra_entry()
+        except Exception as e:  # noqa: BLE001 - the launcher's failure, said in one line below
+            if interrupts.interrupted() or debug:
+                raise
+            launcher_error = e
         interrupts.check()
         reported = _reported(reports)
     except KeyboardInterrupt:
@@ -473,15 +570,53 @@ def main(argv: list[str]) -> int:
         return EXIT_INTERRUPTED
     finally:
         sys.argv = saved_argv
+        if saved_full_error is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved_full_error
         shutil.rmtree(reports, ignore_errors=True)
+        if sweep_dir is not None and _launcher_name(argv).startswith(SUBMITIT):
+            _remove_empty(pathlib.Path(sweep_dir) / ".submitit" / "%j")  # the plugin's folder template, made literally
         if temporary:
             shutil.rmtree(sweep_dir, ignore_errors=True)
     if any(o in ("--cfg", "-c", "--help", "-h", "--hydra-help", "--info", "-i") for o in argv):
         return EXIT_OK  # Hydra printed what was asked and ran nothing
+    for num in sorted(reported):  # the lines of jobs whose stderr was not this terminal (Submitit's go to their logs)
+        if reported[num][1]:
+            print(reported[num][1], file=sys.stderr)
     # Each job reported its status (statuses: the jobs run in this process; reported: every job,
     # wherever it ran). One that did not (its worker was killed, or it ran on another host) and
     # left a seed unfinished counts as a failed run.
     for num, exp in enumerate(exps):
         if num not in reported and any(not (one.folder / "summary.json").exists() for one in exp.seeds()):
+            if launcher_error is not None:
+                print(f"error: [{exp.name}] its job ended without a result ({_first_line(launcher_error)}); "
+                      "rerun the same command to resume", file=sys.stderr)
             statuses.append(EXIT_RUN_FAILED)
-    return max([*statuses, *reported.values()], default=EXIT_OK)
+    if launcher_error is not None and not statuses and not reported:
+        print(f"error: the launcher failed ({_first_line(launcher_error)})", file=sys.stderr)
+        statuses.append(EXIT_INTERNAL)
+    return max([*statuses, *(s for s, _ in reported.values())], default=EXIT_OK)
+
+
+def _remove_empty(folder: pathlib.Path) -> None:
+    try:
+        folder.rmdir()  # only if empty
+    except OSError:
+        pass
+
+
+def _first_line(e: BaseException) -> str:
+    first = str(e).splitlines()[0] if str(e) else ""
+    return f"{type(e).__name__}: {first}" if first else type(e).__name__
+
+
+def job_reports_folder(sweep_dir: str | None) -> str:
+    """Where the jobs write their statuses: a temporary folder of this host, or, for a launcher
+    whose jobs may run on other hosts (Submitit), one inside the sweep's folder (the first out=,
+    which a cluster's nodes share), <sweep>/.submitit/mjx_mips-statuses-*, removed at the end."""
+    if sweep_dir is None:
+        return tempfile.mkdtemp(prefix="mjx_mips-jobs-")
+    where = pathlib.Path(sweep_dir) / ".submitit"
+    where.mkdir(parents=True, exist_ok=True)
+    return tempfile.mkdtemp(prefix="mjx_mips-statuses-", dir=where)
