@@ -35,7 +35,7 @@ import jax.numpy as jnp
 from jax import lax
 
 # The policy, part by part (docs/method.md, "Numerical policy"; measured by sweeps/precision.py,
-# results/precision.md). "highest" is full float32 on the GPU (no TF32, no bf16 passes) and what
+# with TF32 emulated on the CPU in results/precision-cpu-k1024.md). "highest" is full float32 on the GPU (no TF32, no bf16 passes) and what
 # the CPU computes anyway, so a run means the same on both.
 PRECISION = {
     "physics": "highest",       # MJX's step (mjx_mips.rollout)
