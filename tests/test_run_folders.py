@@ -290,12 +290,11 @@ def test_the_loaders_refuse_what_the_runner_refuses(tmp_path, capsys, monkeypatc
 def test_a_committed_run_with_a_wrong_typed_setting_is_one_line(tmp_path):
     """A format-1 checkpoint holds no configuration to compare config.yaml with (the runs committed
     in results/): a setting of the wrong type is then named by load_run, in one line."""
-    import shutil
-
+    from _committed import copy_committed_run
     from mjx_mips.experiment.results import load_run
 
     folder = tmp_path / "viapoint" / "mi_em_blend" / "seed0"
-    shutil.copytree(HERE.parent / "results" / "cpu_runs" / "viapoint" / "mi_em_blend" / "seed0", folder)
+    copy_committed_run("cpu_runs", "viapoint/mi_em_blend/seed0", folder)
     assert load_run(folder).iteration == 40
     text = (folder / "config.yaml").read_text()
     for old, new, needle in [("mi:\n  n_bins: auto\n  miller_madow: false\n", "mi: x\n", "mi='x': must be a mapping of its settings"),

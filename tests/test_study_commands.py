@@ -471,10 +471,12 @@ def test_blend_step_killed_at_its_write(tmp_path):
     """blend_step.py: its report, from two seeds of the committed viapoint_switch mi_em_blend runs
     and their checkpoints at the switch, copied (old and new differ in --header). Fast twin:
     test_choose_knob_killed_at_its_write_leaves_the_old_table."""
+    from _committed import copy_committed_run
+
     runs, ckpts = tmp_path / "runs" / "viapoint_switch" / "mi_em_blend", tmp_path / "ckpts" / "viapoint_switch" / "mi_em_blend"
     ckpts.mkdir(parents=True)
     for seed in (0, 1):
-        shutil.copytree(ROOT / "results" / "cpu_switch_runs" / "viapoint_switch" / "mi_em_blend" / f"seed{seed}", runs / f"seed{seed}")
+        copy_committed_run("cpu_switch_runs", f"viapoint_switch/mi_em_blend/seed{seed}", runs / f"seed{seed}")
         shutil.copy(ROOT / "results" / "switch_checkpoints" / "viapoint_switch" / "mi_em_blend" / f"seed{seed}.npz", ckpts)
     check_kill_at_writes(tmp_path, lambda out, v: [script("blend_step"), "--root", tmp_path / "runs", "--checkpoints",
                                                    tmp_path / "ckpts", "--header", v, "--out", out / "blend_step.md"], [1])
