@@ -49,9 +49,8 @@ def main(argv=None) -> int:
     if a.out:
         check_file_out(a.out)
     from mjx_mips.analysis.precision import device_line, markdown, part_rows, search_rows
-    from mjx_mips.tasks import get_task, task_names
-
     from mjx_mips.methods import MEMORIES, method_names
+    from mjx_mips.tasks import get_task, task_names
 
     if a.search_method not in method_names():
         raise Refused(f"--search-method={a.search_method!r}: choose among {', '.join(method_names())}")
