@@ -27,6 +27,48 @@ def start_cli(*args, **kw) -> subprocess.Popen:
     return subprocess.Popen(_explicit_out(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, cwd=ROOT, **kw)
 
 
+def alive(pid: int) -> bool:
+    """Whether process pid still runs (a zombie has stopped: only its exit status is left to collect)."""
+    try:
+        state = pathlib.Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def lock_held(lock: pathlib.Path) -> bool:
+    """Whether some process holds the flock of a run's lock file."""
+    import fcntl
+
+    fd = os.open(lock, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return False
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+
+
+def owner_pids(label: pathlib.Path, seeds) -> dict[int, int]:
+    """{seed: pid} of the seeds under label whose owner record (<label>/seed<s>.owner, written by
+    the process running that seed) can be read now."""
+    pids = {}
+    for s in seeds:
+        try:
+            pids[s] = json.loads((label / f"seed{s}.owner").read_text())["pid"]
+        except (OSError, ValueError, KeyError):
+            pass
+    return pids
+
+
+def wait_until_gone(pids, timeout: float) -> None:
+    """Wait up to timeout seconds for every process of pids to stop."""
+    deadline = time.time() + timeout
+    while any(alive(pid) for pid in pids) and time.time() < deadline:
+        time.sleep(0.2)
+
+
 TIMING = {"t_rollout_ms", "t_update_ms", "t_iter_ms", "run_id"}  # what differs between two runs of one configuration
 
 

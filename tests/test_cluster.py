@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 
-from _cli import metrics, run_cli, start_cli, stderr_lines
+from _cli import alive, lock_held, metrics, owner_pids, run_cli, start_cli, stderr_lines, wait_until_gone
 from _fake_search import fake, patch  # noqa: F401 (fake: a fixture)
 from mjx_mips.experiment import cli
 from mjx_mips.experiment.store import checkpoint_bytes
@@ -24,25 +24,6 @@ SMALL = ["task=synthetic", "batch=8", "iterations=3", "progress=false"]
 LONG = 1500  # iterations: ~20 s of a job on 2 busy cores, past the signal, short enough to finish on the rerun
 
 
-def _alive(pid: int) -> bool:
-    try:
-        state = open(f"/proc/{pid}/stat").read().rpartition(")")[2].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
-def _held(lock) -> bool:
-    import fcntl
-
-    fd = os.open(lock, os.O_RDONLY)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        return False
-    except BlockingIOError:
-        return True
-    finally:
-        os.close(fd)
 
 
 @pytest.mark.slow
@@ -119,11 +100,7 @@ def test_the_launchers_signal_or_death_stops_its_jobs_and_the_rerun_resumes(tmp_
         deadline, workers = time.time() + 600, {}
         while time.time() < deadline and proc.poll() is None and not (
                 len(workers) == 2 and all((label / f"seed{s}" / "checkpoint.npz").exists() for s in (0, 1))):
-            for s in (0, 1):
-                try:
-                    workers[s] = json.loads((label / f"seed{s}.owner").read_text())["pid"]
-                except (OSError, ValueError, KeyError):
-                    pass
+            workers.update(owner_pids(label, (0, 1)))
             time.sleep(0.2)
         assert len(workers) == 2 and proc.pid not in workers.values(), (workers, proc.poll())
         proc.send_signal(getattr(signal, "SIG" + sig))
@@ -132,11 +109,9 @@ def test_the_launchers_signal_or_death_stops_its_jobs_and_the_rerun_resumes(tmp_
             assert proc.returncode == -signal.SIGKILL
         else:
             assert proc.returncode == 130 and stderr_lines(err)[-1] == "interrupted; rerun the same command to resume", err
-        deadline = time.time() + 120
-        while any(_alive(pid) for pid in workers.values()) and time.time() < deadline:
-            time.sleep(0.2)
-        assert not any(_alive(pid) for pid in workers.values()), "a job outlived its launcher"
-        assert not any(_held(label / f"seed{s}.lock") for s in (0, 1))
+        wait_until_gone(workers.values(), 120)
+        assert not any(alive(pid) for pid in workers.values()), "a job outlived its launcher"
+        assert not any(lock_held(label / f"seed{s}.lock") for s in (0, 1))
         assert not any((label / f"seed{s}" / "summary.json").exists() for s in (0, 1)), "a run finished before the signal"
     finally:
         if proc.poll() is None:
@@ -181,7 +156,7 @@ def test_a_job_killed_without_a_result_is_one_line_and_status_3_the_others_count
     assert lines[0] == "[synthetic/mi_em/seed0] done", err[-3000:]
     assert len(lines) == 2 and lines[1].startswith("error: [synthetic/mi_em/seed1] its job ended without a result ("), err[-3000:]
     assert lines[1].endswith("); rerun the same command to resume")
-    assert not (run / "summary.json").exists() and not _held(run.parent / "seed1.lock")
+    assert not (run / "summary.json").exists() and not lock_held(run.parent / "seed1.lock")
     done = len(metrics(run))
     again = run_cli(*SUBMITIT, *args, "seed=0,1", timeout=900)
     assert again.returncode == 0, again.stderr[-3000:]

@@ -2,7 +2,6 @@
 `python sweeps/run.py` is one line and exit status 130, even when Python drops the
 KeyboardInterrupt, and the joblib launcher's workers report their statuses, stop with their
 parent and never outlive it."""
-import fcntl
 import json
 import os
 import pathlib
@@ -14,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from _cli import ENV, run_cli, signal_after_start, start_cli, stderr_lines
+from _cli import ENV, alive, lock_held, owner_pids, run_cli, signal_after_start, start_cli, stderr_lines, wait_until_gone
 from _fake_search import patch
 from mjx_mips.experiment import cli
 from mjx_mips.experiment.store import checkpoint_bytes
@@ -153,23 +152,6 @@ def test_a_joblib_job_reports_its_own_exit_status(tmp_path, capsys, monkeypatch)
     assert (tmp_path / "synthetic" / "mi_em" / "seed0" / "summary.json").exists()
 
 
-def _alive(pid: int) -> bool:
-    try:
-        state = pathlib.Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
-    except OSError:
-        return False
-    return state != "Z"  # a zombie has stopped: only its exit status is left to collect
-
-
-def _held(lock: pathlib.Path) -> bool:
-    fd = os.open(lock, os.O_RDONLY)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        return False
-    except BlockingIOError:
-        return True
-    finally:
-        os.close(fd)
 
 
 @pytest.mark.slow
@@ -180,11 +162,7 @@ def test_a_joblib_parents_signal_or_death_stops_its_workers(tmp_path, sig):
     try:
         deadline, workers = time.time() + 600, {}
         while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
-            for s in (0, 1):
-                try:
-                    workers[s] = json.loads((label / f"seed{s}.owner").read_text())["pid"]
-                except (OSError, ValueError, KeyError):
-                    pass
+            workers.update(owner_pids(label, (0, 1)))
             time.sleep(0.2)
         assert len(workers) == 2 and proc.pid not in workers.values(), (workers, proc.poll())
         proc.send_signal(getattr(signal, "SIG" + sig))
@@ -193,11 +171,9 @@ def test_a_joblib_parents_signal_or_death_stops_its_workers(tmp_path, sig):
             assert proc.returncode == -signal.SIGKILL
         else:
             assert proc.returncode == 130 and stderr_lines(err)[-1] == INTERRUPTED[0], (proc.returncode, stderr_lines(err)[-5:])
-        deadline = time.time() + 60
-        while any(_alive(pid) for pid in workers.values()) and time.time() < deadline:
-            time.sleep(0.2)
-        assert not any(_alive(pid) for pid in workers.values()), "a worker outlived its parent"
-        assert not any(_held(label / f"seed{s}.lock") for s in (0, 1))
+        wait_until_gone(workers.values(), 60)
+        assert not any(alive(pid) for pid in workers.values()), "a worker outlived its parent"
+        assert not any(lock_held(label / f"seed{s}.lock") for s in (0, 1))
     finally:
         if proc.poll() is None:
             proc.kill()
