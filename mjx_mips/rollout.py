@@ -9,11 +9,12 @@ What one rollout does (all K at once: jax.lax.scan over time of the step jax.vma
 1. q_des = Psi^T w [T, D] and qd_des [T, D] (`trajectories` with phi and dphi).
 2. The initial state is q = q_des[0] on the controlled joints (the model's qpos0 elsewhere),
    qvel = 0, at record 0.
-3. Control step t = 1 .. T-1 holds ctrl = q_des[t] + (kv / kp) qd_des[t] (the task's
-   `velocity_feedforward`; plain q_des[t] without it) for `substeps` physics steps, then records
-   the state: record t is the state at time t * control_dt. With a position servo
-   (force = kp (ctrl - q) - kv qdot) the feed-forward ctrl makes the applied force exactly the
-   PD law kp (q_des - q) + kv (qd_des - qdot).
+3. Control step t = 1 .. T-1 holds ctrl = q_des[t] + ((kv + b) / kp) qd_des[t] (the task's
+   `velocity_feedforward`; plain q_des[t] without it; b the joint's own damping) for `substeps`
+   physics steps, then records the state: record t is the state at time t * control_dt. With a
+   position servo (force = kp (ctrl - q) - kv qdot) on a joint damped by b, the feed-forward ctrl
+   makes the force exactly the PD law kp (q_des - q) + (kv + b) (qd_des - qdot) (until the
+   servo's force or control range clips it).
 4. The end effector `ee[t]` is the task's site at record t, exact: `mjx.step` computes the
    kinematics of the state it starts from, so ee[t] is read from the first substep after
    record t (one extra control interval, holding the last control, gives ee[T-1]).
@@ -88,7 +89,7 @@ class ModelLayout(NamedTuple):
     qpos_adr: tuple[int, ...]  # [D] qpos address of each controlled joint
     dof_adr: tuple[int, ...]  # [D] dof address of each controlled joint
     act_dim: tuple[int, ...]  # [nu] which ProMP dimension drives actuator a
-    ff_gain: tuple[float, ...]  # [D] kv / kp of each joint's servo (0 without feed-forward)
+    ff_gain: tuple[float, ...]  # [D] (kv + joint damping) / kp of each joint's servo (0 without feed-forward)
     site: int  # end-effector site id
 
 
@@ -140,7 +141,10 @@ def check_model(task: TaskSpec, m) -> ModelLayout:
             raise ValueError(f"{where}: actuator {aname!r} is not a position servo (<position kp=.. kv=..>, gear 1)")
         act_dim.append(d)
         kp[d], kv[d] = g[0], -b[2]
-    ff = kv / kp if task.velocity_feedforward else np.zeros(D)
+    # A joint's own damping b (MJCF joint damping) brakes like the servo's kv: the feed-forward
+    # cancels both, so the applied force is kp (q_des - q) + (kv + b) (qd_des - qdot).
+    damping = np.asarray([m.dof_damping[m.jnt_dofadr[j]] for j in jnt_ids], np.float64)
+    ff = (kv + damping) / kp if task.velocity_feedforward else np.zeros(D)
     return ModelLayout(
         qpos_adr=tuple(int(m.jnt_qposadr[i]) for i in jnt_ids),
         dof_adr=tuple(int(m.jnt_dofadr[i]) for i in jnt_ids),
@@ -297,7 +301,7 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, p
         else:
             q, v, ee, pen = sim
             qj = q[..., qpos_adr]
-        score = task.score(ee, v, pen)
+        score = task.score(ee, v, pen, q)
         returns = jnp.sum(score.rewards, axis=-1)
         # A finite state can still score beyond float32 (an effort term of a wild path, a contact
         # depth of an exploding simulation): such a sample is as diverged as one whose state is NaN.

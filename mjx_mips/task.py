@@ -65,9 +65,10 @@ class TaskSpec(Protocol):
         """The mujoco.MjModel to simulate (timestep set), or None for a task without physics,
         whose rollout is its desired trajectory."""
 
-    def score(self, ee: Array, qvel: Array, penetration: Array) -> Score:
+    def score(self, ee: Array, qvel: Array, penetration: Array, qpos: Array) -> Score:
         """Rewards, target errors and success of rollouts: ee [..., T, 3] (m), qvel [..., T, nv],
-        penetration [..., T] (m) -> Score."""
+        penetration [..., T] (m), qpos [..., T, nq] (the whole state's positions: an object's pose
+        too, e.g. a pushed box's free joint) -> Score."""
 
     def at_iteration(self, iteration: int) -> "TaskSpec":
         """The task in effect at this search iteration (hashable): the task itself, except for a

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from mjx_mips.task import TaskSpec, missing_members
 
-from . import hole, hole_insert, multi_viapoint, reach7, synthetic, viapoint, viapoint_goal, viapoint_switch
+from . import (hole, hole_insert, multi_viapoint, panda_push, panda_reach, panda_switch, reach7, synthetic, viapoint,
+               viapoint_goal, viapoint_switch)
 from .base import Target, Task
 
 __all__ = ["Task", "TaskSpec", "Target", "get_task", "task_names", "register", "make_brax_env"]
@@ -28,6 +29,9 @@ _SUITE = (  # the registry: one entry per task module
     reach7.TASK,
     hole.TASK,
     hole_insert.TASK,
+    panda_reach.TASK,
+    panda_switch.TASK100,
+    panda_push.TASK,
     synthetic.TASK,
 )
 

@@ -74,8 +74,9 @@ class Task:
     ee_site: the MJCF site whose position is `ee`.
     accel_weight, contact_weight: the effort and collision terms of the reward.
     max_penetration: success also needs max_t pen_t <= this (m); inf where there are no contacts.
-    velocity_feedforward: ctrl = q_des + (kv / kp) * qd_des, so a position servo with
-        force = kp (ctrl - q) - kv qdot applies exactly kp (q_des - q) + kv (qd_des - qdot).
+    velocity_feedforward: ctrl = q_des + ((kv + b) / kp) * qd_des (b: the joint's damping), so a
+        position servo with force = kp (ctrl - q) - kv qdot on a joint damped by b applies exactly
+        kp (q_des - q) + (kv + b) (qd_des - qdot).
         False: ctrl = q_des (the servo damps towards zero velocity and lags).
     basis_width: std of each Gaussian basis in phase units (None: the centre spacing).
     action_scale: Brax environment: rad of joint target offset per unit action.
@@ -192,9 +193,11 @@ class Task:
         tol = jnp.asarray([tg.tol for tg in self.targets], jnp.float32).reshape(-1)
         return idx, P, w, tol
 
-    def step_reward(self, t: Array | int, ee: Array, acc: Array, penetration: Array | float = 0.0) -> Array:
+    def step_reward(self, t: Array | int, ee: Array, acc: Array, penetration: Array | float = 0.0,
+                    qpos: Array | None = None, qvel: Array | None = None) -> Array:
         """Reward of record t. t: scalar index (may be traced), ee [..., 3], acc [..., nv],
-        penetration [...] (m). -> [...]."""
+        penetration [...] (m); qpos [..., nq] and qvel [..., nv], the record's state, for a task
+        that scores more than the end effector (unused here). -> [...]."""
         idx, P, w, _ = self._target_arrays()
         dist = jnp.linalg.norm(ee[..., None, :] - P, axis=-1)  # [..., J]
         hit = (jnp.asarray(t) == idx).astype(ee.dtype)
@@ -227,6 +230,7 @@ class Task:
         """The task in effect at a search iteration (`TaskSpec.at_iteration`): this one, always."""
         return self
 
-    def score(self, ee: Array, qvel: Array, penetration: Array) -> Score:
-        """Rewards, target errors and success together (`TaskSpec.score`)."""
+    def score(self, ee: Array, qvel: Array, penetration: Array, qpos: Array | None = None) -> Score:
+        """Rewards, target errors and success together (`TaskSpec.score`; these tasks score the end
+        effector alone, so qpos is unused)."""
         return Score(self.rewards(ee, qvel, penetration), self.target_errors(ee), self.success(ee, penetration))

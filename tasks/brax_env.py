@@ -80,7 +80,7 @@ class TaskEnv(PipelineEnv):
         ps = self.pipeline_init(q, jnp.zeros(self.sys.nv), ctrl=self._ctrl_rest)
         t = jnp.zeros((), jnp.int32)
         zero = jnp.zeros(())
-        reward = self.task.step_reward(t, ps.site_xpos[self.layout.site], jnp.zeros(self.sys.nv), zero)
+        reward = self.task.step_reward(t, ps.site_xpos[self.layout.site], jnp.zeros(self.sys.nv), zero, ps.qpos, ps.qvel)
         return State(ps, self._obs(ps, t), reward, zero, metrics={}, info={"t": t})
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -90,7 +90,7 @@ class TaskEnv(PipelineEnv):
         t = self._step_of(ps)
         ee = mjx.kinematics(self.sys, ps).site_xpos[self.layout.site]
         acc = (ps.qvel - prev.qvel) / self.task.control_dt
-        reward = self.task.step_reward(t, ee, acc, contact_penetration(ps))
+        reward = self.task.step_reward(t, ee, acc, contact_penetration(ps), ps.qpos, ps.qvel)
         done = (t >= self.task.horizon - 1).astype(jnp.float32)
         info = dict(state.info, t=t)
         return state.replace(pipeline_state=ps, obs=self._obs(ps, t), reward=reward, done=done, info=info)

@@ -34,8 +34,11 @@ class SwitchTask(Task):
     def at_iteration(self, iteration: int) -> Task:
         if iteration < self.switch_iteration:
             return self
-        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(Task)}
-        return Task(**(fields | {"name": f"{self.name}@after", "targets": self.targets_after}))
+        # The task after the switch is of the class this one switches (Task, or e.g. PandaTask for
+        # a class PandaSwitchTask(SwitchTask, PandaTask)), with that class's fields.
+        after = next(c for c in type(self).__mro__ if issubclass(c, Task) and not issubclass(c, SwitchTask))
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(after)}
+        return after(**(fields | {"name": f"{self.name}@after", "targets": self.targets_after}))
 
 
 def switch_task(switch_iteration: int, name: str | None = None) -> SwitchTask:

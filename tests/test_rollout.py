@@ -70,7 +70,8 @@ def test_every_task_rolls_out_with_finite_outputs(name):
     t = get_task(name)
     ro = initial_rollout(name)
     assert isinstance(ro, Rollout)
-    T, D, J = t.horizon, t.n_dims, len(t.targets)
+    T, D = t.horizon, t.n_dims
+    J = 2 if name == "panda_push" else len(t.targets)  # the push's errors: the box's position and rotation
     nq, nv = (t.load_model().nq, t.load_model().nv) if t.physics else (D, D)
     shapes = dict(q=(K, T, nq), q_joints=(K, T, D), qvel=(K, T, nv), ee=(K, T, 3), q_des=(K, T, D),
                   qd_des=(K, T, D), penetration=(K, T), rewards=(K, T), returns=(K,),
@@ -89,8 +90,8 @@ def test_every_task_rolls_out_with_finite_outputs(name):
     np.testing.assert_allclose(ro.q_joints[:, 0], ro.q_des[:, 0], atol=1e-6)  # starts on q_des[0]
     if t.physics:
         assert np.all(np.asarray(ro.qvel[:, 0]) == 0)  # at rest
-    np.testing.assert_allclose(ro.target_error, t.target_errors(ro.ee), atol=1e-6)
-    if t.contact_weight == 0:
+    np.testing.assert_allclose(ro.target_error, t.score(ro.ee, ro.qvel, ro.penetration, ro.q).target_error, atol=1e-6)
+    if not t.physics or t.load_model().npair == 0:  # no contact pairs, no penetration
         assert np.all(np.asarray(ro.penetration) == 0)
 
 
@@ -100,7 +101,7 @@ def test_every_task_rolls_out_with_finite_outputs(name):
 # and ~6e-7 rad (7-DoF), rounding only. 1e-4 rad / 1e-4 m leaves room for other CPUs and
 # summation orders while catching any modelling difference (a wrong control, timestep or
 # record offset shows up at 1e-2 and above).
-@pytest.mark.parametrize("name", ["viapoint", "reach7"])
+@pytest.mark.parametrize("name", ["viapoint", "reach7", "panda_reach"])
 def test_mjx_matches_mujoco_without_contacts(name):
     t = get_task(name)
     ro = initial_rollout(name)
@@ -267,7 +268,7 @@ def through_targets(task, shift=(0.0, 0.0, 0.0), ilc_steps=2):
     return w
 
 
-@pytest.mark.parametrize("name", ["viapoint", "multi_viapoint"])
+@pytest.mark.parametrize("name", ["viapoint", "multi_viapoint", "panda_reach"])
 def test_a_trajectory_through_the_targets_succeeds_and_a_miss_does_not(name):
     t = get_task(name)
     hit, miss = through_targets(t), through_targets(t, shift=(0.03, -0.04, 0.0))

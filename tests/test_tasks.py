@@ -159,7 +159,7 @@ def test_model_matches_task_and_mjx_options(name):
     contacts_on = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    if t.contact_weight > 0:  # the contact-rich task: contacts on, explicit pairs only
+    if t.contact_weight > 0 or m.npair > 0:  # the contact tasks: contacts on, explicit pairs only
         assert contacts_on and m.npair > 0
         assert not np.any(m.geom_contype[:, None] & m.geom_conaffinity[None, :])  # no dynamic pairs
     else:  # every other task needs no contacts: off, so MJX never runs collision detection

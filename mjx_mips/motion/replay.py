@@ -65,7 +65,7 @@ def mujoco_paths(task, W: np.ndarray) -> Paths:
 
 def score(task, paths: Paths) -> dict:
     """The task's own score of MuJoCo paths. -> returns [K], success [K]."""
-    s = task.score(paths.ee, paths.qvel, paths.penetration)
+    s = task.score(paths.ee, paths.qvel, paths.penetration, paths.q)
     return {"returns": np.asarray(s.rewards, np.float64).sum(-1), "success": np.asarray(s.success)}
 
 
