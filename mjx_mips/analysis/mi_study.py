@@ -41,6 +41,10 @@ PARTS = {
     "fixed": [("viapoint", 40, 5), ("reach7", 40, 5), ("multi_viapoint", 40, 5), ("hole_insert", 40, 5)],
     # the study at both K (results/mi_weighting_k.md): 10 seeds, hole_insert 20 (5 could not separate the methods there)
     "fixed10": [("viapoint", 40, 10), ("reach7", 40, 10), ("multi_viapoint", 40, 10), ("hole_insert", 40, 20)],
+    # the Franka Panda tasks (results/mi_weighting_panda.md): the goal switch at 100 (130 iterations:
+    # 30 after it, twice the 15 the target counts), the reach and the push as fixed tasks
+    "panda_switch": [("panda_switch100", 130, 10)],
+    "panda_fixed": [("panda_reach", 40, 10), ("panda_push", 60, 10)],
 }
 
 
