@@ -137,11 +137,11 @@ def push_model(timestep: float, box_start: tuple[float, float], target: tuple[fl
     spec = arm_spec(timestep, iterations)
     world = spec.worldbody
     table = world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1.0, 1.0, 0.01],
-                           pos=[0.3, 0.0, TABLE_Z], rgba=[0.8, 0.655, 0.45, 1.0])
+                           pos=[0.3, 0.0, TABLE_Z], rgba=[0.8, 0.655, 0.45, 1.0], contype=0, conaffinity=0)
     hand = spec.body(HAND_BODY)
     rod = hand.add_geom(name="rod", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[ROD_RADIUS, 0.0, 0.0],
                         fromto=[0, 0, HAND_OFFSET + ROD_FROM, 0, 0, HAND_OFFSET + ROD_TO], mass=0.0,
-                        rgba=[0.2, 0.2, 0.8, 1.0])
+                        rgba=[0.2, 0.2, 0.8, 1.0], contype=0, conaffinity=0)
     hand.add_site(name="rod_tip", pos=[0, 0, HAND_OFFSET + ROD_TIP], size=[0.01, 0.01, 0.01])
     box = world.add_body(name="box", pos=[box_start[0], box_start[1], TABLE_Z + BOX_BASE_HALF_HEIGHT])
     box.add_freejoint(name="box_joint")
