@@ -51,7 +51,7 @@ READY = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, 0.0, math.pi / 4)
 # every world whose solve has not converged (a while loop over the batch), so they are the cost of a
 # constraint row. The reach's rows are joint limits alone; the push's contacts need more (measured in
 # docs/tasks.md: the box's path against MuJoCo C's converged solve).
-REACH_ITERATIONS = 4
+REACH_ITERATIONS = 2
 PUSH_ITERATIONS = 8
 
 # The push scene, in the Panda's base frame (m): the table top at z = -0.02 as in fancy_gym's
