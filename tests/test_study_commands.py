@@ -427,6 +427,30 @@ def test_mi_answer_judges_each_k_alone_and_refuses_a_run_twice_or_roots_without_
     assert not list(tmp_path.glob("no*"))
 
 
+def test_mi_answer_counts_the_tasks_and_switches_it_is_given_and_says_what_separates(tmp_path, capsys):
+    """--fixed-tasks and --switches choose what the target counts (the Panda study: one switch, its
+    own fixed tasks); --separation tabulates, per fixed task, the labels whose 95% intervals do not
+    overlap the reference's ("m" succeeds after 12 iterations in both seeds, reward_em after 5);
+    an unknown task or a switch of 0 is one line and status 2."""
+    from mjx_mips.commands import mi_answer
+
+    roots, out = answer_roots(tmp_path / "runs", 12), tmp_path / "answer"
+    argv = ["--switch-root", str(roots["switch"]), "--fixed-root", str(roots["fixed"])]
+    assert mi_answer.main([*argv, "--fixed-tasks", "reach7", "--switches", "100", "--separation", "--out", str(out)]) == 0
+    text = out.with_suffix(".md").read_text()
+    assert "at S = 100, and on each fixed task" in text and "S = 200" not in text
+    assert "viapoint:" not in text and "reach7: samples' success" in text
+    row = next(line for line in text.splitlines() if line.startswith("| reach7 (the reference: 5"))
+    assert "| m (iterations: 12" in row and row.endswith("| none |")
+    for bad, says in (("--fixed-tasks=nosuch", "--fixed-tasks='nosuch': comma-separated task names"),
+                      ("--switches=0", "--switches='0': comma-separated positive iterations")):
+        capsys.readouterr()
+        assert mi_answer.main([*argv, bad, "--out", str(tmp_path / "no")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], err
+    assert not list(tmp_path.glob("no*"))
+
+
 @pytest.mark.slow
 def test_mi_answer_killed_at_each_write(tmp_path):
     """mi_answer.py: <out>.md, then <out>.png. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""

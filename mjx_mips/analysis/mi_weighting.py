@@ -270,6 +270,36 @@ def fixed_table(fixed: dict, tasks=None) -> str:
     return "\n".join(lines)
 
 
+def separated(a: FixedCost, b: FixedCost) -> list[str]:
+    """What separates two labels on one fixed task: "iterations" and/or "success" where their 95%
+    intervals over seeds (mean ± half-width) do not overlap; [] where neither does."""
+    def apart(x, y):
+        return abs(x[0] - y[0]) > (0.0 if math.isnan(x[1]) else x[1]) + (0.0 if math.isnan(y[1]) else y[1])
+
+    return [w for w, x, y in (("iterations", a.iterations, b.iterations), ("success", a.success, b.success)) if apart(x, y)]
+
+
+def separation_table(fixed: dict, reference: str, tasks) -> str:
+    """Per fixed task: the labels it separates from the reference (`separated`), with the numbers."""
+    lines = ["| task | separated from " + reference + " | not separated |", "|---|---|---|"]
+    for t in tasks:
+        ref = fixed.get(reference, {}).get(t)
+        if ref is None:
+            lines.append(f"| {t} | not run | - |")
+            continue
+        apart, together = [], []
+        for label in sorted(fixed):
+            c = fixed[label].get(t)
+            if label == reference or c is None:
+                continue
+            how = separated(c, ref)
+            (apart if how else together).append(
+                f"{label} ({' and '.join(how) + ': ' if how else ''}{_ci(c.iterations)} iterations, {_ci(c.success, 2)} success)")
+        ref_cell = f" (the reference: {_ci(ref.iterations)} iterations, {_ci(ref.success, 2)} success)"
+        lines.append(f"| {t}{ref_cell} | {'; '.join(apart) or 'none'} | {'; '.join(together) or 'none'} |")
+    return "\n".join(lines)
+
+
 def conclusion(rows: list[Verdict], chosen: dict) -> str:
     """One paragraph, from the verdicts alone: which methods reach the target, and what the controls do."""
     mi = [r for r in rows if r.label.startswith("mi_em") and not r.label.startswith("mi_em_mix-const")]

@@ -25,6 +25,28 @@ GLANCE_ORDER = ["mi_em_cond", "mi_em_cond-threshold0.25", "mi_em_mix-max", "mi_e
                 "mi_em_mix-const0.25", "pi2", "mi_em_blend"]
 
 
+def _names(text: str) -> tuple[str, ...]:
+    """--fixed-tasks: registered task names, comma-separated."""
+    from mjx_mips.tasks import task_names
+
+    names = tuple(n for n in text.split(",") if n)
+    unknown = [n for n in names if n not in task_names()]
+    if not names or unknown:
+        raise Refused(f"--fixed-tasks={text!r}: comma-separated task names, of {', '.join(task_names())}")
+    return names
+
+
+def _switches(text: str) -> tuple[int, ...]:
+    """--switches: positive iterations, comma-separated."""
+    try:
+        values = tuple(int(v) for v in text.split(",") if v)
+    except ValueError:
+        values = ()
+    if not values or min(values) < 1:
+        raise Refused(f"--switches={text!r}: comma-separated positive iterations, e.g. 100,200")
+    return values
+
+
 @one_line_refusals
 def main(argv=None) -> int:
     import pandas as pd
@@ -36,12 +58,17 @@ def main(argv=None) -> int:
 
     interrupts.check()  # a signal recorded during these imports: stop before any work (it went on to the end)
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--switch-root", required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
+    p.add_argument("--switch-root", required=True, nargs="+", help="runs of the switch tasks (viapoint_switch100 and 200, ...)")
     p.add_argument("--fixed-root", required=True, nargs="+", help="runs of the fixed tasks")
     p.add_argument("--reference", default="reward_em")
     p.add_argument("--rules", default="results/mi_weighting.md", help="the page whose rules, written before the runs, are applied")
     p.add_argument("--out", type=out_path, default="results/mi_answer", help="writes <out>.md and <out>.png")
     p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
+    p.add_argument("--fixed-tasks", type=_names, default=",".join(mw.FIXED_TASKS),
+                   help="comma-separated fixed tasks the target counts (default: the capsule arms' four)")
+    p.add_argument("--switches", type=_switches, default="100,200", help="comma-separated switch iterations the target counts")
+    p.add_argument("--separation", action="store_true",
+                   help="also tabulate, per fixed task, the methods whose 95%% intervals over seeds do not overlap the reference's")
     a = p.parse_args(argv)
     out = check_prefix_out(a.out)  # said before the runs are read
     frames = {}
@@ -64,11 +91,11 @@ def main(argv=None) -> int:
     switch_df, fixed_df = frames["--switch-root"], frames["--fixed-root"]
     # a root may hold other tasks' runs too: each side keeps its own kind, and refuses where none is left
     switch_df = switch_df[switch_df.task.isin([t for t in switch_df.task.unique() if mw.switch_of(t) is not None])]
-    fixed_df = fixed_df[fixed_df.task.isin(mw.FIXED_TASKS)]
+    fixed_df = fixed_df[fixed_df.task.isin(a.fixed_tasks)]
     if switch_df.empty:
         raise Refused(f"--switch-root: no finished run of a task with a switch under {', '.join(a.switch_root)}")
     if fixed_df.empty:
-        raise Refused(f"--fixed-root: no finished run of the fixed tasks ({', '.join(mw.FIXED_TASKS)}) "
+        raise Refused(f"--fixed-root: no finished run of the fixed tasks ({', '.join(a.fixed_tasks)}) "
                       f"under {', '.join(a.fixed_root)}")
     ks = sorted({int(k) for k in switch_df.batch.unique()} | {int(k) for k in fixed_df.batch.unique()})
     per_k = {}  # K -> (rows, chosen): each batch size judged on its own, against the reference at that K
@@ -77,8 +104,9 @@ def main(argv=None) -> int:
         if a.reference not in set(fixed_k.label):
             raise Refused(f"--reference={a.reference!r}: the fixed runs at K = {K} have "
                           f"{', '.join(sorted(set(fixed_k.label))) or 'none'}")
-        rows = mw.verdicts(mw.late_switch(switch_df[switch_df.batch == K]), mw.fixed_cost(fixed_k, a.reference))
-        per_k[K] = (rows, mw.chosen_controls(rows))
+        rows = mw.verdicts(mw.late_switch(switch_df[switch_df.batch == K], a.switches), mw.fixed_cost(fixed_k, a.reference),
+                           a.switches, a.fixed_tasks)
+        per_k[K] = (rows, mw.chosen_controls(rows, switches=a.switches))
     kept = []  # what a self-update keeps of the end point's spread at the switch (blend_step.py's measurement)
     for root in a.switch_root:
         for task in sorted(switch_df.task.unique()):
@@ -96,20 +124,27 @@ def main(argv=None) -> int:
                + "\n".join(kept) + "\n")
     many = len(ks) > 1
     conclusion = "\n\n".join((f"**At K = {K}.** " if many else "") + mw.conclusion(*per_k[K]) for K in ks)
-    answer = "\n".join(mw.answer_table(rows, chosen, k=K if many else None, head_line=i == 0)
+    answer = "\n".join(mw.answer_table(rows, chosen, a.switches, k=K if many else None, head_line=i == 0)
                        for i, (K, (rows, chosen)) in enumerate(per_k.items()))
-    glance = "\n".join(mw.glance_table(rows, chosen, order=GLANCE_ORDER, k=K if many else None, head_line=i == 0)
+    glance = "\n".join(mw.glance_table(rows, chosen, a.switches, a.fixed_tasks, order=GLANCE_ORDER, k=K if many else None,
+                                       head_line=i == 0)
                        for i, (K, (rows, chosen)) in enumerate(per_k.items()))
     fixed_md = ""
     for K, (rows, _) in per_k.items():
         seeds = {t: int(fixed_df[(fixed_df.batch == K) & (fixed_df.label == a.reference) & (fixed_df.task == t)].seed.nunique())
-                 for t in mw.FIXED_TASKS}
+                 for t in a.fixed_tasks}
         counts = ", ".join(f"{t} {n}" for t, n in seeds.items() if n)
         fixed_md += (f"## The fixed tasks{f' at K = {K}' if many else ''} ({a.reference}'s seeds: {counts}; mean ± 95% CI; "
                      f"ratio: to {a.reference}'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n\n")
+        if a.separation:
+            fixed_md += (f"## Which fixed tasks separate a method from {a.reference}{f' at K = {K}' if many else ''}\n\n"
+                         f"A task separates a method from {a.reference} where their 95% intervals over seeds do not overlap, of the "
+                         "iterations until the mean succeeds or of the samples' final success.\n\n"
+                         + mw.separation_table({r.label: r.fixed for r in rows if r.fixed}, a.reference, a.fixed_tasks) + "\n\n")
     text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
             f"The rules ({a.rules}, written before the runs): the target is the mean re-succeeding within "
-            f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at S = 100 and at S = 200, "
+            f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at "
+            f"{' and at '.join(f'S = {S}' for S in a.switches)}, "
             f"and on each fixed task the samples ending at >= {mw.SAMPLE_SUCCESS:.0%} success (or, where {a.reference}'s "
             f"end below that, no lower than its less {mw.SLACK * 100:.0f} points) with the mean succeeding "
             f"within {mw.COST_RATIO}x {a.reference}'s iterations" + (", each K judged against the reference at that K" if many else "")
@@ -121,7 +156,7 @@ def main(argv=None) -> int:
     try:
         atomic_write(out.with_suffix(".md"), text.encode())
         mw.front_plot([r._replace(label=f"{r.label} (K={K})" if many else r.label) for K in ks for r in per_k[K][0]],
-                      out.with_suffix(".png"))
+                      out.with_suffix(".png"), a.switches)
     except OSError as e:
         raise cannot_write(a.out, e) from None
     print(text)
