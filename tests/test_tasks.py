@@ -164,7 +164,10 @@ def test_model_matches_task_and_mjx_options(name):
         assert not np.any(m.geom_contype[:, None] & m.geom_conaffinity[None, :])  # no dynamic pairs
     else:  # every other task needs no contacts: off, so MJX never runs collision detection
         assert not contacts_on
-        assert d.nefc == 0  # no constraint rows at all (no limits either): MJX skips the solver
+        if not np.any(m.jnt_limited):  # the capsule arms: no constraint rows at all, MJX skips the solver
+            assert d.nefc == 0
+        else:  # the Panda's joint limits are its only constraint rows
+            assert np.all(d.efc_type == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
 
 
 # ---- rewards and success (pure functions on hand-built outputs) ------------------------------

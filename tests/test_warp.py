@@ -43,6 +43,10 @@ PHYSICS_TASKS = [n for n in task_names() if get_task(n).physics]
 ARMS = ["viapoint", "reach7", "hole", "hole_insert"]  # the four models (the other planar tasks: viapoint's arm)
 K = 8  # test_rollout's batch and samples: the JAX rollouts here reuse its compiled programs
 CONTACT_CEILING = 1e-3  # rad, Warp against MuJoCo C after a contact (module docstring)
+# A pushed box (a free joint) slides under friction: the two solvers' stick and slip part ways by
+# more than a joint does (panda_push's 8 samples: 3.4 mm), so its records get MJX's own ceiling
+# against MuJoCo C with contacts, 1e-2 (test_panda.py: a push's box path within 1 cm).
+FREE_BODY_CEILING = 1e-2
 
 
 @functools.lru_cache(maxsize=None)
@@ -127,16 +131,23 @@ def test_warp_gives_the_jax_rollouts_records_scores_and_success(name):
     mj = replay.mujoco_paths(task, W)
     s = replay.score(task, mj)
     contacts = bool((mj.penetration > 0).any())
+    m = task.load_model()
+    ceiling = FREE_BODY_CEILING if np.any(m.jnt_type == 0) else CONTACT_CEILING  # 0: mjJNT_FREE
     assert np.all(np.asarray(wa.finite)) and np.all(np.asarray(wa.finite) == np.asarray(jx.finite))
     for field, ref in (("q", mj.q), ("ee", mj.ee)):
         x = np.asarray(getattr(wa, field), np.float64)
-        assert np.abs(x - ref).max() < (CONTACT_CEILING if contacts else 1e-4), field
+        assert np.abs(x - ref).max() < (ceiling if contacts else 1e-4), field
         assert np.abs(x - np.asarray(getattr(jx, field), np.float64)).max() < (1e-2 if contacts else 1e-4), field
     np.testing.assert_array_equal(np.asarray(wa.success), np.asarray(jx.success))
     np.testing.assert_array_equal(np.asarray(wa.success), s["success"])
     if name in ("viapoint", "multi_viapoint"):
         assert bool(wa.success[0])
-    assert np.max(np.abs(np.asarray(wa.returns, np.float64) - s["returns"])) < 1e-4
+    gap = np.abs(np.asarray(wa.returns, np.float64) - s["returns"])
+    if ceiling is FREE_BODY_CEILING:  # MuJoCo C scores its own box path: each record's reward moves by < 6
+        # per unit of state (slopes 2 + 3.5 per m of the box, 1 / pi per rad of its turn, one per rad past a limit)
+        assert np.all(gap <= 1e-4 + 6.0 * np.abs(np.asarray(wa.q, np.float64) - mj.q).max(-1).sum(-1))
+    else:
+        assert np.max(gap) < 1e-4
     if not contacts:
         assert np.max(np.abs(np.asarray(wa.returns) - np.asarray(jx.returns))) < 1e-4
         assert np.all(np.asarray(wa.penetration) == 0)
