@@ -16,7 +16,7 @@ from . import (hole, hole_insert, multi_viapoint, panda_push, panda_reach, panda
                viapoint_goal, viapoint_switch)
 from .base import Target, Task
 
-__all__ = ["Task", "TaskSpec", "Target", "get_task", "task_names", "register", "make_brax_env"]
+__all__ = ["Task", "TaskSpec", "Target", "get_task", "task_names", "register", "switch_iteration", "make_brax_env"]
 
 _SUITE = (  # the registry: one entry per task module
     viapoint.TASK,
@@ -67,6 +67,13 @@ def get_task(name: str) -> TaskSpec:
         return _REGISTRY[name]
     except (KeyError, TypeError):
         raise ConfigError("task", name, f"choose one of {', '.join(task_names())}") from None
+
+
+def switch_iteration(name: str) -> int | None:
+    """The search iteration from which task `name`'s targets change (a switch task, e.g.
+    viapoint_switch100: 100); None for a task whose targets stay, or a name not registered."""
+    task = _REGISTRY.get(name)
+    return getattr(task, "switch_iteration", None)
 
 
 def make_brax_env(name: str, **kwargs):

@@ -1021,3 +1021,16 @@ def test_mi_study_dry_run_prints_only_lines_that_would_run_shell_quoted(tmp_path
         (line,) = stderr_lines(captured.err)
         assert needle in line and captured.out == "", (argv, line)
     assert not any(tmp_path.iterdir())
+
+
+def test_mi_study_keeps_the_checkpoints_of_every_switch_tasks_runs_whatever_its_part():
+    """A switch task's lines keep their checkpoints (the one at the switch is what mi_answer's
+    self-update reads), the Panda's part panda_switch too, whose name does not start with
+    "switch"; a fixed task's lines keep none."""
+    from mjx_mips.analysis.mi_study import PARTS, command_lines
+    from mjx_mips.tasks import switch_iteration
+
+    for part, tasks in PARTS.items():
+        for line, (task, _, _) in zip(command_lines(part, "/tmp/x", 256, ["main"]), [t for t in tasks for _ in range(6)]):
+            assert f"task={task}" in line
+            assert ("keep_checkpoints=true" in line) == (switch_iteration(task) is not None), (part, task)

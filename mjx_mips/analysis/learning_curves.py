@@ -106,10 +106,8 @@ def plot_task(task: str, df, path: pathlib.Path, metrics=("mean_reward", "mean_t
 
 
 def switch_of(task: str):
-    """The search iteration at which a registered task's targets change, or None."""
-    try:
-        from mjx_mips.tasks import get_task
+    """The search iteration at which a registered task's targets change, or None
+    (`mjx_mips.tasks.switch_iteration`)."""
+    from mjx_mips.tasks import switch_iteration
 
-        return getattr(get_task(task), "switch_iteration", None)
-    except ValueError:
-        return None
+    return switch_iteration(task)

@@ -55,6 +55,8 @@ def command_lines(part: str, out: str, batch: int, configs: list[str], only: lis
     quick try; task: that one of the part's tasks alone; apart: each seed a program of its own,
     seed=0,...,S-1 n_seeds=1, instead of the S seeds as one program; first_seed: seeds
     first_seed .. first_seed + S - 1 instead of 0 .. S - 1, fresh ones for a confirmation)."""
+    from mjx_mips.tasks import switch_iteration
+
     lines = []
     for tasks, its, n in PARTS[part]:
         if task is not None and task != tasks:
@@ -64,7 +66,8 @@ def command_lines(part: str, out: str, batch: int, configs: list[str], only: lis
             for label, overrides in CONFIGS[group]:
                 if only and label not in only:
                     continue
-                switch = part.startswith("switch")
+                # a switch task's runs keep their checkpoints (the one at the switch survives the pruning)
+                switch = switch_iteration(tasks) is not None
                 seeds_here = range(first_seed, first_seed + seeds_)
                 seeding = ([f"seed={','.join(map(str, seeds_here))}", "n_seeds=1"] if apart
                            else [f"seed={first_seed}", f"n_seeds={seeds_}"])
@@ -102,9 +105,9 @@ def study_checkpoints(exp) -> list[pathlib.Path]:
 
     from mjx_mips.experiment.config import identity_of
     from mjx_mips.experiment.store import KEPT_CHECKPOINTS, Damaged, check_checkpoint, read_checkpoint, read_run
-    from mjx_mips.tasks import get_task
+    from mjx_mips.tasks import switch_iteration
 
-    S = getattr(get_task(exp.run.task), "switch_iteration", None)
+    S = switch_iteration(exp.run.task)
     if S is None or not exp.run.keep_checkpoints:
         return []
     folder = unlinked_folder(exp)

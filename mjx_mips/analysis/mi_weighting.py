@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mjx_mips.analysis.learning_curves import switch_of
 from mjx_mips.experiment.results import iterations_to, mean_ci
 from mjx_mips.experiment.store import atomic_savefig
 
@@ -79,15 +80,6 @@ class Verdict(NamedTuple):
     @property
     def front(self) -> bool:
         return bool(self.switch_ok) and bool(self.fixed_ok)
-
-
-def switch_of(task: str) -> int | None:
-    from mjx_mips.tasks import get_task
-
-    try:
-        return getattr(get_task(task), "switch_iteration", None)
-    except ValueError:
-        return None
 
 
 def resuccess_at(rows, switch: int) -> dict:
