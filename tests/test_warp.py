@@ -116,7 +116,8 @@ def hits(name):
 
 
 @needs_warp
-@pytest.mark.parametrize("name", PHYSICS_TASKS)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in ("panda_switch100", "panda_push") else n
+                                  for n in PHYSICS_TASKS])  # the full tier: panda_switch100 is panda_reach's robot, the push ~100 s
 def test_warp_gives_the_jax_rollouts_records_scores_and_success(name):
     """The initial samples of test_rollout (K = 8, the whole horizon), on viapoint and
     multi_viapoint the first replaced by a motion through the targets (a success)."""
