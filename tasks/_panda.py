@@ -62,6 +62,9 @@ BOX_BASE_HALF_HEIGHT = 0.01
 ROD_RADIUS = 0.01
 ROD_FROM, ROD_TO = -0.075, 0.225  # along the hand's z axis from the hand, as fancy_gym's push rod
 ROD_TIP = 0.2  # the rod tip site, from the hand
+# MuJoCo's five friction coefficients of a pair (tangential, tangential, torsional, rolling, rolling)
+BOX_FRICTION = [0.3, 0.3, 0.005, 0.0001, 0.0001]  # fancy_gym's box, against the rod and the table
+ROD_TABLE_FRICTION = [1.0, 1.0, 0.005, 0.0001, 0.0001]  # MuJoCo's default sliding friction
 
 
 class MissingExtra(ValueError):
@@ -147,20 +150,20 @@ def push_model(timestep: float, box_start: tuple[float, float], target: tuple[fl
     box.add_freejoint(name="box_joint")
     walls = _tray(box, mujoco)
     marker = world.add_body(name="target", pos=[target[0], target[1], TABLE_Z + BOX_BASE_HALF_HEIGHT],
-                            quat=_yaw_quat(target[2]))
+                            quat=yaw_quat(target[2]))
     for i, (pos, size) in enumerate(_tray_boxes()):
         marker.add_site(name=f"target{i}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, rgba=[0.1, 0.9, 0.1, 0.3])
     for g in walls:
-        spec.add_pair(geomname1=rod.name, geomname2=g.name, condim=3, friction=[0.3, 0.3, 0.005, 0.0001, 0.0001])
-    spec.add_pair(geomname1=rod.name, geomname2=table.name, condim=3, friction=[1.0, 1.0, 0.005, 0.0001, 0.0001])
-    spec.add_pair(geomname1=walls[0].name, geomname2=table.name, condim=3, friction=[0.3, 0.3, 0.005, 0.0001, 0.0001])
+        spec.add_pair(geomname1=rod.name, geomname2=g.name, condim=3, friction=BOX_FRICTION)
+    spec.add_pair(geomname1=rod.name, geomname2=table.name, condim=3, friction=ROD_TABLE_FRICTION)
+    spec.add_pair(geomname1=walls[0].name, geomname2=table.name, condim=3, friction=BOX_FRICTION)
     return spec.compile()
 
 
 def _tray_boxes() -> list[tuple[list[float], list[float]]]:
     """(pos, half sizes) of the tray's base and four walls in the box's frame (fancy_gym's box)."""
     h, t, wall_h = BOX_HALF, 0.005, 0.045
-    z = BOX_BASE_HALF_HEIGHT - 0.01 + 0.0485
+    z = 0.0485  # the walls' centres above the base's: they stand 3.5 mm above its centre, 9 cm tall
     return [([0, 0, 0], [h, h, BOX_BASE_HALF_HEIGHT]),
             ([h, 0, z], [t, h, wall_h]), ([0, h, z], [h, t, wall_h]),
             ([-h, 0, z], [t, h, wall_h]), ([0, -h, z], [h, t, wall_h])]
@@ -174,10 +177,9 @@ def _tray(box, mujoco) -> list:
             for i, ((pos, size), mass) in enumerate(zip(_tray_boxes(), masses))]
 
 
-def _yaw_quat(yaw: float) -> list[float]:
-    """The unit quaternion (w, x, y, z) of a rotation by yaw about z."""
+def yaw_quat(yaw: float) -> list[float]:
+    """The unit quaternion (w, x, y, z) of a rotation by yaw (rad) about z."""
     return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
-
 
 
 @dataclasses.dataclass(frozen=True)

@@ -76,7 +76,7 @@ class PushTask(P.PandaTask):
     def _target_pose(self) -> tuple[Array, Array]:
         x, y, yaw = self.target
         pos = jnp.asarray((x, y, P.TABLE_Z + P.BOX_BASE_HALF_HEIGHT), jnp.float32)
-        quat = jnp.asarray((math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)), jnp.float32)
+        quat = jnp.asarray(P.yaw_quat(yaw), jnp.float32)
         return pos, quat
 
     def box_errors(self, qpos: Array) -> tuple[Array, Array]:
