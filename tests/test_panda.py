@@ -127,6 +127,14 @@ def test_the_reach_has_no_contact_and_the_push_exactly_its_pairs():
     np.testing.assert_allclose(pushing.body_subtreemass[box], 2.004, rtol=1e-12)  # fancy_gym's tray: 2 kg + 4 walls of 1 g
 
 
+def test_the_push_penalises_the_models_own_joint_ranges_and_reads_the_box_where_it_is():
+    m = get_task("panda_push").load_model()
+    np.testing.assert_array_equal(np.asarray(push.Q_MIN), m.jnt_range[:7, 0])
+    np.testing.assert_array_equal(np.asarray(push.Q_MAX), m.jnt_range[:7, 1])
+    box = m.joint("box_joint")
+    assert box.type == mujoco.mjtJoint.mjJNT_FREE and int(box.qposadr[0]) == push.BOX_QPOS
+
+
 # ---- the start postures ----------------------------------------------------------------------
 def test_the_ready_posture_points_the_hand_down_above_the_base():
     pos, z = site_pose(get_task("panda_reach").load_model(), P.READY, P.EE_SITE)
