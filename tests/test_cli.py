@@ -81,6 +81,27 @@ def test_every_method_runs_for_real_in_this_process(tmp_path, capsys):
         assert json.loads((folder / "summary.json").read_text())["method"] == method
 
 
+def test_a_run_marks_its_phases_on_the_timeline_it_is_given(tmp_path, capsys, monkeypatch):
+    """With $MJX_MIPS_TIMELINE set, a run marks the command line's entry, the compile, the loop,
+    its end and the summaries written, once each and in that order, on the one monotonic clock
+    (bench_default_run cuts the wall time there); without it, nothing is written anywhere."""
+    from mjx_mips.experiment import timeline
+
+    marks = tmp_path / "marks.txt"
+    monkeypatch.setenv(timeline.ENV, str(marks))
+    before = timeline.now()
+    status, lines = cli_run(capsys, "task=synthetic", "batch=8", "iterations=2", "progress=false", f"out={tmp_path / 'a'}")
+    assert status == 0, lines
+    events = timeline.read(marks)
+    assert [e for e, _ in events] == list(timeline.EVENTS)
+    times = [t for _, t in events]
+    assert before <= times[0] and times == sorted(times) and times[-1] <= timeline.now()
+    monkeypatch.delenv(timeline.ENV)
+    marks.unlink()
+    status, lines = cli_run(capsys, "task=synthetic", "batch=8", "iterations=2", "progress=false", f"out={tmp_path / 'b'}")
+    assert status == 0 and not marks.exists() and timeline.read(marks) == []
+
+
 @pytest.mark.slow
 def test_debug_flag_shows_the_traceback(tmp_path):
     r = run_cli("batch=0", "debug=true", f"out={tmp_path}", timeout=120)

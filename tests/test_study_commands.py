@@ -512,6 +512,33 @@ def test_bench_killed_at_its_write_keeps_every_record(tmp_path, name):
     assert {r["task"] for r in now} == {"viapoint" if name == "bench" else "synthetic"}  # the run's task, from its config
 
 
+def test_bench_default_run_cuts_the_wall_time_at_the_runners_marks_and_sums_the_logs():
+    """parts: the wall time from the start to the exit cut at the first mark of each event (a
+    multirun's later jobs repeat them), adding up to the whole; None for a run that did not mark
+    every event. imports_seconds: the top-level imports of `python -X importtime`, each inner one
+    counted inside its parent's cumulative time. compile_seconds: JAX's log per program, tracing
+    (to a jaxpr and to MLIR) apart from XLA's compilation."""
+    from mjx_mips.commands.bench_default_run import compile_seconds, imports_seconds, parts
+
+    marks = [("cli", 11.0), ("compile", 13.5), ("iterate", 20.0), ("iterated", 30.0), ("written", 30.5), ("cli", 40.0)]
+    cut = parts(10.0, marks, 31.0)
+    assert cut == {"start": 1.0, "setup": 2.5, "compile": 6.5, "loop": 10.0, "finish": 0.5, "exit": 0.5}
+    assert sum(cut.values()) == 31.0 - 10.0
+    assert parts(10.0, marks[:3], 31.0) is None
+    log = ("import time: self [us] | cumulative | imported package\n"
+           "import time:       120 |        120 |   _io\n"      # inside jax: not counted again
+           "import time:      2000 |    1500000 | jax\n"
+           "import time:        10 |     250000 | mujoco\n"
+           "error: something\n")
+    assert imports_seconds(log) == 1.75
+    log = ("WARNING:jax._src.dispatch:Finished tracing update_one for jit in 0.25 sec\n"
+           "Finished jaxpr to MLIR module conversion jit(update_one) in 0.5 sec\n"
+           "Finished XLA compilation of jit(update_one) in 3.0 sec\n"
+           "Finished XLA compilation of jit(<lambda>) in 1.0 sec\n"
+           "Finished XLA compilation of jit(update_one) in 1.0 sec\n")
+    assert compile_seconds(log) == {"update_one": {"trace_s": 0.75, "compile_s": 4.0}, "<lambda>": {"trace_s": 0.0, "compile_s": 1.0}}
+
+
 # --------------------------------------------------------------------------- an --out that cannot be written
 
 

@@ -293,6 +293,22 @@ def default_run_table(recs: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def startup_table(recs: list[dict]) -> str:
+    """Where the main job's wall time goes, per default-run record that says (bench_default_run's
+    `parts`, `imports_s`, `tracing_s`, `xla_compile_s`; older records have none)."""
+    lines = ["| device | date | command | cache | wall s | start | setup | compile (tracing, XLA) | loop | finish | exit | "
+             "imports (in start and setup) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in recs:
+        p = r.get("parts")
+        if r["impl"].startswith("default run") and p:
+            lines.append(f"| {r['device']} | {r['date']} | `{r['command']}` | {r['impl'].split(', ')[1]} | {_g(r['wall_s'], '.1f')} | "
+                         f"{p['start']:.1f} | {p['setup']:.1f} | {p['compile']:.1f} ({_g(r.get('tracing_s'), '.1f')}, "
+                         f"{_g(r.get('xla_compile_s'), '.1f')}) | {p['loop']:.1f} | {p['finish']:.1f} | {p['exit']:.1f} | "
+                         f"{_g(r.get('imports_s'), '.1f')} |")
+    return "\n".join(lines) + "\n"
+
+
 # The performance targets (one H100): (what, task, how to read it off the records, target, unit).
 # With both physics measured, each target reads the better of the two.
 def _mjx(recs, task, K=65536):
@@ -395,5 +411,6 @@ def report(recs: list[dict], extra: str = "") -> str:
         + _section("The faster physics per task", faster_table(recs))
         + _section("EM update against the printed equations in float64 NumPy", em_table(recs))
         + _section("The main job, start to exit (`sweeps/bench_default_run.py`)", default_run_table(recs))
+        + _section("Where the main job's time goes (s)", startup_table(recs))
         + extra
     )

@@ -5,11 +5,21 @@ iterations=100` from a cold compilation cache (an empty folder), then again warm
 
 Each run is a fresh process, timed from its start to its exit, so interpreter and JAX start-up,
 tracing, compilation (or cache reads), the 100 iterations and the file writes all count. Where
-the compile time goes: each run logs JAX's compilations (JAX_LOG_COMPILES=1), and its record
-keeps the seconds of tracing and of XLA's compilation per program (`compile_by_program`: the
-jitted function's name, e.g. `<lambda>` the physics, `update_one` the update phase, `sample`
-the method's ask; a warm run's cache reads are not compilations). A cold run also starts with an
-empty Warp kernel cache ($WARP_CACHE_PATH), which only physics=warp reads.
+the time goes, in each record:
+- `parts` (s), one after the other, adding up to the wall time: `start` (Python's start and the
+  command's imports, to the command line's entry), `setup` (settings, Hydra, the model on the
+  device, the initial state, with the imports made on the way), `compile` (the phases' first
+  calls: tracing, XLA's compilations or the cache's reads, one batch run), `loop` (the
+  iterations), `finish` (the final evaluation, the summaries), `exit` (Python's and JAX's
+  shutdown); from the runner's marks (mjx_mips.experiment.timeline);
+- `imports_s`: every import's seconds, wherever it happened (python -X importtime, its
+  top-level imports' cumulative times: the imports are spread over start and setup);
+- `compile_by_program`: the seconds of tracing (to a jaxpr and to MLIR) and of XLA's compilation
+  per program, from JAX's log (JAX_LOG_COMPILES=1): the jitted function's name, e.g. `<lambda>`
+  the physics, `update_one` the update phase, `sample` the method's ask; a warm run's cache reads
+  are not compilations; `tracing_s` and `xla_compile_s` their sums over every program.
+A cold run also starts with an empty Warp kernel cache ($WARP_CACHE_PATH), which only
+physics=warp reads.
 
 benchmarks.json is renamed into place whole (a kill leaves the old list or the new one). Exit
 status: 0 done, a failed run's own status with its line (2 a bad --run override, 3 a run that
@@ -35,7 +45,7 @@ import time
 import yaml
 
 from mjx_mips.commands.common import Parser, Refused, cannot_write, check_folder_out, fail, one_line_refusals, out_path
-from mjx_mips.experiment import interrupts
+from mjx_mips.experiment import interrupts, timeline
 
 # sweeps/run.py as installed (mjx_mips.sweeps: the repository's sweeps/ in an editable install)
 RUN_SCRIPT = importlib.util.find_spec("mjx_mips.sweeps.run").origin
@@ -73,17 +83,44 @@ def stop(proc: subprocess.Popen) -> None:
             stream.close()
 
 
-_LOGGED = re.compile(r"Finished (tracing|XLA compilation of) (?:jit\()?(.+?)\)?(?: for jit)? in ([0-9.eE+-]+) sec")
+_LOGGED = re.compile(r"Finished (tracing|jaxpr to MLIR module conversion|XLA compilation of) (?:jit\()?(.+?)\)?(?: for jit)? "
+                     r"in ([0-9.eE+-]+) sec")
+_IMPORTED = re.compile(r"^import time:\s+\d+ \|\s+(\d+) \| (\S)", re.M)  # a top-level import's cumulative microseconds
+
+
+def compile_seconds(log: str) -> dict:
+    """{program: {"trace_s", "compile_s"}} summed over JAX's compile log (JAX_LOG_COMPILES=1) in a
+    process's stderr (trace_s: to a jaxpr and on to MLIR), the programs that took longest first."""
+    seconds = collections.defaultdict(lambda: {"trace_s": 0.0, "compile_s": 0.0})
+    for what, name, s in _LOGGED.findall(log):
+        seconds[name]["compile_s" if what.startswith("XLA") else "trace_s"] += float(s)
+    return dict(sorted(seconds.items(), key=lambda kv: -(kv[1]["trace_s"] + kv[1]["compile_s"])))
 
 
 def compile_by_program(log: str) -> dict:
-    """{program: {"trace_s", "compile_s"}} summed over JAX's compile log (JAX_LOG_COMPILES=1) in
-    a process's stderr, the programs that took longest first (those over 0.05 s)."""
-    seconds = collections.defaultdict(lambda: {"trace_s": 0.0, "compile_s": 0.0})
-    for what, name, s in _LOGGED.findall(log):
-        seconds[name]["trace_s" if what == "tracing" else "compile_s"] += float(s)
-    ranked = sorted(seconds.items(), key=lambda kv: -(kv[1]["trace_s"] + kv[1]["compile_s"]))
-    return {k: {x: round(y, 3) for x, y in v.items()} for k, v in ranked if v["trace_s"] + v["compile_s"] > 0.05}
+    """`compile_seconds` of the programs over 0.05 s, rounded to milliseconds."""
+    return {k: {x: round(y, 3) for x, y in v.items()} for k, v in compile_seconds(log).items()
+            if v["trace_s"] + v["compile_s"] > 0.05}
+
+
+def imports_seconds(log: str) -> float:
+    """Seconds of every import in a process's stderr under `python -X importtime`: the sum of its
+    top-level imports' cumulative times (each import below them is inside one)."""
+    return sum(int(us) for us, _ in _IMPORTED.findall(log)) / 1e6
+
+
+def parts(t0: float, marks: list[tuple[str, float]], t_exit: float) -> dict | None:
+    """The wall time of one run, t0 (its start) to t_exit, cut at the runner's first marks of each
+    event (timeline.EVENTS) into start, setup, compile, loop, finish, exit (module docstring), in
+    seconds; None if a mark is missing (a run that did not get that far)."""
+    first = {}
+    for event, t in marks:
+        first.setdefault(event, t)
+    if any(e not in first for e in timeline.EVENTS):
+        return None
+    edges = [t0] + [first[e] for e in timeline.EVENTS] + [t_exit]
+    names = ("start", "setup", "compile", "loop", "finish", "exit")
+    return {n: round(b - a, 3) for n, a, b in zip(names, edges, edges[1:])}
 
 
 def timed_run(args: list[str], cache: str, out: str) -> dict:
@@ -91,22 +128,29 @@ def timed_run(args: list[str], cache: str, out: str) -> dict:
     kernel cache beside it): its task (from its config.yaml), wall, compile and loop seconds,
     median iteration, where the compile time went, and versions. Raises Refused with run.py's own
     status and last line if it fails."""
+    marks = out + ".timeline"
     env = dict(os.environ, MJX_MIPS_CACHE=cache, WARP_CACHE_PATH=cache + "-warp", PYTHONUNBUFFERED="1",
-               JAX_LOG_COMPILES="1")
-    cmd = [sys.executable, RUN_SCRIPT, *args, f"out={out}", "progress=false"]
-    t0 = time.perf_counter()
+               JAX_LOG_COMPILES="1", **{timeline.ENV: marks})
+    cmd = [sys.executable, "-X", "importtime", RUN_SCRIPT, *args, f"out={out}", "progress=false"]
+    t0 = timeline.now()
     r = run_child(cmd, env)
-    wall = time.perf_counter() - t0
+    t_exit = timeline.now()
+    wall = t_exit - t0
     if r.returncode != 0:  # run.py's status and its one line are the answer (2: a bad override, ...)
-        last = (r.stderr.strip().splitlines() or ["(no message)"])[-1].removeprefix("error: ")
+        said = [line for line in r.stderr.strip().splitlines() if not line.startswith("import time:")]
+        last = (said or ["(no message)"])[-1].removeprefix("error: ")
         raise Refused(f"python sweeps/run.py {' '.join(args)} exited with {r.returncode}: {last}",
                       r.returncode if 0 < r.returncode < 128 else 1)
     folder = next(pathlib.Path(out).glob("*/*/seed*/summary.json")).parent  # the run, not its seed<k>.lock beside it
     summary = json.loads((folder / "summary.json").read_text())
     rows = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
     task = yaml.safe_load((folder / "config.yaml").read_text())["task"]
+    seconds = compile_seconds(r.stderr)
     return {"task": task, "wall_s": wall, "compile_s": summary["compile_s"], "loop_s": summary["wall_s_this_session"],
             "median_iteration_ms": statistics.median(r["t_iter_ms"] for r in rows), "versions": summary["versions"],
+            "parts": parts(t0, timeline.read(marks), t_exit), "imports_s": round(imports_seconds(r.stderr), 3),
+            "tracing_s": round(sum(v["trace_s"] for v in seconds.values()), 3),
+            "xla_compile_s": round(sum(v["compile_s"] for v in seconds.values()), 3),
             "compile_by_program": compile_by_program(r.stderr)}
 
 
@@ -133,8 +177,10 @@ def main(argv=None) -> int:
                             "device": r["versions"]["device"], "date": time.strftime("%Y-%m-%d %H:%M"),
                             "command": f"python sweeps/run.py {' '.join(args)}", **r})
             top = ", ".join(f"{k} {v['trace_s']:.1f} + {v['compile_s']:.1f}" for k, v in list(r["compile_by_program"].items())[:5])
+            cut = ", ".join(f"{k} {v:.1f}" for k, v in (r["parts"] or {}).items())
             print(f"{which} cache: {r['wall_s']:.1f} s wall (compile {r['compile_s']:.1f} s, iterations "
-                  f"{r['loop_s']:.1f} s, median {r['median_iteration_ms']:.1f} ms/iteration); "
+                  f"{r['loop_s']:.1f} s, median {r['median_iteration_ms']:.1f} ms/iteration); parts, s: {cut}; "
+                  f"imports {r['imports_s']:.1f} s, tracing {r['tracing_s']:.1f} s, XLA {r['xla_compile_s']:.1f} s; "
                   f"tracing + compiling, s: {top}")
     interrupts.check()
     try:

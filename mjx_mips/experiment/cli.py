@@ -33,7 +33,7 @@ import shutil
 import sys
 import tempfile
 
-from mjx_mips.experiment import interrupts
+from mjx_mips.experiment import interrupts, timeline
 from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
                                         register_hydra_configs)
 from mjx_mips.experiment.packed import archive_of
@@ -482,6 +482,7 @@ INTERRUPTED = "interrupted; rerun the same command to resume"
 
 def main(argv: list[str]) -> int:
     """Validate, then run every job through Hydra. -> exit status (EXIT_STATUS documents them)."""
+    timeline.mark("cli")
     debug = _wants_debug(argv)
     try:
         exps = validate_all(argv)

@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 from mjx_mips import backend
-from mjx_mips.experiment import interrupts
+from mjx_mips.experiment import interrupts, timeline
 from mjx_mips.experiment.config import Experiment
 from mjx_mips.experiment.sinks import open_sink
 from mjx_mips.experiment.store import Damaged, RunError, RunFolder, differences
@@ -195,7 +195,9 @@ def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, 
     reset to its last good state, so that the program goes on computing finite numbers there
     (which nothing reads) rather than non-finite ones, which can slow a simulation down."""
     S, run = len(folders), folders[0].exp.run
+    timeline.mark("compile")
     compile_s = compile_phases(search, state, keys, start)
+    timeline.mark("iterate")
     sinks = [open_sink(run.log, f.path, r) for f, r in zip(folders, rows)]  # log=: rows besides metrics.jsonl
     failed: dict[int, RunError] = {}
     run_t0 = time.perf_counter()
@@ -242,6 +244,7 @@ def _iterate(folders: list[RunFolder], search: Search, keys, state, start: int, 
                 state = _reset_seeds(state, before, newly)
                 break
             before = state
+    timeline.mark("iterated")
     for sink in sinks:
         sink.close()
     return state, compile_s, run_t0, failed
@@ -281,6 +284,7 @@ def _execute_group(folders: list[RunFolder], search: Search) -> list[dict]:
         print(f"[{f.name}] done: {run.iterations} iterations, mean trajectory reward "
               f"{final[s]['mean_traj_reward']:.4g}, success {final[s]['mean_traj_success']:.0f}; results in {f.path}",
               file=sys.stderr)
+    timeline.mark("written")
     if failed:
         names = ", ".join(folders[s].name.rsplit("/", 1)[-1] for s in sorted(failed))
         raise RunError(f"[{folders[0].name.rsplit('/', 1)[0]}] {len(failed)} of {S} seeds failed ({names}; each said why "
