@@ -146,12 +146,24 @@ def model_fingerprint(m) -> str:
     return hashlib.sha1(buf.tobytes()).hexdigest()
 
 
+# Every program goes into the persistent cache, however fast it compiled and however small. JAX's
+# defaults (0.10, 0.11) keep only programs that took at least 1 s to compile, so the small ones
+# (the method's `sample`, the rollout's `prepare` and `finish`, the dozens of one-operation
+# programs that building the initial distribution runs) were compiled again by every process:
+# on one H200 about 3 s of a warm start of the main job (2026-12-25), on 2 CPU cores about 2 s.
+CACHE_SETTINGS = {"jax_persistent_cache_min_compile_time_secs": 0.0,
+                  "jax_persistent_cache_min_entry_size_bytes": -1}  # -1: no size limit, and none put in its place
+
+
 def enable_compilation_cache(path: str | None = None) -> str:
-    """Turn on JAX's persistent compilation cache, so a rerun does not compile again.
+    """Turn on JAX's persistent compilation cache, so a rerun does not compile again. Call it
+    before anything compiles: JAX decides at its first compilation whether a process uses the
+    cache at all.
 
     path: the cache folder; default $MJX_MIPS_CACHE, else $XDG_CACHE_HOME/mjx_mips/jax (that is
     ~/.cache/mjx_mips/jax). Entries are keyed by the program, the jaxlib version and the device,
-    so one folder serves every machine and version. -> the folder used.
+    so one folder serves every machine and version; every program is written (CACHE_SETTINGS).
+    -> the folder used.
     """
     import os
 
@@ -159,7 +171,8 @@ def enable_compilation_cache(path: str | None = None) -> str:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         path = os.environ.get("MJX_MIPS_CACHE") or os.path.join(base, "mjx_mips", "jax")
     jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    for name, value in CACHE_SETTINGS.items():
+        jax.config.update(name, value)
     return path
 
 

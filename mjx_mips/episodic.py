@@ -91,7 +91,6 @@ def make_evaluate(task: TaskSpec, chunk_size: int | None = None, sharding=None, 
         ro = simulate(W)
         return _returns(ro), ro
 
-    evaluate_w.shapes = simulate.shapes  # K -> the Rollout's ShapeDtypeStructs (make_rollout's)
     return evaluate_w
 
 

@@ -346,21 +346,6 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, p
         q_des, qd_des, q0, ctrl = prepare_c(W)
         return finish_c(W, q_des, qd_des, None if simulate is None else simulate(q0, ctrl))
 
-    def shapes(K: int) -> Rollout:
-        """fn's Rollout for K weight vectors as ShapeDtypeStructs, found without tracing the
-        simulation: its outputs are stated (`_simulate`'s, either physics: q [K, T, nq],
-        v [K, T, nv], ee [K, T, 3], pen [K, T], float32) and only prepare and finish traced."""
-        def stand_in(W):
-            q_des, qd_des, q0, ctrl = prepare(W)
-            sim = None
-            if simulate is not None:
-                n, T = ctrl.shape[:2]
-                sim = tuple(jnp.zeros(s, jnp.float32) for s in ((n, T, mj_model.nq), (n, T, mj_model.nv), (n, T, 3), (n, T)))
-            return finish(W, q_des, qd_des, sim)
-
-        return jax.eval_shape(stand_in, jax.ShapeDtypeStruct((K, M), jnp.float32))
-
-    fn.shapes = shapes
     return fn
 
 

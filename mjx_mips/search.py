@@ -8,7 +8,6 @@ here: call them as they are (a caller's jax.jit around them is allowed, never ne
     update_phase(state, W, ro)   -> Updated(state, metrics)                          MI, then the method's tell
     iteration(state, key, i)     -> Updated(state, metrics | evaluation)             both
     evaluate_phase(state, i)     -> evaluation                                       the mean trajectory alone
-    shapes(state, key, i)        -> Sampled of ShapeDtypeStructs                     rollout_phase's, no simulation traced
 
 i is the iteration (a Python int, default 0): it picks the task in effect then,
 `task.at_iteration(i)`, which is the task itself except for tasks that change during a search.
@@ -71,9 +70,7 @@ class Updated(NamedTuple):
 
 class Search(NamedTuple):
     """The phases of one search (see the module docstring); `place` commits a state (e.g. a
-    restored one) to the device(s) the phases run on; `shapes(state, key, i)` is what
-    rollout_phase(state, key, i) returns as ShapeDtypeStructs, found without tracing the
-    simulation (None for a search that cannot say: then nothing compiles ahead)."""
+    restored one) to the device(s) the phases run on."""
 
     method: Method
     init: Callable[[], SearchState]
@@ -82,7 +79,6 @@ class Search(NamedTuple):
     evaluate_phase: Callable
     iteration: Callable
     place: Callable[[SearchState], SearchState]
-    shapes: Callable | None = None
 
 
 def iteration_key(key: Array, iteration: int | Array) -> Array:
@@ -224,11 +220,6 @@ def make_search(
         ro, ev = split(rollout(rows, i))
         return Sampled(W, ro, state, ev)
 
-    def shapes(state: SearchState, key: Array, i: int = 0) -> Sampled:
-        W, rows, state = jax.eval_shape(sample, state, key)
-        ro, ev = jax.eval_shape(split, evaluator(i).shapes(rows.shape[0]))
-        return Sampled(W, ro, state, ev)
-
     def update_one(state: SearchState, W: Array, ro: Rollout) -> Updated:
         batch = batch_of(ro, W, fit_to, mi, method.needs_null)
         state, info = method.tell(state, batch)
@@ -255,7 +246,7 @@ def make_search(
         return place(state)
 
     update_phase = jax.jit(at_precision("update")(over_seeds(update_one)))
-    return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration, place, shapes)
+    return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration, place)
 
 
 def seed_of(tree, s: int, n_seeds: int):

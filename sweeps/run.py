@@ -33,7 +33,9 @@ try:  # from the first statement on, Ctrl-C (or SIGTERM) is one line and exit st
         status = main()
         if status == 130:  # interrupted: leave without finalisation (interrupts.leave says why)
             interrupts.leave(status)
-        interrupts.finish(status)  # a signal during Python's exit no longer kills the finished run
+        # a signal during Python's exit no longer kills the finished run; after a success, every
+        # file is written and closed, so Python's and JAX's teardown is skipped
+        interrupts.finish(status, finalise=status != 0)
 except SystemExit:
     raise
 except BaseException as e:

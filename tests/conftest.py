@@ -21,8 +21,6 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # batched QR ~30x slower here. Read when OpenBLAS loads, so it is set before anything imports it.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import jax  # noqa: E402
-
 # One folder per session: made here (before anything compiles) unless a pytest-xdist controller
 # made it already (its workers inherit the variable), removed by whoever made it.
 _OWN_CACHE = "MJX_MIPS_TEST_SESSION_CACHE" not in os.environ
@@ -30,9 +28,9 @@ if _OWN_CACHE:
     os.environ["MJX_MIPS_TEST_SESSION_CACHE"] = tempfile.mkdtemp(prefix="mjx_mips-test-cache-")
 CACHE = pathlib.Path(os.environ["MJX_MIPS_TEST_SESSION_CACHE"])
 os.environ["MJX_MIPS_CACHE"] = str(CACHE)  # forced, not defaulted: never the user's cache
-jax.config.update("jax_compilation_cache_dir", str(CACHE))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+from mjx_mips import backend  # noqa: E402 (jax and numpy alone)
+
+backend.enable_compilation_cache(str(CACHE))  # the commands' settings: every program cached
 
 
 def pytest_unconfigure(config):

@@ -69,3 +69,27 @@ def test_unknown_options_are_refused_not_fatal():
 def test_versions_name_what_a_record_needs():
     v = backend.versions()
     assert v["jax"] == jax.__version__ and v["mujoco"] and v["mujoco_mjx"] and v["device"]
+
+
+NO_WARP = r"""
+import sys
+from mjx_mips import backend
+from mjx_mips.experiment import cli, train
+from mjx_mips.tasks import get_task
+for task in ("viapoint", "hole_insert"):  # hole_insert: the task GPU_PHYSICS may give MuJoCo Warp on a GPU
+    exp = train.experiment(task, "mi_em", batch=8)  # physics=auto, resolved as the command line resolves it
+    assert exp.run.physics == "jax", exp.run.physics
+    train.search_of(exp, get_task(task))  # the model checked and put on the device, MJX imported
+backend.versions()
+print(sorted(m for m in sys.modules if m.split(".")[0] in ("warp", "mujoco_warp")))
+"""
+
+
+def test_nothing_imports_warp_unless_physics_warp_asks_for_it():
+    """A run with physics=jax (auto on the CPU) imports neither warp-lang nor mujoco-warp, even
+    where they are installed: MJX's own route to them stays hidden (backend.mjx()), and the
+    physics is chosen without importing them (warp-lang's import: 3.6 s per process on 2 cores)."""
+    r = subprocess.run([sys.executable, "-c", NO_WARP], capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, JAX_PLATFORMS="cpu"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.splitlines()[-1] == "[]", r.stdout

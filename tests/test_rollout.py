@@ -82,8 +82,6 @@ def test_every_task_rolls_out_with_finite_outputs(name):
     for field in ("q", "qvel", "ee", "q_des", "rewards", "returns"):
         assert getattr(ro, field).dtype == jnp.float32, field
     assert ro.success.dtype == jnp.bool_ and ro.finite.dtype == jnp.bool_
-    # the shapes the update phase is compiled for ahead of the rollout (train.compile_phases)
-    assert jax.tree.map(lambda x: (x.shape, x.dtype), ro) == jax.tree.map(lambda s: (s.shape, s.dtype), rollout_fn(name).shapes(K))
     assert np.all(np.asarray(ro.finite))
     np.testing.assert_allclose(ro.returns, ro.rewards.sum(-1), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(ro.q_joints[:, 0], ro.q_des[:, 0], atol=1e-6)  # starts on q_des[0]

@@ -25,9 +25,9 @@ def _rows(folder: pathlib.Path) -> list[dict]:
 
 
 def _poison(monkeypatch):
-    """Make the update phase of iteration AT return a NaN mean for seed index FAILING. The calls
-    on compile_phases' stand-in inputs (zeros of the rollout's shapes) are not counted; its call
-    on the first real batch is (results discarded), so iteration i is counted call i + 2."""
+    """Make the update phase of iteration AT return a NaN mean for seed index FAILING. Its call
+    in compile_phases, on the first batch (results discarded), is counted, so iteration i is
+    call i + 2."""
     build = train.search_of
 
     def search_of(exp, task, n_seeds=None, shard=None):
@@ -36,8 +36,6 @@ def _poison(monkeypatch):
 
         def update_phase(state, W, ro):
             new, metrics = search.update_phase(state, W, ro)
-            if not np.any(np.asarray(W)):  # compile_phases' stand-in samples, never a real batch's
-                return new, metrics
             calls[0] += 1
             if calls[0] == AT + 2:
                 promp = new.promp._replace(mu_w=new.promp.mu_w.at[FAILING].set(jnp.nan))

@@ -177,15 +177,13 @@ def test_the_readme_example_runs_as_printed_and_learns(tmp_path, monkeypatch, ca
 
 
 @pytest.mark.parametrize("n_seeds", [1, 2])
-def test_compile_phases_compiles_the_update_beside_the_rollout_once(n_seeds):
-    """compile_phases compiles the update phase in a thread on stand-ins of the rollout phase's
-    shapes (search.shapes, no simulation traced): those are the real outputs' shapes, dtypes and
-    placement, so the update phase is compiled once (the real call reuses the thread's program),
-    and the iterations after it are those of a start that compiles one phase after the other."""
+def test_compile_phases_compiles_each_phase_once_and_changes_no_number(n_seeds):
+    """compile_phases compiles the update phase once, on the first batch (the loop after it
+    compiles nothing more), and the iterations after it are bitwise those of a loop that
+    compiles as it goes."""
     import jax
 
     from mjx_mips.experiment.train import compile_phases, experiment, search_of, seed_keys_of, steps
-    from mjx_mips.search import iteration_keys
     from mjx_mips.tasks import get_task
 
     exp = experiment("synthetic", "mi_em", batch=16, n_seeds=n_seeds, params={"epsilon": 0.7})
@@ -193,18 +191,12 @@ def test_compile_phases_compiles_the_update_beside_the_rollout_once(n_seeds):
     runs = []
     for ahead in (True, False):
         search = search_of(exp, task)
-        if not ahead:
-            search = search._replace(shapes=None)  # one phase after the other
         state, keys = search.init(), seed_keys_of(exp)
         if ahead:
-            want = search.shapes(state, iteration_keys(keys, 0), 0)
-            got = search.rollout_phase(state, iteration_keys(keys, 0), 0)
-            assert jax.tree.map(lambda x: (x.shape, x.dtype), (got.W, got.rollout)) == jax.tree.map(
-                lambda s: (s.shape, s.dtype), (want.W, want.rollout))
-        compile_phases(search, state, keys, 0)
-        rows = [jax.device_get(step.metrics) for step in steps(search, state, keys, 0, 2)]
-        if ahead:
+            compile_phases(search, state, keys, 0)
             assert search.update_phase._cache_size() == 1
+        rows = [jax.device_get(step.metrics) for step in steps(search, state, keys, 0, 2)]
+        assert search.update_phase._cache_size() == 1
         runs.append(rows)
     for a, b in zip(*runs):
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)

@@ -122,8 +122,7 @@ def test_warp_gives_the_jax_rollouts_records_scores_and_success(name):
         W[0] = hits(name)
     warp_fn = make_rollout(task, physics="warp")
     jx, wa = make_rollout(task)(W), warp_fn(W)
-    assert jax.tree.map(lambda x: (x.shape, x.dtype), wa) == jax.tree.map(lambda x: (x.shape, x.dtype), jx) == jax.tree.map(
-        lambda s: (s.shape, s.dtype), warp_fn.shapes(K))
+    assert jax.tree.map(lambda x: (x.shape, x.dtype), wa) == jax.tree.map(lambda x: (x.shape, x.dtype), jx)
     mj = replay.mujoco_paths(task, W)
     s = replay.score(task, mj)
     contacts = bool((mj.penetration > 0).any())

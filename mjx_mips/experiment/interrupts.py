@@ -89,6 +89,12 @@ def leave(status: int) -> NoReturn:
     that makes a pool, queue, lock or child, is taken as the sign of such state: a single run, or
     a sweep run in process, does not import it (JAX 0.10); where some library imports it anyway,
     the process exits the usual way, as every interrupted process did before."""
+    _exit_unfinalised(status)
+
+
+def _exit_unfinalised(status: int) -> NoReturn:
+    """os._exit(status) after flushing stdout and stderr; sys.exit(status) where the process holds
+    multiprocessing state (`leave` says why)."""
     if "multiprocessing.util" in sys.modules:
         sys.exit(status)
     for stream in (sys.stdout, sys.stderr):
@@ -133,13 +139,21 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"{category.__name__}: {message}\n"
 
 
-def finish(status: int) -> NoReturn:
+def finish(status: int, finalise: bool = True) -> NoReturn:
     """sys.exit(status) for a command whose work is done and written: SIGINT and SIGTERM are
     ignored from here on, through Python's exit. A handler of ours would no longer run there
     (finalisation restores the default disposition), so a signal in that window would kill the
-    finished command without a word (status -15); ignored, it exits with its work's status."""
+    finished command without a word (status -15); ignored, it exits with its work's status.
+
+    finalise=False skips Python's finalisation as `leave` does (multiprocessing state excepted),
+    for sweeps/run.py after a success, whose files are all written and closed by then (each
+    renamed into place whole, the metrics closed row by row, every sink closed with its run):
+    JAX's and Python's teardown took 0.5-1.7 s of the main job on 2 CPU cores
+    (bench_default_run's `exit`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if not finalise:
+        _exit_unfinalised(status)
     sys.exit(status)
 
 

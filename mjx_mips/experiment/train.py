@@ -109,53 +109,19 @@ def compile_phases(search, state, keys, start: int = 0) -> float:
     """Compile both phases by a first call of each at iteration `start` (results discarded: it
     costs one batch and keeps every iteration's timing free of compilation). -> seconds.
 
-    The update phase compiles beside the rollout phase: a thread calls it on zeros of the shapes
-    the rollout phase will return (`search.shapes`, which traces no simulation), placed as the
-    rollout phase places its outputs, so XLA compiles the two programs at once (a compilation is
-    one thread's work) and a cold start waits for the longer, not for both (viapoint, 2 CPU
-    cores: the physics 13 s, the update 10 s). The programs are the same and the thread's
-    results are dropped, so every number is as a start one after the other gives. A search
-    without `shapes`, or whose state is not on one device (shard=true), compiles one after the other."""
+    One phase after the other, in this thread. Compiling the update phase in a second thread
+    beside the rollout phase (on stand-ins of the rollout's shapes) was tried and taken out: on 2
+    shared CPU cores it gained nothing (viapoint, K = 256: compile 11.1-31.3 s with the thread,
+    11.2-13.6 s without, 3 runs each) and the thread's tracing, which holds Python's lock, slowed
+    the physics' tracing 1.4-5.5x; on an H200 the small programs compiled beside it took 4.5 s
+    (`sample`) and 3.8 s (`prepare`) where they take tenths of a second alone
+    (results/perf-notes.md, "Start-up")."""
     from mjx_mips.search import iteration_keys
 
     t0 = time.perf_counter()
-    key = iteration_keys(keys, start)
-    ahead = _update_beside(search, state, key, start)
-    first = jax.block_until_ready(search.rollout_phase(state, key, start))
-    if ahead is not None:
-        ahead.join()
-        if ahead.error is not None:
-            raise ahead.error
+    first = jax.block_until_ready(search.rollout_phase(state, iteration_keys(keys, start), start))
     jax.block_until_ready(search.update_phase(state, first.W, first.rollout))
     return time.perf_counter() - t0
-
-
-def _update_beside(search, state, key, start: int):
-    """A started thread compiling (and once running) search.update_phase on stand-in inputs, its
-    exception kept as .error for the caller; None where it cannot be placed as the real inputs
-    will be (no `shapes`, or the state spread over several devices)."""
-    import contextvars
-    import threading
-
-    shapes = getattr(search, "shapes", None)
-    devices = {d for x in jax.tree.leaves(state) for d in getattr(x, "devices", lambda: {None})()}
-    if shapes is None or len(devices) != 1 or None in devices:
-        return None
-    want = shapes(state, key, start)
-    device = devices.pop()
-    W, ro = jax.tree.map(lambda s: jax.device_put(np.zeros(s.shape, s.dtype), device), (want.W, want.rollout))
-
-    def compile_update():
-        try:
-            jax.block_until_ready(search.update_phase(state, W, ro))
-        except BaseException as e:  # noqa: BLE001 - handed to the caller, which raises it
-            thread.error = e
-
-    context = contextvars.copy_context()  # the caller's settings (mjx_mips.numerics' overrides) in the thread too
-    thread = threading.Thread(target=context.run, args=(compile_update,), name="mjx_mips-compile-update", daemon=True)
-    thread.error = None
-    thread.start()
-    return thread
 
 
 def steps(search, state, keys, start: int, stop: int) -> Iterator[Step]:
