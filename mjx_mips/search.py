@@ -19,7 +19,14 @@ row of the batch (one more per device when sharded), so an iteration is one simu
 
 `rollout_phase` runs as a few compiled programs of which the simulation is shared by every task
 and method on the same model and batch size (see rollout.make_rollout), so a sweep compiles the
-physics once per arm. `update_phase` is one program, jitted (not compiled ahead of time: a task
+physics once per arm. Every other program of a search is shared too, within a process, with the
+searches made before it that need the same one (`shared`): the rollout's programs by task
+variant, chunk size, sharding and physics, the sampling by what the method's ask depends on
+(`Method.ask_key`: K and M alone for the default ask, so methods that sample alike share it), the
+split of the simulated rows by seeds and K, the update phase by the method's configuration, fit
+target, MI estimator and seeds. So the command lines of a study (mjx_mips.commands.mi_study runs
+them in one process) or the jobs of a multirun on one task, K and seed count compile the
+rollout and the sampling once, and each method configuration's update once. `update_phase` is one program, jitted (not compiled ahead of time: a task
 whose targets change during the search changes its shapes). The fused `iteration` is plain
 Python over the two; under `mjx_mips.backend.jit` (the CPU needs its compiler options wherever
 MJX is inside) it becomes one program that can go under `lax.scan`.
@@ -31,6 +38,7 @@ The MI profile of every batch, MI(y_t; R) per timestep, is measured here once wi
 """
 from __future__ import annotations
 
+import collections
 from typing import Callable, NamedTuple
 
 import jax
@@ -136,6 +144,26 @@ def batch_sharding(batch: int, devices=None) -> NamedSharding | None:
     return NamedSharding(Mesh(np.asarray(devices), ("k",)), PartitionSpec("k"))
 
 
+PROGRAMS_KEPT = 64  # programs `shared` keeps for later searches (the least recently used go first)
+_PROGRAMS: "collections.OrderedDict[tuple, object]" = collections.OrderedDict()
+
+
+def shared(key: tuple, build: Callable):
+    """The program an earlier search of this process made for `key` (what it depends on, beside
+    its inputs' shapes, which its jit tells apart), else build()'s, kept for the next search. A
+    key that cannot be hashed (a user's task object that is not) gets build()'s, unshared."""
+    try:
+        program = _PROGRAMS.pop(key)
+    except KeyError:
+        program = build()
+    except TypeError:
+        return build()
+    _PROGRAMS[key] = program
+    while len(_PROGRAMS) > PROGRAMS_KEPT:
+        _PROGRAMS.popitem(last=False)
+    return program
+
+
 def make_search(
     task: TaskSpec,
     method: Method,
@@ -172,48 +200,54 @@ def make_search(
     K, S = method.batch, n_seeds
     sharding = batch_sharding(S * K) if shard else None
     n_dev = 1 if sharding is None else sharding.mesh.size
-    evaluators = {}  # one per task variant in effect during the search (physics shared)
     over_seeds = (lambda f: f) if S == 1 else jax.vmap
 
     def evaluator(i: int):
         """The episodic interface (mjx_mips.episodic), that any user-written optimizer uses too,
-        of the task in effect at iteration i."""
+        of the task in effect at iteration i (made once per variant, physics shared)."""
         variant = task.at_iteration(i)
-        if variant not in evaluators:
-            evaluators[variant] = make_evaluate(variant, chunk_size=chunk_size, sharding=sharding, physics=physics)
-        return evaluators[variant]
+        return shared(("evaluate", variant, chunk_size, sharding, physics),
+                      lambda: make_evaluate(variant, chunk_size=chunk_size, sharding=sharding, physics=physics))
 
     def rollout(rows: Array, i: int) -> Rollout:
         """The rows' episodes on the task in effect at iteration i."""
         return evaluator(i)(rows)[1]
 
-    evaluators[task.at_iteration(0)] = make_evaluate(task.at_iteration(0), chunk_size=chunk_size, sharding=sharding,
-                                                     physics=physics)  # checks the MJCF now
+    evaluator(0)  # checks the MJCF now
 
-    @jax.jit
-    @at_precision("update")  # the method's ask: sampling from its distribution
-    def sample(state: SearchState, key: Array):
-        """-> (W [K, M] or [S, K, M], the rows to simulate [S * K + P, M], state). The rows are the
-        samples, then the S means of the sampled distributions (before ask) repeated to P, a
-        multiple of the device count, so that they split evenly over the devices."""
-        means = state.promp.mu_w.reshape(S, -1)
-        W, state = over_seeds(method.ask)(key, state)
-        pad = -(-S // n_dev) * n_dev
-        rows = jnp.concatenate([W.reshape(S * K, -1), jnp.resize(means, (pad, means.shape[1]))])
-        if sharding is not None:
-            rows = jax.lax.with_sharding_constraint(rows, sharding)
-        return W, rows, state
+    def make_sample():
+        @jax.jit
+        @at_precision("update")  # the method's ask: sampling from its distribution
+        def sample(state: SearchState, key: Array):
+            """-> (W [K, M] or [S, K, M], the rows to simulate [S * K + P, M], state). The rows are the
+            samples, then the S means of the sampled distributions (before ask) repeated to P, a
+            multiple of the device count, so that they split evenly over the devices."""
+            means = state.promp.mu_w.reshape(S, -1)
+            W, state = over_seeds(method.ask)(key, state)
+            pad = -(-S // n_dev) * n_dev
+            rows = jnp.concatenate([W.reshape(S * K, -1), jnp.resize(means, (pad, means.shape[1]))])
+            if sharding is not None:
+                rows = jax.lax.with_sharding_constraint(rows, sharding)
+            return W, rows, state
 
-    @jax.jit
-    def split(ro: Rollout) -> tuple[Rollout, dict]:
-        """The simulated rows -> (the samples' Rollout, [K] or [S, K] leaves; the means' evaluation)."""
-        samples = jax.tree.map(lambda x: x[: S * K].reshape((S, K) + x.shape[1:]) if S > 1 else x[:K], ro)
-        return samples, evaluation(jax.tree.map(lambda x: x[S * K : S * K + S], ro))
+        return sample
+
+    def make_split():
+        @jax.jit
+        def split(ro: Rollout) -> tuple[Rollout, dict]:
+            """The simulated rows -> (the samples' Rollout, [K] or [S, K] leaves; the means' evaluation)."""
+            samples = jax.tree.map(lambda x: x[: S * K].reshape((S, K) + x.shape[1:]) if S > 1 else x[:K], ro)
+            return samples, evaluation(jax.tree.map(lambda x: x[S * K : S * K + S], ro))
+
+        return split
 
     def evaluation(ro: Rollout) -> dict:
         """The mean trajectories' metrics, [S] (scalars for one seed)."""
         squeeze = (lambda x: x[0]) if S == 1 else (lambda x: x)
         return {"mean_traj_reward": squeeze(ro.returns), "mean_traj_success": squeeze(ro.success.astype(jnp.float32))}
+
+    sample = shared(("sample", method.ask_key, S, n_dev, sharding), make_sample)
+    split = shared(("split", S, K), make_split)
 
     def rollout_phase(state: SearchState, key: Array, i: int = 0) -> Sampled:
         W, rows, state = sample(state, key)
@@ -245,7 +279,7 @@ def make_search(
         state = state if S == 1 else jax.tree.map(lambda x: jnp.broadcast_to(x, (S,) + jnp.shape(x)), state)
         return place(state)
 
-    update_phase = jax.jit(at_precision("update")(over_seeds(update_one)))
+    update_phase = shared(("update", method, fit_to, mi, S), lambda: jax.jit(at_precision("update")(over_seeds(update_one))))
     return Search(method, init, rollout_phase, update_phase, evaluate_phase, iteration, place)
 
 

@@ -93,3 +93,26 @@ def test_nothing_imports_warp_unless_physics_warp_asks_for_it():
                        env=dict(os.environ, JAX_PLATFORMS="cpu"))
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.splitlines()[-1] == "[]", r.stdout
+
+
+CACHED = r"""
+import jax, jax.numpy as jnp
+from mjx_mips import backend
+backend.enable_compilation_cache()  # $MJX_MIPS_CACHE
+print(float(jax.jit(lambda x: jnp.sum(x * 2.0 + 1.0))(jnp.arange(3.0))))
+"""
+
+
+def test_every_program_is_read_from_the_persistent_cache_by_the_next_process(tmp_path):
+    """backend.enable_compilation_cache writes every program, however fast it compiled (JAX's
+    default keeps only those that took 1 s), so a second process compiles none of them: each
+    one it needs (a tiny jit, the one-operation programs around it) is a cache hit."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu", MJX_MIPS_CACHE=str(tmp_path / "cache"), JAX_LOG_COMPILES="1")
+    runs = [subprocess.run([sys.executable, "-c", CACHED], capture_output=True, text=True, timeout=300, env=env) for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0 and r.stdout.split() == ["9.0"], r.stderr[-3000:]
+    first, second = (r.stderr for r in runs)
+    compiled = [line for line in second.splitlines() if line.startswith(("Compiling jit", "WARNING:jax._src.interpreters.pxla:Compiling"))]
+    hits = [line for line in second.splitlines() if "Persistent compilation cache hit" in line]
+    assert compiled and len(hits) == len(compiled), second[-3000:]
+    assert "Persistent compilation cache hit" not in first and any((tmp_path / "cache").iterdir())

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import pathlib
 import shutil
 import signal
@@ -969,6 +970,11 @@ def test_mi_study_prunes_only_its_own_runs_and_stops_at_what_it_did_not_make(tmp
 
     # the study's own runs: made, and pruned to the checkpoint at the switch
     assert mi_study.main(_study(out, "viapoint_switch", "--seeds", "2")) == 0
+    said = capsys.readouterr().out.splitlines()  # each line's time and compile time, then the study's
+    line_s, line_c = map(float, re.fullmatch(r"== ([0-9.]+) s \(compile ([0-9.]+) s\), status 0", said[-2]).groups())
+    whole = re.fullmatch(r"== the study \(1 command lines\): ([0-9.]+) s, of which ([0-9.]+) s compiling \(\d+ %\), status 0",
+                         said[-1])
+    assert 0 < line_c < line_s <= float(whole[1]) and float(whole[2]) == line_c, said
     study = out / "viapoint_switch" / "reward_em"
     for seed in (0, 1):
         assert [f.name for f in (study / f"seed{seed}" / "checkpoints").iterdir()] == ["it00020.npz"]

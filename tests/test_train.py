@@ -200,3 +200,68 @@ def test_compile_phases_compiles_each_phase_once_and_changes_no_number(n_seeds):
         runs.append(rows)
     for a, b in zip(*runs):
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+class _Compiled:
+    """The names of the programs JAX lowers and compiles (or reads from the persistent cache)
+    while it is entered: what a process had not made already."""
+
+    def __enter__(self):
+        import logging
+
+        import jax
+
+        self.names, self._level = [], logging.getLogger("jax").level
+
+        class Handler(logging.Handler):
+            def emit(inner, record):
+                message = record.getMessage()
+                if message.startswith("Compiling "):
+                    self.names.append(message.split()[1].removeprefix("jit(").removesuffix(")"))
+
+        self._handler, self._log = Handler(), jax.config.jax_log_compiles
+        logging.getLogger("jax").addHandler(self._handler)
+        jax.config.update("jax_log_compiles", True)
+        return self.names
+
+    def __exit__(self, *exc):
+        import logging
+
+        import jax
+
+        jax.config.update("jax_log_compiles", self._log)
+        logging.getLogger("jax").removeHandler(self._handler)
+
+
+def test_searches_on_one_task_k_and_seed_count_share_their_compiled_programs():
+    """What a study's next command line compiles in the same process (mjx_mips.search.shared):
+    another method's search on the same task, K and seeds compiles only its update phase (the
+    rollout's programs and the sampling are the first's, both methods sampling alike); the
+    first configuration again compiles nothing; another K compiles the sampling and the rollout
+    again. The numbers are those of a search made alone (the same programs)."""
+    import jax
+
+    from mjx_mips.experiment.train import compile_phases, experiment, search_of, seed_keys_of, steps
+    from mjx_mips.tasks import get_task
+
+    task = get_task("synthetic")
+    common = dict(batch=24, n_seeds=2, params={"min_std": 0.02})
+
+    def first_rows(exp):
+        search = search_of(exp, task)
+        state, keys = search.init(), seed_keys_of(exp)
+        compile_phases(search, state, keys, 0)
+        return [jax.device_get(step.metrics) for step in steps(search, state, keys, 0, 2)]
+
+    a = experiment("synthetic", "reward_em", **common)
+    rows_a = first_rows(a)
+    with _Compiled() as names:
+        first_rows(experiment("synthetic", "pi2", **common))
+    assert names == ["update_one"], names
+    with _Compiled() as names:
+        again = first_rows(a)
+    assert names == [], names
+    for x, y in zip(rows_a, again):
+        assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
+    with _Compiled() as names:
+        first_rows(experiment("synthetic", "reward_em", **(common | {"batch": 32})))
+    assert {"sample", "prepare", "finish", "split", "update_one"} <= set(names), names

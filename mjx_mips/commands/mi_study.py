@@ -77,19 +77,45 @@ def main(argv=None) -> int:
     from mjx_mips.experiment import cli
 
     backend.enable_compilation_cache()
-    status = 0
+    status, start, compiled = 0, time.time(), 0.0
     # The runs are cli.main calls in this process (Hydra's basic launcher: no child process), so
     # a Ctrl-C or SIGTERM stops the run in progress as it stops sweeps/run.py: cli.main prints
-    # its one line and returns 130; one between two runs is run_main's (INTERRUPTED).
+    # its one line and returns 130; one between two runs is run_main's (INTERRUPTED). The lines
+    # that share a task, K and seeds share their compiled programs (mjx_mips.search.shared).
     for line, seeds in zip(lines, runs):
         t0 = time.time()
         print("== " + shown(line), flush=True)
+        todo = [one for one in seeds if not (one.folder / "summary.json").exists()]
         status = max(status, cli.main(line))
         if status == 130:
             return status
         prune(seeds)  # this line's runs alone: never a run the study did not make
-        print(f"== {time.time() - t0:.1f} s, status {status}", flush=True)
+        seconds = compile_seconds(todo)
+        compiled += seconds
+        print(f"== {time.time() - t0:.1f} s (compile {seconds:.1f} s), status {status}", flush=True)
+    wall = time.time() - start
+    print(f"== the study ({len(lines)} command lines): {wall:.1f} s, of which {compiled:.1f} s compiling "
+          f"({100 * compiled / max(wall, 1e-9):.0f} %), status {status}", flush=True)
     return status
+
+
+def compile_seconds(runs: list) -> float:
+    """The seconds a line's runs spent in their first calls of the phases (compile_s of their
+    summaries: tracing, compilation or the cache's reads, one batch), once per program of seeds
+    (the S seeds of one share the figure: each counts 1/S of it); the runs that did not finish
+    (failed, interrupted) count nothing."""
+    import json
+
+    from mjx_mips.experiment.store import read_regular
+
+    total = 0.0
+    for one in runs:
+        try:
+            summary = json.loads(read_regular(one.folder / "summary.json"))
+            total += float(summary["compile_s"]) / int(summary.get("n_seeds_together", 1))
+        except (OSError, ValueError, KeyError, TypeError):
+            pass  # no summary, or not one this study reads
+    return total
 
 
 def shown(line: list[str]) -> str:

@@ -101,6 +101,16 @@ class Method(abc.ABC):
         """Name of a run folder of this method: the name plus its non-default variant choices."""
         return self.name + self.params.variant_suffix()
 
+    @property
+    def ask_key(self):
+        """What `ask` computes from beside its inputs, for sharing its compiled program between
+        searches (mjx_mips.search.shared): (the default ask, K, M) where a method keeps the default,
+        which reads no setting, so methods that sample alike share one program; the method
+        itself (every setting) where it asks otherwise."""
+        if type(self).ask is Method.ask:
+            return (Method.ask, self.batch, self.n_weights)
+        return self
+
     def init(self, promp: ProMP) -> SearchState:
         return SearchState(promp, floor_variance(promp, self.params.min_std))
 
