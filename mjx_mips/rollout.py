@@ -240,6 +240,23 @@ def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
     return q, v, ee, pen
 
 
+def checked_model(task: TaskSpec, physics: str = "jax"):
+    """The MjModel a rollout of `task` with `physics` simulates and its layout (`check_model`), or
+    (None, None) for a task without physics: loaded from the task, checked against it, and for
+    physics "warp" also the packages and what MuJoCo Warp cannot simulate (ConfigError). The
+    checks of make_rollout, which a search makes each time even where it reuses a rollout built
+    earlier for the same model (mjx_mips.search.shared). Raises ValueError."""
+    m = task.load_model()
+    if m is None:
+        return None, None
+    layout = check_model(task, m)
+    if physics == "warp":
+        from mjx_mips import warp_physics
+
+        warp_physics.check_model(task, m)
+    return m, layout
+
+
 def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, physics: str = "jax"):
     """A pure, jittable function W [K, M] -> Rollout for `task` (see the module docstring).
 
@@ -260,14 +277,9 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, p
     phi, dphi = task.basis()
     D, F = len(task.joints), phi.shape[-1]
     M = D * F
-    mj_model = task.load_model()
+    mj_model, layout = checked_model(task, physics)
 
     if mj_model is not None:
-        layout = check_model(task, mj_model)
-        if physics == "warp":
-            from mjx_mips import warp_physics
-
-            warp_physics.check_model(task, mj_model)
         compiled_physics = shared_physics(mj_model, layout, task.substeps, physics)
         traced_physics = simulation(mj_model, layout, task.substeps, physics)
         qpos_adr = jnp.asarray(layout.qpos_adr)

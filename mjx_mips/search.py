@@ -47,12 +47,13 @@ import numpy as np
 from jax import Array
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from mjx_mips.backend import model_fingerprint
 from mjx_mips.episodic import make_evaluate
 from mjx_mips.masking import masked_mean
 from mjx_mips.methods import Batch, Method, SearchState
 from mjx_mips.mi import MISettings
 from mjx_mips.numerics import at_precision
-from mjx_mips.rollout import Rollout
+from mjx_mips.rollout import Rollout, checked_model
 from mjx_mips.task import TaskSpec
 
 FIT_TARGETS = ("desired", "executed")
@@ -204,10 +205,17 @@ def make_search(
 
     def evaluator(i: int):
         """The episodic interface (mjx_mips.episodic), that any user-written optimizer uses too,
-        of the task in effect at iteration i (made once per variant, physics shared)."""
+        of the task in effect at iteration i (made once per variant and model, physics shared).
+        Its model is loaded and checked each time (`checked_model`), so an edited MJCF or a
+        missing package is seen, not a rollout an earlier search built."""
         variant = task.at_iteration(i)
-        return shared(("evaluate", variant, chunk_size, sharding, physics),
+        if variant not in models:
+            m, _ = checked_model(variant, physics)
+            models[variant] = None if m is None else model_fingerprint(m)
+        return shared(("evaluate", variant, models[variant], chunk_size, sharding, physics),
                       lambda: make_evaluate(variant, chunk_size=chunk_size, sharding=sharding, physics=physics))
+
+    models = {}  # the fingerprint of each variant's model, checked once per search
 
     def rollout(rows: Array, i: int) -> Rollout:
         """The rows' episodes on the task in effect at iteration i."""
