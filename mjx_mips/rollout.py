@@ -56,6 +56,7 @@ from mjx_mips.backend import model_fingerprint
 from mjx_mips.numerics import at_precision
 from mjx_mips.promp import trajectories
 from mjx_mips.task import TaskSpec
+from mjx_mips.unused_physics import lean
 
 
 class Rollout(NamedTuple):
@@ -181,7 +182,7 @@ def simulation(m, layout: ModelLayout, substeps: int, physics: str = "jax"):
         from mjx_mips import warp_physics
 
         return warp_physics.physics(m, layout, substeps)
-    model = backend.mjx().put_model(m)
+    model = backend.mjx().put_model(lean(m))  # the disable flags of what m never uses (mjx_mips.unused_physics)
     return lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps)
 
 

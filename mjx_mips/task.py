@@ -62,8 +62,9 @@ class TaskSpec(Protocol):
         """The initial search distribution."""
 
     def load_model(self) -> Any:
-        """The mujoco.MjModel to simulate (timestep set), or None for a task without physics,
-        whose rollout is its desired trajectory."""
+        """The mujoco.MjModel to simulate (timestep set, and the solver's iterations where the task
+        sets them: the physics is the task's), or None for a task without physics, whose rollout
+        is its desired trajectory."""
 
     def score(self, ee: Array, qvel: Array, penetration: Array) -> Score:
         """Rewards, target errors and success of rollouts: ee [..., T, 3] (m), qvel [..., T, nv],

@@ -25,8 +25,9 @@ graph is replayed whatever buffers XLA hands the call); on the CPU Warp launches
 one by one (Warp's CPU device: for development and the tests; slow, ~10^4 launches an episode).
 
 Contacts: MuJoCo Warp lists the contacts of all worlds in one buffer (naconmax = K * nconmax,
-each contact with its world id). A model that can have neither contacts nor constraint rows
-gets no contact buffer; any other MuJoCo Warp's default sizes. A world whose contacts or
+each contact with its world id). A model that can have no contact gets no contact buffer, one
+that can have no constraint row no rows either, and the disable flags that skip their kernels
+(mjx_mips.unused_physics.lean); any other MuJoCo Warp's default sizes. A world whose contacts or
 constraint rows overflowed them (a buffer's bit of its `overflow` flags) gets NaN positions
 from that record on: it counts as diverged (Rollout.finite), never as a silently wrong path. The per-world sum of
 penetrations is an atomic float sum, made run-to-run deterministic on a GPU (Warp's
@@ -51,6 +52,7 @@ from typing import Callable
 
 import numpy as np
 
+from mjx_mips import unused_physics
 from mjx_mips.validation import ConfigError
 
 INSTALL = 'pip install -e ".[warp]"'
@@ -151,7 +153,7 @@ def check_model(task, m) -> None:
     wp, mjw = _modules()
     try:
         with wp.ScopedDevice("cpu"):
-            mjw.put_model(m)
+            mjw.put_model(unused_physics.lean(m))
     except (NotImplementedError, ValueError) as e:
         what = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise ConfigError("physics", "warp", f"MuJoCo Warp {mjw.__version__} cannot simulate task {task.name!r}: "
@@ -165,15 +167,6 @@ def graph_mode() -> str:
     if mode not in GRAPH_MODES:
         raise ConfigError("MJX_MIPS_WARP_GRAPH", mode, f"choose one of {', '.join(GRAPH_MODES)}")
     return mode
-
-
-def _constraint_free(m, model) -> bool:
-    """Whether MjModel m (model: its MuJoCo Warp copy) can have neither a contact nor a
-    constraint row: no collision pair left after MuJoCo Warp's filtering (explicit <pair>s and
-    geom pairs alike), no equality, no limited joint or tendon, no friction loss. Such a model's
-    episodes skip the contact depths (all zero)."""
-    return not (model.nxn_geom_pair_filtered.shape[0] or m.neq or np.any(m.jnt_limited) or np.any(m.tendon_limited)
-                or np.any(m.dof_frictionloss > 0) or np.any(m.tendon_frictionloss > 0))
 
 
 @functools.lru_cache(maxsize=None)
@@ -250,14 +243,18 @@ def _episodes(m, layout, substeps: int, K: int, T: int) -> Callable:
     if key in _EPISODES:
         return _EPISODES[key]
     start, controls, site, contact_depth, deepest, record = _kernels()
+    lean = unused_physics.lean(m)  # the collision and constraint kernels off where m has no use for them
+    contacts = unused_physics.contacts_possible(m)
     with wp.ScopedDevice(device):
-        model = mjw.put_model(m)
+        model = mjw.put_model(lean)
         model.opt.warn_overflow = 0  # no line per step: overflowed buffers make NaN records, iteration limits are the model's
-        bare = _constraint_free(m, model)
-        # No contact buffers where no contact can happen. The constraint rows keep MuJoCo Warp's
-        # default: with njmax = 0, MuJoCo Warp 4.0.0's step leaves the arm's acceleration wrong
-        # (0.75 rad off MJX on viapoint within 100 records; correct with njmax >= 1).
-        data = mjw.make_data(m, nworld=K, **({"nconmax": 0} if bare else {}))
+        # No contact buffers where no contact can happen, and where no constraint row can, the
+        # smallest row buffer: the flags of `lean` skip their kernels. One row, not none: with
+        # njmax = 0 MuJoCo Warp 4.0.0's step leaves the arm's acceleration wrong, whether or not
+        # the constraint flag is set (0.50 rad off MuJoCo C on viapoint after 50 steps, 4e-8 with
+        # njmax >= 1; tests/test_warp.py holds every physics task to MuJoCo C).
+        sizes = ({} if contacts else {"nconmax": 0}) | ({} if unused_physics.constraint_rows_possible(m) else {"njmax": 1})
+        data = mjw.make_data(lean, nworld=K, **sizes)
         qpos_adr = wp.array(np.asarray(layout.qpos_adr, np.int32), dtype=int)
         depth = wp.zeros(K, dtype=float)
     nu = m.nu
@@ -275,7 +272,7 @@ def _episodes(m, layout, substeps: int, K: int, T: int) -> Callable:
                 mjw.step(model, data)
                 if s == 0:
                     wp.launch(site, dim=K, inputs=[data.site_xpos, layout.site, t - 1], outputs=[ee])
-                if not bare:
+                if contacts:
                     wp.launch(contact_depth, dim=data.naconmax, inputs=[data.nacon, data.contact.dist, data.contact.worldid],
                               outputs=[depth])
                     wp.launch(deepest, dim=K, inputs=[t, int(s == 0)], outputs=[depth, pen])

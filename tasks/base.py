@@ -79,6 +79,11 @@ class Task:
         False: ctrl = q_des (the servo damps towards zero velocity and lags).
     basis_width: std of each Gaussian basis in phase units (None: the centre spacing).
     action_scale: Brax environment: rad of joint target offset per unit action.
+    solver_iterations, ls_iterations: the constraint solver's iterations and line-search
+        iterations per physics step (overriding the MJCF's <option iterations, ls_iterations>;
+        None: the MJCF's). MJX runs them for every world whose solve has not converged, so on a
+        task with contacts or limits they are what a constraint row costs; a task without
+        constraint rows never runs the solver (mjx_mips.unused_physics).
     """
 
     name: str
@@ -99,6 +104,8 @@ class Task:
     velocity_feedforward: bool = True
     basis_width: float | None = None
     action_scale: float = 0.5
+    solver_iterations: int | None = None
+    ls_iterations: int | None = None
 
     def __post_init__(self):
         if self.horizon < 2:
@@ -111,6 +118,10 @@ class Task:
             raise ValueError(f"task {self.name!r}: rest has {len(self.rest)} entries for {len(self.joints)} joints")
         if isinstance(self.init_std, tuple) and len(self.init_std) != len(self.joints):
             raise ValueError(f"task {self.name!r}: init_std has {len(self.init_std)} entries for {len(self.joints)} joints")
+        for name in ("solver_iterations", "ls_iterations"):
+            value = getattr(self, name)
+            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
+                raise ValueError(f"task {self.name!r}: {name}={value!r} must be None (the MJCF's) or an integer >= 1")
 
     # ---- sizes and time ------------------------------------------------------------------
     @property
@@ -171,8 +182,9 @@ class Task:
         return p if p.is_absolute() else ASSETS / p
 
     def load_model(self):
-        """The MuJoCo model with its timestep set to control_dt / substeps. -> mujoco.MjModel,
-        or None for a physics-free task."""
+        """The MuJoCo model with its timestep set to control_dt / substeps and the solver's
+        iterations to the task's (where it sets them). -> mujoco.MjModel, or None for a
+        physics-free task."""
         import mujoco
 
         if not self.physics:
@@ -182,6 +194,10 @@ class Task:
             raise ValueError(f"task {self.name!r}: MJCF file {path} does not exist")
         m = mujoco.MjModel.from_xml_path(str(path))
         m.opt.timestep = self.timestep
+        if self.solver_iterations is not None:
+            m.opt.iterations = self.solver_iterations
+        if self.ls_iterations is not None:
+            m.opt.ls_iterations = self.ls_iterations
         return m
 
     # ---- reward and success ----------------------------------------------------------------

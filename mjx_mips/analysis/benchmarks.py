@@ -11,6 +11,7 @@ before physics=warp existed have none: "jax").
 """
 from __future__ import annotations
 
+import contextlib
 import pathlib
 import statistics
 import time
@@ -69,6 +70,99 @@ def bench_mjx(task, K: int, repeats: int, chunk: int | None, physics: str = "jax
     W = sample_weights(task, K)
     first, t = timed(make_rollout(task, chunk_size=chunk, physics=physics), W, repeats=repeats)
     return {"compile_s": first - t, "seconds": t, "steps_per_s": physics_steps(task, K) / t}
+
+
+# MJX's stages as its modules name them (mujoco.mjx._src.<module>.<function>): the profile's rows.
+# MJX marks only forward's own steps with named scopes (fwd_position, ...); these functions are
+# looked up on their modules at each call, so wrapping them there while a program is traced puts
+# their names on the operations they emit (op_name metadata) without changing a computation.
+MJX_STAGES = {
+    "smooth": ("kinematics", "com_pos", "camlight", "tendon", "crb", "tendon_armature", "factor_m", "transmission",
+               "com_vel", "rne", "tendon_bias", "solve_m"),
+    "collision_driver": ("collision",), "constraint": ("make_constraint",), "passive": ("passive",),
+    "support": ("xfrc_accumulate",), "sensor": ("sensor_pos", "sensor_vel", "sensor_acc"),
+    "derivative": ("deriv_smooth_vel",), "solver": ("solve",), "forward": ("_advance",),
+}
+FORWARD_SCOPES = ("fwd_position", "fwd_velocity", "fwd_actuation", "fwd_acceleration", "implicit", "euler", "rungekutta4")
+
+
+@contextlib.contextmanager
+def _stage_scopes():
+    """MJX_STAGES wrapped in jax.named_scope("mjx_stage:<name>") on their modules, restored on leaving."""
+    import importlib
+
+    saved = []
+    try:
+        for module_name, names in MJX_STAGES.items():
+            module = importlib.import_module(f"mujoco.mjx._src.{module_name}")
+            for name in names:
+                fn = getattr(module, name)
+
+                def scoped(*args, _fn=fn, _name=name, **kwargs):
+                    with jax.named_scope(f"mjx_stage:{_name}"):
+                        return _fn(*args, **kwargs)
+
+                saved.append((module, name, fn))
+                setattr(module, name, scoped)
+        yield
+    finally:
+        for module, name, fn in reversed(saved):
+            setattr(module, name, fn)
+
+
+def _stage_of(op_name: str) -> str:
+    """The MJX stage an operation belongs to, by its op_name: its innermost mjx_stage scope, else
+    forward's innermost own scope (what forward does between the stages: the implicit
+    integrator's factorisation, the sums of forces), else "other" (the loops, the records)."""
+    import re
+
+    stages = re.findall(r"mjx_stage:(\w+)", op_name)
+    if stages:
+        return stages[-1]
+    own = [part for part in op_name.split("/") if part in FORWARD_SCOPES]
+    return f"{own[-1]} (rest)" if own else "other"
+
+
+def step_profile(task, K: int, steps: int = 20) -> dict:
+    """Where one physics step of task's model goes at K worlds: `steps` vmapped mjx.step in one
+    program (the model put on the device as a rollout puts it: mjx_mips.unused_physics.lean),
+    timed, then profiled (jax.profiler) with each operation's time given to its MJX stage
+    (`_stage_of`). -> {"us_per_world_step": the unprofiled time, "shares": {stage: fraction of
+    the profiled operations' time}, largest first}. On a CPU the operations are XLA's thunks; on a
+    GPU its kernels, named after their fusions."""
+    import glob
+    import re
+    import tempfile
+
+    from mjx_mips.unused_physics import lean
+
+    mjx = backend.mjx()
+    model = mjx.put_model(lean(task.load_model()))
+    data = jax.vmap(lambda _: mjx.make_data(model))(jax.numpy.arange(K))
+    with _stage_scopes():
+        step = jax.vmap(mjx.step, in_axes=(None, 0))
+        program = backend.jit(lambda d: jax.lax.scan(lambda d, _: (step(model, d), None), d, None, length=steps)[0])
+        compiled = program.lower(data).compile()
+    _, seconds = timed(compiled, data, repeats=3)
+    names = {}
+    for line in compiled.as_text().splitlines():
+        found = re.match(r"\s*(?:ROOT )?%?([\w.\-]+) = (?:\(.*?\)|\S+) ([\w\-]+)\(.*?op_name=\"([^\"]*)\"", line)
+        if found and found[2] not in ("while", "conditional", "call"):  # these enclose the operations they run
+            names[found[1]] = names[found[1].replace(".", "_")] = found[3]
+    totals = defaultdict(float)
+    with tempfile.TemporaryDirectory() as trace:
+        jax.profiler.start_trace(trace)
+        jax.block_until_ready(compiled(data))
+        jax.profiler.stop_trace()
+        profile = jax.profiler.ProfileData.from_file(glob.glob(f"{trace}/**/*.xplane.pb", recursive=True)[0])
+        for plane in profile.planes:
+            for line in plane.lines:
+                for event in line.events:
+                    if event.name in names:
+                        totals[_stage_of(names[event.name])] += event.duration_ns
+    whole = sum(totals.values()) or 1.0
+    shares = dict(sorted(((k, v / whole) for k, v in totals.items()), key=lambda kv: -kv[1]))
+    return {"us_per_world_step": 1e6 * seconds / (steps * K), "shares": shares}
 
 
 def cpu_controls(task, W) -> tuple[np.ndarray, np.ndarray]:
@@ -309,6 +403,16 @@ def startup_table(recs: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def profile_table(recs: list[dict]) -> str:
+    """Where one MJX physics step goes (bench.py --profile-K's records): the stages' shares, largest first."""
+    lines = ["| device | date | task | K | substeps | us per world-step | stages (share of the step) |", "|---|---|---|---|---|---|---|"]
+    for r in recs:
+        if r["impl"] == "step profile":
+            shares = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["shares"].items() if v >= 0.01)
+            lines.append(f"| {r['device']} | {r['date']} | {r['task']} | {r['K']} | {r.get('substeps', '-')} | {r['us_per_world_step']:.3g} | {shares} |")
+    return "\n".join(lines) + "\n"
+
+
 # The performance targets (one H100): (what, task, how to read it off the records, target, unit).
 # With both physics measured, each target reads the better of the two.
 def _mjx(recs, task, K=65536):
@@ -408,6 +512,7 @@ def report(recs: list[dict], extra: str = "") -> str:
         + rollout_table(recs)
         + _section("One policy-search iteration, by phase", iteration_table(recs))
         + _section("A program of several seeds (`n_seeds`)", seeds_table(recs))
+        + _section("Where one MJX physics step goes (`--profile-K`)", profile_table(recs))
         + _section("The faster physics per task", faster_table(recs))
         + _section("EM update against the printed equations in float64 NumPy", em_table(recs))
         + _section("The main job, start to exit (`sweeps/bench_default_run.py`)", default_run_table(recs))

@@ -4,6 +4,14 @@ and the EM update against the printed equations in float64 NumPy.
     python sweeps/bench.py                                   # viapoint, reach7, hole, hole_insert; K up to 65536
     python sweeps/bench.py --tasks viapoint --K 1024,4096 --cpu-K 1024 --out /tmp/bench
     python sweeps/bench.py --physics jax,warp --seeds 10     # both physics; and a program of 10 seeds at --iter-K
+    python sweeps/bench.py --tasks viapoint --substeps 1     # another number of physics steps per control step
+    python sweeps/bench.py --tasks viapoint --skip cpu,mjx,iteration,em --profile-K 256   # where one MJX step goes
+
+--solver-iterations N sets the constraint solver's iterations likewise (recorded with the rollout rows).
+--substeps N simulates every task with N physics steps per control step (timestep control_dt / N)
+instead of its own: what the number costs, recorded with each row (a task's own number is part of
+its definition: tasks/README.md). --profile-K K adds, per task, the share of each MJX stage
+(kinematics, crb, the solver, ...) of one physics step at K worlds (`analysis.benchmarks.step_profile`).
 
 --physics: the simulations measured, each a row of its own (jax: MJX's JAX implementation, the
 default; warp: MuJoCo Warp, `pip install -e ".[warp]"`); the rollouts, the iteration and the
@@ -26,6 +34,7 @@ at any instant: one line; the records so far are in the .partial log).
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import pathlib
@@ -34,7 +43,7 @@ import time
 
 from mjx_mips import backend
 from mjx_mips.analysis.benchmarks import (DEFAULT_TASKS, ROLLOUT_IMPL, bench_cpu, bench_em, bench_iteration, bench_mjx,
-                                          bench_seeds, peak_memory_bytes)
+                                          bench_seeds, peak_memory_bytes, step_profile)
 from mjx_mips.commands.bench_report import add_records, read_records
 from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, non_negative,
                                       one_line_refusals, out_path, positive)
@@ -104,6 +113,13 @@ def main(argv=None) -> int:
     p.add_argument("--method", default="mi_em")
     p.add_argument("--physics", default="jax", help="comma-separated simulations to measure: jax, warp")
     p.add_argument("--seeds", type=non_negative, default=0, help="also time one program of this many seeds at --iter-K (0: none)")
+    p.add_argument("--substeps", type=positive, default=None,
+                   help="simulate every task with this many physics steps per control step (timestep control_dt / N) "
+                        "instead of its own, to measure what they cost (default: each task's)")
+    p.add_argument("--solver-iterations", type=positive, default=None,
+                   help="the constraint solver's iterations per physics step instead of each task's (Task.solver_iterations)")
+    p.add_argument("--profile-K", type=non_negative, default=0,
+                   help="also profile one MJX physics step of each task at this K: each stage's share (0: none)")
     p.add_argument("--skip", default="", help=f"comma-separated parts to skip: {','.join(PARTS)}")
     p.add_argument("--out", type=out_path, default="results")
     a = p.parse_args(argv)
@@ -170,6 +186,10 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
 
     for name in names:
         task = get_task(name)
+        if a.substeps is not None:
+            task = dataclasses.replace(task, substeps=a.substeps)  # the model's timestep follows (Task.timestep)
+        if a.solver_iterations is not None:
+            task = dataclasses.replace(task, solver_iterations=a.solver_iterations)
         T = task.horizon
         cpu = None
         if "cpu" not in skip:
@@ -187,21 +207,27 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
                     emit({"task": name, "K": K, "T": T, "impl": ROLLOUT_IMPL[physics], "physics": physics, **graph,
                           "steps_per_s": r["steps_per_s"], "cpu_rollout_steps_per_s": cpu["steps_per_s"] if cpu else None,
                           "ratio": ratio, "compile_s": r["compile_s"], "rollout_ms": 1e3 * r["seconds"],
-                          "substeps": task.substeps, "peak_bytes": peak_memory_bytes()})
+                          "substeps": task.substeps, "solver_iterations": int(task.load_model().opt.iterations),
+                          "peak_bytes": peak_memory_bytes()})
                     table.append((name, K, ROLLOUT_IMPL[physics], r["steps_per_s"], ratio, r["compile_s"], 1e3 * r["seconds"]))
             if "iteration" not in skip:
                 r = bench_iteration(task, a.iter_K, a.repeats, a.method, fused="fused" not in skip, physics=physics)
                 emit({"task": name, "K": a.iter_K, "T": T, "impl": f"iteration ({a.method})", "physics": physics, **graph, **r,
-                      "peak_bytes": peak_memory_bytes()})
+                      "substeps": task.substeps, "peak_bytes": peak_memory_bytes()})
                 table.append((name, a.iter_K, f"iteration {a.method}{where}", None, None, r["compile_s"], r["iteration_ms"]))
                 if "fused_iteration_ms" in r:
                     table.append((name, a.iter_K, "  fused, one program", None, None, r["fused_compile_s"], r["fused_iteration_ms"]))
             if a.seeds:
                 r = bench_seeds(task, a.iter_K, a.seeds, a.repeats, a.method, physics)
                 emit({"task": name, "K": a.iter_K, "T": T, "impl": f"seeds ({a.method})", "physics": physics, **graph, **r,
-                      "peak_bytes": peak_memory_bytes()})
+                      "substeps": task.substeps, "peak_bytes": peak_memory_bytes()})
                 table.append((name, a.iter_K, f"{a.seeds} seeds{where}", r["seed_iterations_per_s"], None, r["compile_s"],
                               r["iteration_ms"]))
+        if a.profile_K:
+            r = step_profile(task, a.profile_K)
+            emit({"task": name, "K": a.profile_K, "T": T, "impl": "step profile", "physics": "jax", "substeps": task.substeps, **r})
+            top = ", ".join(f"{k} {100 * v:.0f} %" for k, v in list(r["shares"].items())[:3])
+            table.append((name, a.profile_K, f"step: {top}", None, None, None, 1e-3 * r["us_per_world_step"] * a.profile_K))
         if "em" not in skip:
             r = bench_em(task, a.iter_K, a.repeats)
             emit({"task": name, "K": a.iter_K, "T": T, "impl": "em_step",
