@@ -19,6 +19,7 @@ import dataclasses
 import functools
 import json
 import math
+import os
 
 import jax
 import numpy as np
@@ -215,17 +216,23 @@ def test_runs_made_before_the_setting_keep_their_identity():
 
 
 def test_physics_auto_is_jax_on_the_cpu_and_the_measured_choice_on_a_gpu(monkeypatch):
-    """auto: GPU_PHYSICS's choice per task on a GPU (jax for a task it does not list, or where
-    MuJoCo Warp is missing), jax on the CPU; a config.yaml without physics (a run made before
-    the setting) stays a jax run on a GPU too, whatever GPU_PHYSICS says now."""
+    """auto: GPU_PHYSICS's choice per task and K on a GPU (jax past its largest K, for a task it
+    does not list, or where MuJoCo Warp is missing), jax on the CPU; a config.yaml without physics
+    (a run made before the setting) stays a jax run on a GPU too, whatever GPU_PHYSICS says now.
+    The measured table: MuJoCo Warp for hole_insert up to K = 4096, MJX's JAX implementation
+    everywhere else; the seeds of a program do not change it."""
     assert experiment_from_config({"task": "viapoint", "batch": 16}, "mi_em").run.physics == "jax"  # this CPU
-    monkeypatch.setattr(config_module, "GPU_PHYSICS", {"viapoint": "warp"})
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.75")  # a user's: the runs below leave it (and this session) alone
+    assert [config_module.gpu_physics(t, K) for t, K in (("hole_insert", 4096), ("hole_insert", 4097), ("viapoint", 256),
+                                                          ("reach7", 65536), ("hole", 4096))] == ["warp", "jax", "jax", "jax", "jax"]
+    monkeypatch.setattr(config_module, "GPU_PHYSICS", {"viapoint": ((1024, "warp"),)})
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     warp = "jax" if warp_physics.missing() else "warp"
-    assert config_module.resolve_physics("auto", "viapoint") == warp and config_module.resolve_physics("auto", "reach7") == "jax"
-    assert config_module.resolve_physics("jax", "viapoint") == "jax"
+    assert config_module.resolve_physics("auto", "viapoint", 16) == warp and config_module.resolve_physics("auto", "reach7", 16) == "jax"
+    assert config_module.resolve_physics("auto", "viapoint", 2048) == "jax" and config_module.resolve_physics("jax", "viapoint", 16) == "jax"
     exp = experiment_from_config({"task": "viapoint", "batch": 16}, "mi_em")
     assert exp.run.physics == warp
+    assert experiment_from_config({"task": "viapoint", "batch": 16, "n_seeds": 100}, "mi_em").run.physics == warp
     old = {k: v for k, v in exp.to_dict().items() if k != "physics"}
     assert experiment_from_saved(old).run.physics == "jax"
     assert experiment_from_config({"task": "viapoint", "batch": 16, "shard": True}, "mi_em").run.physics == "jax"
@@ -270,4 +277,23 @@ def test_bench_refuses_an_unknown_physics_in_one_line_before_any_work(tmp_path, 
 
     assert bench.main(["--tasks", "viapoint", "--physics", "jax,mjx", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "error: --physics='jax,mjx': name one or more of jax, warp, comma-separated" and not (tmp_path / "out").exists()
+    assert err == "error: --physics='jax,mjx': name one or more of jax, warp, mjx-warp, comma-separated" and not (tmp_path / "out").exists()
+
+
+def test_jax_leaves_room_on_the_gpu_for_warp_unless_the_user_said_otherwise(monkeypatch):
+    """A configuration that may simulate with MuJoCo Warp (physics=warp, or auto where GPU_PHYSICS
+    names warp for its task and K, batch=auto reading as the GPU's) sets JAX's memory fraction
+    before JAX starts; one that cannot, or a user's own fraction, leaves it as it is."""
+    from mjx_mips.experiment.config import WARP_JAX_MEMORY_FRACTION, leave_room_for_warp, may_use_warp
+
+    assert [may_use_warp(c) for c in ({"physics": "warp", "task": "viapoint"}, {"task": "hole_insert", "batch": "auto"},
+                                      {"task": "hole_insert", "batch": 4096}, {"task": "hole_insert", "batch": 8192},
+                                      {"task": "hole_insert", "batch": 256, "shard": True}, {"task": "viapoint"},
+                                      {"task": "hole_insert", "batch": 256, "physics": "jax"})] == [True, True, True, False, False, False, False]
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "recorded")  # so that the test's own setting is undone after it
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION")
+    assert not leave_room_for_warp([{"task": "viapoint"}]) and "XLA_PYTHON_CLIENT_MEM_FRACTION" not in os.environ
+    assert leave_room_for_warp([{"task": "viapoint"}, {"task": "hole_insert"}])
+    assert os.environ["XLA_PYTHON_CLIENT_MEM_FRACTION"] == WARP_JAX_MEMORY_FRACTION
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.3")
+    assert not leave_room_for_warp([{"physics": "warp"}]) and os.environ["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.3"

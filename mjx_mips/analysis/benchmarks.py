@@ -23,7 +23,9 @@ import numpy as np
 from mjx_mips import backend
 
 DEFAULT_TASKS = ("viapoint", "reach7", "hole", "hole_insert")
-ROLLOUT_IMPL = {"jax": "mjx", "warp": "mujoco_warp"}  # a rollout record's impl by its physics
+# a rollout record's impl by its physics: the two simulations a run can use (mjx_mips.rollout.PHYSICS)
+# and, for comparison alone, MJX's own route to MuJoCo Warp (mujoco.mjx.put_model(m, impl="warp"))
+ROLLOUT_IMPL = {"jax": "mjx", "warp": "mujoco_warp", "mjx-warp": "mjx impl=warp"}
 
 
 def physics_of(rec: dict) -> str:
@@ -163,6 +165,55 @@ def step_profile(task, K: int, steps: int = 20) -> dict:
     whole = sum(totals.values()) or 1.0
     shares = dict(sorted(((k, v / whole) for k, v in totals.items()), key=lambda kv: -kv[1]))
     return {"us_per_world_step": 1e6 * seconds / (steps * K), "shares": shares}
+
+
+def bench_mjx_warp_impl(task, K: int, repeats: int) -> dict:
+    """K rollouts through MJX's own MuJoCo Warp route, mujoco.mjx.put_model(m, impl="warp"): the
+    rollout's controls and initial states, and the same loops as rollout._simulate (a scan over
+    control steps of a scan over substeps of the vmapped mjx.step), recording the positions and
+    the end effector; MJX calls MuJoCo Warp once per physics step from inside XLA's loop, where
+    physics=warp runs the whole episode as one call. For the comparison of the two routes
+    alone (bench.py --physics mjx-warp). Needs warp-lang imported before mujoco.mjx is (MJX
+    decides at its import whether its route exists; backend.mjx() hides warp otherwise): the
+    command starts Warp first. -> as bench_mjx, and "ee_zero": whether every recorded site
+    position is exactly zero (what MJX 3.17's route gave on two arms on an H100, 2026-12-14)."""
+    import sys
+
+    from mjx_mips.promp import trajectories
+    from mjx_mips.rollout import check_model, controls
+    from mjx_mips.unused_physics import constraint_rows_possible, contacts_possible, lean
+    from mjx_mips.validation import ConfigError
+
+    if "warp" not in sys.modules:
+        raise ConfigError("physics", "mjx-warp", "MJX's impl='warp' needs warp-lang imported before mujoco.mjx "
+                          "(python sweeps/bench.py --physics mjx-warp starts it first)")
+    mjx = backend.mjx()
+    m = task.load_model()
+    layout = check_model(task, m)
+    model = mjx.put_model(lean(m), impl="warp")
+    sizes = {"naconmax": None if contacts_possible(m) else 0, "njmax": None if constraint_rows_possible(m) else 1}
+    data = mjx.make_data(lean(m), impl="warp", **{k: v for k, v in sizes.items() if v is not None})
+    phi, dphi = task.basis()
+    W = sample_weights(task, K)
+    q_des, qd_des = trajectories(W, phi), trajectories(W, dphi)
+    ctrl = jax.numpy.swapaxes(controls(q_des, qd_des, layout)[:, 1:], 0, 1)  # [T - 1, K, nu]
+    qadr = jax.numpy.asarray(layout.qpos_adr)
+    step = jax.vmap(mjx.step, in_axes=(None, 0))
+
+    def run(q0, ctrl):
+        d = jax.vmap(lambda q: data.replace(qpos=data.qpos.at[qadr].set(q)))(q0)
+
+        def control_step(d, u):
+            d, _ = jax.lax.scan(lambda d, _: (step(model, d), None), d.replace(ctrl=u), None, length=task.substeps)
+            return d, (d.qpos, d.site_xpos[:, layout.site])
+
+        return jax.lax.scan(control_step, d, ctrl)[1]
+
+    program = jax.jit(run)
+    first, t = timed(program, q_des[:, 0], ctrl, repeats=repeats)
+    _, ee = program(q_des[:, 0], ctrl)
+    return {"compile_s": first - t, "seconds": t, "steps_per_s": physics_steps(task, K) / t,
+            "ee_zero": bool(np.all(np.asarray(ee) == 0))}
 
 
 def cpu_controls(task, W) -> tuple[np.ndarray, np.ndarray]:
@@ -350,9 +401,9 @@ def faster_physics(recs: list[dict]) -> dict[str, dict]:
         for r in _rollouts(recs):
             if r["task"] == task:
                 by_k[r["K"]][physics_of(r)] = r["steps_per_s"]
-        both = [k for k, v in by_k.items() if len(v) == 2]
+        both = [k for k, v in by_k.items() if "jax" in v and "warp" in v]
         if both:
-            sps = by_k[max(both)]
+            sps = {p: by_k[max(both)][p] for p in ("jax", "warp")}
             fast = max(sps, key=sps.get)
             out[task] = {"faster": fast, "by": sps[fast] / min(sps.values()), "what": f"steps/s, K = {max(both)}"}
     return out
@@ -471,9 +522,9 @@ def plot(recs: list[dict], path: pathlib.Path) -> None:
     for (task, physics), pts in sorted(by_task.items()):  # MJX's JAX implementation solid, MuJoCo Warp dashed
         pts.sort()
         color = colors.setdefault(task, f"C{len(colors)}")
-        ax.loglog(*zip(*pts), "o-" if physics == "jax" else "s--", color=color,
-                  label=f"{task} {'MJX (JAX)' if physics == 'jax' else 'MuJoCo Warp'}")
-        if physics == "warp" and (task, "jax") in by_task:
+        style, name = {"jax": ("o-", "MJX (JAX)"), "warp": ("s--", "MuJoCo Warp"), "mjx-warp": ("^:", "MJX impl=warp")}[physics]
+        ax.loglog(*zip(*pts), style, color=color, label=f"{task} {name}")
+        if physics != "jax" and (task, "jax") in by_task:
             continue  # the task's mujoco.rollout line is drawn once
         cpu = [r for r in recs if r["task"] == task and r["impl"].startswith("mujoco.rollout")]
         if cpu:

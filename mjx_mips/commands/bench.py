@@ -14,8 +14,11 @@ its definition: tasks/README.md). --profile-K K adds, per task, the share of eac
 (kinematics, crb, the solver, ...) of one physics step at K worlds (`analysis.benchmarks.step_profile`).
 
 --physics: the simulations measured, each a row of its own (jax: MJX's JAX implementation, the
-default; warp: MuJoCo Warp, `pip install -e ".[warp]"`); the rollouts, the iteration and the
-seed program are measured with each, mujoco.rollout and the EM update once. --seeds S adds the
+default; warp: MuJoCo Warp, `pip install -e ".[warp]"`; mjx-warp: MJX's own route to MuJoCo Warp,
+mujoco.mjx.put_model(m, impl="warp"), its rollouts alone, for comparison: no run uses it); the
+rollouts, the iteration and the seed program are measured with each, mujoco.rollout and the EM
+update once. With warp or mjx-warp, JAX leaves Warp room on the GPU (config.WARP_JAX_MEMORY_FRACTION,
+unless XLA_PYTHON_CLIENT_MEM_FRACTION is set). --seeds S adds the
 seed-iterations per second of one program of S seeds (`n_seeds=S`) at --iter-K.
 
 The default tasks are the three arms and hole_insert, the redesigned slot task (the other planar
@@ -43,7 +46,7 @@ import time
 
 from mjx_mips import backend
 from mjx_mips.analysis.benchmarks import (DEFAULT_TASKS, ROLLOUT_IMPL, bench_cpu, bench_em, bench_iteration, bench_mjx,
-                                          bench_seeds, peak_memory_bytes, step_profile)
+                                          bench_mjx_warp_impl, bench_seeds, peak_memory_bytes, step_profile)
 from mjx_mips.commands.bench_report import add_records, read_records
 from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, non_negative,
                                       one_line_refusals, out_path, positive)
@@ -133,18 +136,19 @@ def main(argv=None) -> int:
     if skip - set(PARTS):
         raise Refused(f"--skip: {', '.join(sorted(skip - set(PARTS)))} is not a part; choose from {','.join(PARTS)}")
     from mjx_mips.methods import method_names
-    from mjx_mips.rollout import PHYSICS
 
     if a.method not in method_names():
         raise Refused(f"--method={a.method!r}: choose from {', '.join(method_names())}")
     a.physics = [x for x in a.physics.split(",") if x]
-    if not a.physics or set(a.physics) - set(PHYSICS):
-        raise Refused(f"--physics={','.join(a.physics)!r}: name one or more of {', '.join(PHYSICS)}, comma-separated")
-    if "warp" in a.physics:  # before the work: what MuJoCo Warp lacks here, or a graph mode it does not know
+    if not a.physics or set(a.physics) - set(ROLLOUT_IMPL):
+        raise Refused(f"--physics={','.join(a.physics)!r}: name one or more of {', '.join(ROLLOUT_IMPL)}, comma-separated")
+    if {"warp", "mjx-warp"} & set(a.physics):  # before the work: what MuJoCo Warp lacks here, or a graph mode it does not know
         from mjx_mips import warp_physics
+        from mjx_mips.experiment.config import leave_room_for_warp
         from mjx_mips.validation import ConfigError
 
-        why = warp_physics.unavailable()
+        leave_room_for_warp([{"physics": "warp"}])  # before Warp starts JAX: room on the GPU for Warp's buffers
+        why = warp_physics.unavailable()  # Warp started, before anything imports mujoco.mjx (MJX's own route needs it)
         if why:
             raise Refused(f"--physics=warp: {why}")
         try:
@@ -200,6 +204,17 @@ def measure(a, argv, names: list[str], Ks: list[int], skip: set[str], out: pathl
         for physics in a.physics:
             where = "" if physics == "jax" else f" ({physics})"
             graph = {"warp_graph": warp_graph} if physics == "warp" else {}
+            if physics == "mjx-warp":  # MJX's own route, for comparison: its rollouts alone
+                if "mjx" not in skip:
+                    for K in Ks:
+                        r = bench_mjx_warp_impl(task, K, a.repeats)
+                        ratio = r["steps_per_s"] / cpu["steps_per_s"] if cpu else None
+                        emit({"task": name, "K": K, "T": T, "impl": ROLLOUT_IMPL[physics], "physics": physics,
+                              "steps_per_s": r["steps_per_s"], "cpu_rollout_steps_per_s": cpu["steps_per_s"] if cpu else None,
+                              "ratio": ratio, "compile_s": r["compile_s"], "rollout_ms": 1e3 * r["seconds"], "ee_zero": r["ee_zero"],
+                              "substeps": task.substeps, "peak_bytes": peak_memory_bytes()})
+                        table.append((name, K, ROLLOUT_IMPL[physics], r["steps_per_s"], ratio, r["compile_s"], 1e3 * r["seconds"]))
+                continue
             if "mjx" not in skip:
                 for K in Ks:
                     r = bench_mjx(task, K, a.repeats, a.chunk, physics)

@@ -35,7 +35,7 @@ import tempfile
 
 from mjx_mips.experiment import interrupts, timeline
 from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
-                                        register_hydra_configs)
+                                        leave_room_for_warp, register_hydra_configs)
 from mjx_mips.experiment.packed import archive_of
 from mjx_mips.experiment.runner import RunError, check_folders, execute
 from mjx_mips.experiment.store import RunFolder, Unwritable, enclosing_run
@@ -292,7 +292,9 @@ def validate_all(argv: list[str]) -> list[Experiment]:
     hydra_words = hydra_overrides(parsed)
     if hydra_words:
         compose_job(hydra_words)  # a launcher that is not installed, an option it lacks: named alone
-    exps = [experiment_from_config(*compose_job(job + hydra_words)) for job in job_overrides(parsed)]
+    composed = [compose_job(job + hydra_words) for job in job_overrides(parsed)]
+    leave_room_for_warp([config for config, _ in composed])  # every job's, before the first one's settings start JAX
+    exps = [experiment_from_config(*job) for job in composed]
     for out in dict.fromkeys(e.run.out for e in exps):
         check_out(out)
     for exp in exps:

@@ -38,10 +38,24 @@ GPU_BATCH = 4096
 CPU_BATCH = 256
 SEED_LIMIT = 2**32  # jax.random.PRNGKey keeps 32 bits of a seed: larger ones would repeat others
 BATCH_LIMIT = 2**24  # the MI histogram's float32 counts are exact up to 2^24 samples (mi.py)
-# physics=auto on a GPU: the physics measured faster for each task (`python sweeps/bench.py
-# --physics jax,warp`, results/perf-notes.md); jax for a task not listed, and everywhere on the
-# CPU, where MuJoCo Warp launches its kernels one by one. Empty until the GPU has measured both.
-GPU_PHYSICS: dict[str, str] = {}
+# physics=auto on a GPU: the physics measured faster for each task by its batch K (`python
+# sweeps/bench.py --physics jax,warp`, one NVIDIA H200, 2026-12-21 and -25: results/benchmarks.json,
+# results/perf-notes.md "MuJoCo Warp where it wins"), as (the largest K, its physics) in order;
+# jax for a K past them, for a task not listed, and everywhere on the CPU, where MuJoCo Warp
+# launches its kernels one by one. MJX's JAX implementation was faster on viapoint (its arm:
+# every planar task without contacts) and reach7 at every K measured, and on hole_insert from
+# 16384 worlds on (1.03x at 16384, 1.19x at 65536); MuJoCo Warp on hole_insert at K = 4096 (1.25x,
+# issue 44's figure). The choice reads K, not the seeds' S x K worlds, so that a run's physics,
+# part of its identity, does not change with how its seeds are grouped (n_seeds).
+GPU_PHYSICS: dict[str, tuple[tuple[int, str], ...]] = {
+    "viapoint": ((BATCH_LIMIT, "jax"),),
+    "reach7": ((BATCH_LIMIT, "jax"),),
+    "hole_insert": ((4096, "warp"), (BATCH_LIMIT, "jax")),
+}
+# JAX's share of the GPU's memory where MuJoCo Warp shares the card (its default, 75 %, left too
+# little: hole_insert at K = 65536 stopped on "Failed to allocate 127138303 bytes on device
+# 'cuda:0'" on an H200, and ran at 0.5). A user's own XLA_PYTHON_CLIENT_MEM_FRACTION is kept.
+WARP_JAX_MEMORY_FRACTION = "0.5"
 
 
 NAME_MAX = 255  # bytes of one file name on Linux's file systems (ext4, xfs, btrfs, tmpfs)
@@ -126,17 +140,48 @@ def resolve_batch(batch: Union[int, str]) -> int:
     return GPU_BATCH if jax.default_backend() == "gpu" else CPU_BATCH
 
 
-def resolve_physics(physics: str, task: str) -> str:
-    """physics "auto": GPU_PHYSICS's choice for the task on a GPU where MuJoCo Warp is installed,
-    else "jax"."""
+def gpu_physics(task: str, batch: int) -> str:
+    """GPU_PHYSICS's physics for task at batch K ("jax" where it lists none)."""
+    return next((physics for largest, physics in GPU_PHYSICS.get(task, ()) if batch <= largest), "jax")
+
+
+def resolve_physics(physics: str, task: str, batch: int) -> str:
+    """physics "auto": on a GPU, `gpu_physics(task, batch)` where MuJoCo Warp is installed, else
+    "jax"."""
     if physics != "auto":
         return physics
     import jax
 
     from mjx_mips import warp_physics
 
-    choice = GPU_PHYSICS.get(task, "jax") if jax.default_backend() == "gpu" else "jax"
+    choice = gpu_physics(task, batch) if jax.default_backend() == "gpu" else "jax"
     return "jax" if choice == "warp" and warp_physics.missing() else choice
+
+
+def may_use_warp(config: dict) -> bool:
+    """Whether a composed configuration (a plain dict of run settings) will simulate with MuJoCo
+    Warp if it runs on a GPU, read before JAX starts: physics=warp, or auto where GPU_PHYSICS
+    gives warp for its task at its batch (GPU_BATCH for batch=auto)."""
+    physics, batch = config.get("physics", "auto"), config.get("batch", "auto")
+    if physics == "warp":
+        return True
+    if physics != "auto" or config.get("shard"):
+        return False
+    return isinstance(config.get("task"), str) and gpu_physics(config["task"], GPU_BATCH if batch == "auto" else batch) == "warp"
+
+
+def leave_room_for_warp(configs: list[dict]) -> bool:
+    """Before JAX starts its backend: where any of these configurations may use MuJoCo Warp
+    (`may_use_warp`) and the user has not said otherwise, JAX's share of the GPU's memory
+    (XLA_PYTHON_CLIENT_MEM_FRACTION, which it reads when it starts) is set to
+    WARP_JAX_MEMORY_FRACTION, so that Warp's buffers fit beside JAX's pool. Harmless on a CPU,
+    and too late once JAX has started (the first computation). -> whether it set it."""
+    import os
+
+    if "XLA_PYTHON_CLIENT_MEM_FRACTION" in os.environ or not any(may_use_warp(c) for c in configs):
+        return False
+    os.environ["XLA_PYTHON_CLIENT_MEM_FRACTION"] = WARP_JAX_MEMORY_FRACTION
+    return True
 
 
 @dataclasses.dataclass(frozen=True)
@@ -229,7 +274,9 @@ def experiment_from_config(config: dict, method: str) -> Experiment:
         raise ConfigError("shard", run.shard, "physics=warp runs on one device: shard=true needs physics=jax")
     if run.physics == "auto" and run.shard:
         run = dataclasses.replace(run, physics="jax")  # the only physics that shards
-    run = dataclasses.replace(run, batch=resolve_batch(run.batch), physics=resolve_physics(run.physics, run.task))
+    leave_room_for_warp([dataclasses.asdict(run)])  # before resolve_batch starts JAX (a multirun's jobs: cli.validate_all)
+    batch = resolve_batch(run.batch)
+    run = dataclasses.replace(run, batch=batch, physics=resolve_physics(run.physics, run.task, batch))
     mi = _settings(MISettings, mi_values, "mi.", method)
     try:
         mi.bins(run.batch)
