@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 import yaml
 
+from _cli import ROOT
 from _fake_search import cli_run
 from _tiers import fast_first
 from mjx_mips import warp_physics
@@ -297,3 +298,26 @@ def test_jax_leaves_room_on_the_gpu_for_warp_unless_the_user_said_otherwise(monk
     assert os.environ["XLA_PYTHON_CLIENT_MEM_FRACTION"] == WARP_JAX_MEMORY_FRACTION
     monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.3")
     assert not leave_room_for_warp([{"physics": "warp"}]) and os.environ["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.3"
+
+
+def test_mjxs_own_warp_route_is_measured_or_refused_in_one_line(tmp_path):
+    """bench.py --physics mjx-warp: MJX's impl='warp' route, its rollouts' row (Warp started before
+    MJX is imported, in the command's own process); in a process whose MJX was imported without
+    warp-lang, the one line saying so."""
+    import subprocess
+    import sys
+
+    from mjx_mips.analysis.benchmarks import bench_mjx_warp_impl
+
+    if "mujoco.mjx" in sys.modules and not __import__("mujoco.mjx.warp", fromlist=["WARP_INSTALLED"]).WARP_INSTALLED:
+        with pytest.raises(ConfigError, match="needs warp-lang imported before mujoco.mjx"):
+            bench_mjx_warp_impl(get_task("viapoint"), 2, 1)
+    if warp_physics.unavailable():
+        pytest.skip(warp_physics.unavailable())
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, str(ROOT / "sweeps" / "bench.py"), "--tasks", "viapoint", "--K", "2", "--repeats", "1",
+                        "--skip", "cpu,iteration,em", "--physics", "mjx-warp", "--out", str(out)], capture_output=True, text=True,
+                       timeout=900, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    (rec,) = json.loads((out / "benchmarks.json").read_text())
+    assert rec["impl"] == "mjx impl=warp" and rec["physics"] == "mjx-warp" and rec["steps_per_s"] > 0 and rec["ee_zero"] is False

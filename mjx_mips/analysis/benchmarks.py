@@ -177,17 +177,17 @@ def bench_mjx_warp_impl(task, K: int, repeats: int) -> dict:
     decides at its import whether its route exists; backend.mjx() hides warp otherwise): the
     command starts Warp first. -> as bench_mjx, and "ee_zero": whether every recorded site
     position is exactly zero (what MJX 3.17's route gave on two arms on an H100, 2026-12-14)."""
-    import sys
-
     from mjx_mips.promp import trajectories
     from mjx_mips.rollout import check_model, controls
     from mjx_mips.unused_physics import constraint_rows_possible, contacts_possible, lean
     from mjx_mips.validation import ConfigError
 
-    if "warp" not in sys.modules:
-        raise ConfigError("physics", "mjx-warp", "MJX's impl='warp' needs warp-lang imported before mujoco.mjx "
-                          "(python sweeps/bench.py --physics mjx-warp starts it first)")
     mjx = backend.mjx()
+    from mujoco.mjx import warp as mjx_warp  # MJX's record of whether it found warp-lang at its import
+
+    if not mjx_warp.WARP_INSTALLED:
+        raise ConfigError("physics", "mjx-warp", "MJX's impl='warp' needs warp-lang imported before mujoco.mjx, which this "
+                          "process imported without it: run python sweeps/bench.py --physics mjx-warp, which starts Warp first")
     m = task.load_model()
     layout = check_model(task, m)
     model = mjx.put_model(lean(m), impl="warp")
