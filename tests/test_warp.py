@@ -241,7 +241,7 @@ def test_physics_auto_is_jax_on_the_cpu_and_the_measured_choice_on_a_gpu(monkeyp
 
 # ---- the benchmarks' Warp rows ---------------------------------------------------------------
 def _record(impl, physics=None, **values):
-    rec = {"task": "reach7", "K": 4096, "T": 100, "impl": impl, "device": "a card", "date": "2026-12-22",
+    rec = {"task": "reach7", "K": 4096, "T": 100, "impl": impl, "device": "a card (gpu)", "date": "2026-12-22 10:00",
            "command": "python sweeps/bench.py", "versions": {}, "substeps": 2} | values
     return rec if physics is None else rec | {"physics": physics}
 
@@ -263,12 +263,15 @@ def test_the_benchmark_report_has_the_warp_rows_and_names_the_faster_physics(tmp
     assert benchmarks.faster_physics(recs) == {
         "hole": {"faster": "jax", "by": 2.0, "what": "steps/s, K = 16384"},
         "reach7": {"faster": "warp", "by": 46.0 / 12.0, "what": "iteration ms, K = 4096"}}
-    text = benchmarks.report(recs)
-    assert "| reach7 | jax | 65536 | 99 x 2 | 5e+07 |" in text and "| reach7 | warp | 65536 | 99 x 2 | 2e+08 |" in text
-    assert "| reach7 physics steps/s, K = 65536 | >= 2.5e8 | 2e+08 (MuJoCo Warp) |" in text
-    assert "| one iteration, reach7, K = 4096 (ms) | <= 15 | 12.0 (MuJoCo Warp) |" in text
-    assert "| reach7 | warp | 4096 | mi_em | 10 | 125.0 | 80.0 | 20.0 |" in text
-    assert "| reach7 | warp | 3.83x | iteration ms, K = 4096 |" in text and "| hole | jax | 2.00x | steps/s, K = 16384 |" in text
+    where = "a card (gpu), 2026-12-22"
+    text = benchmarks.report(recs + [_record("mjx", K=65536, steps_per_s=9e8, ratio=1.0, compile_s=1.0, rollout_ms=1.0, device="a CPU (cpu)")])  # no GPU target is a CPU's
+    assert f"| {where} | reach7 | jax | 65536 | 99 x 2 | 5e+07 |" in text and f"| {where} | reach7 | warp | 65536 | 99 x 2 | 2e+08 |" in text
+    assert f"| reach7 physics steps/s, K = 65536 | >= 2.5e8 | 2e+08 (MuJoCo Warp, {where}) |" in text
+    assert f"| one iteration, reach7, K = 4096 (ms) | <= 15 | 12.0 (MuJoCo Warp, {where}) |" in text
+    assert f"| {where} | reach7 | warp | 4096 | mi_em | 10 | 125.0 | 80.0 | 20.0 |" in text
+    assert "| a card (gpu) | reach7 | warp | 3.83x | iteration ms, K = 4096 |" in text
+    assert "| a card (gpu) | hole | jax | 2.00x | steps/s, K = 16384 |" in text
+    assert f"| {where} | hole | 16384 | 1e+07 | 5e+06 | jax 2.00x |" in text and f"| {where} | reach7 | 65536 | 5e+07 | 2e+08 | warp 4.00x |" in text
     benchmarks.plot(recs, tmp_path / "benchmarks.png")  # both physics' lines
     assert (tmp_path / "benchmarks.png").stat().st_size > 0
 

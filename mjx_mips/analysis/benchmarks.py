@@ -340,21 +340,29 @@ def _g(x, fmt=".3g") -> str:
 
 def _rollouts(recs: list[dict]) -> list[dict]:
     """The batched-rollout records (either physics), by task, physics and K."""
-    return sorted((r for r in recs if r["impl"] in ROLLOUT_IMPL.values()), key=lambda r: (r["task"], physics_of(r), r["K"]))
+    return sorted((r for r in recs if r["impl"] in ROLLOUT_IMPL.values()),
+                  key=lambda r: (r["device"], r["date"][:10], r["task"], physics_of(r), r.get("substeps", 0), r["K"]))
+
+
+def _where(r: dict) -> str:
+    """A record's card and day, and the environment it was measured in where the record names one
+    (XLA_FLAGS, JAX's memory fraction): the first cell of every table row, so records of several
+    machines, dates and settings read apart."""
+    return f"{r['device']}, {r['date'][:10]}" + (f", {r['env']}" if r.get("env") else "")
 
 
 def rollout_table(recs: list[dict]) -> str:
     lines = [
-        "| task | physics | K | T x substeps | steps/s | compile s | rollout ms | mujoco.rollout steps/s (host threads, K) | ratio | peak GiB |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| card, date | task | physics | K | T x substeps | steps/s | compile s | rollout ms | mujoco.rollout steps/s (host threads, K) | ratio | peak GiB |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    cpu = {r["task"]: r for r in recs if r["impl"].startswith("mujoco.rollout")}
+    cpu = {(r["device"], r["task"]): r for r in recs if r["impl"].startswith("mujoco.rollout")}
     for r in _rollouts(recs):
-        c = cpu.get(r["task"])
+        c = cpu.get((r["device"], r["task"]))
         cpu_cell = f"{_g(c['steps_per_s'])} ({c['impl'].split('(')[1].rstrip(')')}, K={c['K']})" if c else "-"
         peak = r.get("peak_bytes")
         lines.append(
-            f"| {r['task']} | {physics_of(r)} | {r['K']} | {r['T'] - 1} x {r.get('substeps', '?')} | {_g(r['steps_per_s'])} | "
+            f"| {_where(r)} | {r['task']} | {physics_of(r)} | {r['K']} | {r['T'] - 1} x {r.get('substeps', '?')} | {_g(r['steps_per_s'])} | "
             f"{_g(r['compile_s'], '.1f')} | {_g(r.get('rollout_ms'), '.1f')} | {cpu_cell} | {_g(r['ratio'], '.1f')} | "
             f"{_g(peak / 2**30 if peak else None, '.2f')} |"
         )
@@ -362,14 +370,15 @@ def rollout_table(recs: list[dict]) -> str:
 
 
 def iteration_table(recs: list[dict]) -> str:
-    lines = ["| task | physics | K | method | iteration ms (as the runner runs it) | rollout phase ms (K + 1 rows) | update phase ms | "
-             "compile s | one fused program: ms | its compile s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| card, date | task | physics | K | substeps | method | iteration ms (as the runner runs it) | rollout phase ms (K + 1 rows) | "
+             "update phase ms | compile s | one fused program: ms | its compile s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in recs:
         if r["impl"].startswith("iteration"):
             p = r.get("phases_ms", {})
             lines.append(
-                f"| {r['task']} | {physics_of(r)} | {r['K']} | {r['impl'][11:-1]} | {_g(r['iteration_ms'], '.2f')} | "
+                f"| {_where(r)} | {r['task']} | {physics_of(r)} | {r['K']} | {r.get('substeps', '-')} | {r['impl'][11:-1]} | "
+                f"{_g(r['iteration_ms'], '.2f')} | "
                 f"{_g(p.get('rollout_ms'), '.2f')} | {_g(p.get('update_ms'), '.2f')} | {_g(r.get('compile_s'), '.1f')} | "
                 f"{_g(r.get('fused_iteration_ms'), '.2f')} | {_g(r.get('fused_compile_s'), '.1f')} |"
             )
@@ -377,11 +386,11 @@ def iteration_table(recs: list[dict]) -> str:
 
 
 def seeds_table(recs: list[dict]) -> str:
-    lines = ["| task | physics | K | method | seeds | seed-iterations / s | ms / iteration (all seeds) | compile s |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| card, date | task | physics | K | method | seeds | seed-iterations / s | ms / iteration (all seeds) | compile s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in recs:
         if r["impl"].startswith("seeds"):
-            lines.append(f"| {r['task']} | {physics_of(r)} | {r['K']} | {r['impl'][7:-1]} | {r['n_seeds']} | "
+            lines.append(f"| {_where(r)} | {r['task']} | {physics_of(r)} | {r['K']} | {r['impl'][7:-1]} | {r['n_seeds']} | "
                          f"{_g(r['seed_iterations_per_s'], '.1f')} | {_g(r['iteration_ms'], '.1f')} | {_g(r.get('compile_s'), '.1f')} |")
     return "\n".join(lines) + "\n"
 
@@ -410,30 +419,45 @@ def faster_physics(recs: list[dict]) -> dict[str, dict]:
 
 
 def faster_table(recs: list[dict]) -> str:
-    lines = ["| task | faster physics | by | measured on |", "|---|---|---|---|"]
-    for task, f in faster_physics(recs).items():
-        lines.append(f"| {task} | {f['faster']} | {f['by']:.2f}x | {f['what']} |")
+    """`faster_physics` per card, then each K at which a card measured both physics' rollouts (what
+    config.GPU_PHYSICS reads: the faster physics by the number of worlds simulated)."""
+    lines = ["| card | task | faster physics | by | measured on |", "|---|---|---|---|---|"]
+    devices = sorted({r["device"] for r in recs})
+    for device in devices:
+        for task, f in faster_physics([r for r in recs if r["device"] == device]).items():
+            lines.append(f"| {device} | {task} | {f['faster']} | {f['by']:.2f}x | {f['what']} |")
+    by_k = defaultdict(dict)
+    for r in _rollouts(recs):
+        by_k[(r["device"], r["task"], r.get("substeps"), r["K"])][physics_of(r)] = r
+    rows = [(key, v) for key, v in sorted(by_k.items(), key=lambda kv: tuple(map(str, kv[0][:3])) + (kv[0][3],))
+            if "jax" in v and "warp" in v]
+    if rows:
+        lines += ["", "| card, date | task | K | MJX (JAX) steps/s | MuJoCo Warp steps/s | faster |", "|---|---|---|---|---|---|"]
+        for (device, task, _, K), v in rows:
+            jax_sps, warp_sps = v["jax"]["steps_per_s"], v["warp"]["steps_per_s"]
+            fast = f"warp {warp_sps / jax_sps:.2f}x" if warp_sps > jax_sps else f"jax {jax_sps / warp_sps:.2f}x"
+            lines.append(f"| {_where(v['jax'])} | {task} | {K} | {_g(jax_sps)} | {_g(warp_sps)} | {fast} |")
     return "\n".join(lines) + "\n"
 
 
 def em_table(recs: list[dict]) -> str:
-    lines = ["| task | K | T | em_step ms (trajectory) | em_step ms (weighted) | NumPy float64 ms (printed eqs) | speed-up | rel. error of mu_w |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| card, date | task | K | T | em_step ms (trajectory) | em_step ms (weighted) | NumPy float64 ms (printed eqs) | speed-up | rel. error of mu_w |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in recs:
         if r["impl"] == "em_step":
             lines.append(
-                f"| {r['task']} | {r['K']} | {r['T']} | {_g(r['em_ms']['trajectory'], '.2f')} | {_g(r['em_ms']['weighted'], '.2f')} | "
+                f"| {_where(r)} | {r['task']} | {r['K']} | {r['T']} | {_g(r['em_ms']['trajectory'], '.2f')} | {_g(r['em_ms']['weighted'], '.2f')} | "
                 f"{_g(r['numpy_float64_ms'], '.1f')} | {_g(r['ratio'], '.3g')}x | {_g(r['mu_rel_err_vs_numpy'], '.1e')} |"
             )
     return "\n".join(lines) + "\n"
 
 
 def default_run_table(recs: list[dict]) -> str:
-    lines = ["| command | cache | wall s (start-up included) | compile s | iterations s | median ms / iteration |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| card, date | command | cache | wall s (start-up included) | compile s | iterations s | median ms / iteration |",
+             "|---|---|---|---|---|---|---|"]
     for r in recs:
         if r["impl"].startswith("default run"):
-            lines.append(f"| `{r['command']}` | {r['impl'].split(', ')[1]} | {_g(r['wall_s'], '.1f')} | {_g(r['compile_s'], '.1f')} | "
+            lines.append(f"| {_where(r)} | `{r['command']}` | {r['impl'].split(', ')[1]} | {_g(r['wall_s'], '.1f')} | {_g(r['compile_s'], '.1f')} | "
                          f"{_g(r['loop_s'], '.1f')} | {_g(r['median_iteration_ms'], '.1f')} |")
     return "\n".join(lines) + "\n"
 
@@ -441,13 +465,13 @@ def default_run_table(recs: list[dict]) -> str:
 def startup_table(recs: list[dict]) -> str:
     """Where the main job's wall time goes, per default-run record that says (bench_default_run's
     `parts`, `imports_s`, `tracing_s`, `xla_compile_s`; older records have none)."""
-    lines = ["| device | date | command | cache | wall s | start | setup | compile (tracing, XLA) | loop | finish | exit | "
+    lines = ["| card, date | command | cache | wall s | start | setup | compile (tracing, XLA) | loop | finish | exit | "
              "imports (in start and setup) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in recs:
         p = r.get("parts")
         if r["impl"].startswith("default run") and p:
-            lines.append(f"| {r['device']} | {r['date']} | `{r['command']}` | {r['impl'].split(', ')[1]} | {_g(r['wall_s'], '.1f')} | "
+            lines.append(f"| {_where(r)} | `{r['command']}` | {r['impl'].split(', ')[1]} | {_g(r['wall_s'], '.1f')} | "
                          f"{p['start']:.1f} | {p['setup']:.1f} | {p['compile']:.1f} ({_g(r.get('tracing_s'), '.1f')}, "
                          f"{_g(r.get('xla_compile_s'), '.1f')}) | {p['loop']:.1f} | {p['finish']:.1f} | {p['exit']:.1f} | "
                          f"{_g(r.get('imports_s'), '.1f')} |")
@@ -456,28 +480,34 @@ def startup_table(recs: list[dict]) -> str:
 
 def profile_table(recs: list[dict]) -> str:
     """Where one MJX physics step goes (bench.py --profile-K's records): the stages' shares, largest first."""
-    lines = ["| device | date | task | K | substeps | us per world-step | stages (share of the step) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| card, date | task | K | substeps | us per world-step | stages (share of the step) |", "|---|---|---|---|---|---|"]
     for r in recs:
         if r["impl"] == "step profile":
             shares = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["shares"].items() if v >= 0.01)
-            lines.append(f"| {r['device']} | {r['date']} | {r['task']} | {r['K']} | {r.get('substeps', '-')} | {r['us_per_world_step']:.3g} | {shares} |")
+            lines.append(f"| {_where(r)} | {r['task']} | {r['K']} | {r.get('substeps', '-')} | {r['us_per_world_step']:.3g} | {shares} |")
     return "\n".join(lines) + "\n"
 
 
 # The performance targets (one H100): (what, task, how to read it off the records, target, unit).
 # With both physics measured, each target reads the better of the two.
+# The targets are a GPU's: read off the records of GPUs alone (a record's device is "<kind> (<platform>)").
+def _gpu(recs):
+    return [r for r in recs if r["device"].endswith("(gpu)")]
+
+
 def _mjx(recs, task, K=65536):
-    rows = [r for r in recs if r["impl"] in ROLLOUT_IMPL.values() and r["task"] == task and r["K"] == K]
+    rows = [r for r in _gpu(recs) if r["impl"] in ROLLOUT_IMPL.values() and r["task"] == task and r["K"] == K]
     return max(rows, key=lambda r: r["steps_per_s"], default=None)
 
 
 def _iteration(recs, task, K=4096):
-    rows = [r for r in recs if r["impl"].startswith("iteration") and r["task"] == task and r["K"] == K]
+    rows = [r for r in _gpu(recs) if r["impl"].startswith("iteration") and r["task"] == task and r["K"] == K]
     return min(rows, key=lambda r: r["iteration_ms"], default=None)
 
 
 def _default(recs, which):
-    return next((r for r in recs if r["impl"] == f"default run, {which} cache"), None)
+    rows = [r for r in _gpu(recs) if r["impl"] == f"default run, {which} cache"]
+    return min(rows, key=lambda r: r["wall_s"], default=None)
 
 
 TARGETS = (  # (what, the record it is read off, its field, goal, format); issue 38's for the iteration and the main job
@@ -497,7 +527,7 @@ def targets_table(recs: list[dict]) -> str:
     for what, pick, field, goal, fmt in TARGETS:
         r = pick(recs) or {}
         v = r.get(field)
-        by = " (MuJoCo Warp)" if v is not None and physics_of(r) == "warp" else ""
+        by = f" ({'MuJoCo Warp, ' if physics_of(r) == 'warp' else ''}{_where(r)})" if v is not None else ""
         lines.append(f"| {what} | {goal} | {'not measured' if v is None else format(v, fmt) + by} |")
     return "\n".join(lines) + "\n"
 
