@@ -23,8 +23,21 @@
 #                                                  # exit 3 while parts are still to come
 #   bash sweeps/gpu_session.sh warp                # physics=warp against physics=jax: sweeps/bench.py --physics jax,warp
 #                                                  # --seeds 10 (WARP_BENCH_ARGS, e.g. "--tasks viapoint,reach7"), into $OUT/warp
-#   bash sweeps/gpu_session.sh startup             # the main job's wall time, cold and warm, with each physics installed
-#                                                  # and where its compile time goes (sweeps/bench_default_run.py), into $OUT/startup
+#   bash sweeps/gpu_session.sh startup             # the main job's wall time, cold and warm, STARTUP_REPEATS (2) times, with
+#                                                  # each physics installed, and where its time goes (sweeps/bench_default_run.py's
+#                                                  # parts, imports, tracing, each program's compile), into $OUT/startup (~3 min;
+#                                                  # MuJoCo Warp's rows only where the warp extra is staged)
+#   bash sweeps/gpu_session.sh physics             # sweeps/bench.py on viapoint and reach7: rollouts at K = 4096 and 65536, the
+#                                                  # iteration and the step's profile at 4096, with the tasks' own substeps, then
+#                                                  # with --substeps 1 (PHYSICS_ARGS: more bench options), into $OUT/physics (~5 min)
+#   bash sweeps/gpu_session.sh share               # one mi_study invocation (SHARE_ARGS, default the K = 4096 fixed10 part's
+#                                                  # `compared` lines: 16), each line's compile seconds and the study's share at
+#                                                  # the end, into $OUT/share.log; the runs in /tmp/share_runs, not packed (~5-6 min)
+# Warp: the `warp` mode (and startup's and bench's warp rows) needs the warp extra staged
+# (`bash sweeps/stage_warp.sh`, two or more calls); every other mode runs on the project's
+# dependencies alone: `bash sweeps/stage_warp.sh --no-warp` (one part, ~7 MB, beside the ~50 MB
+# tracked tree that every call carries; .whl from fetch_wheels.sh no longer fits beside it), then
+# carry [".warp/part-00", ".warp/SHA256SUMS"]: bash sweeps/gpu_session.sh stage && bash sweeps/gpu_session.sh <mode>
 # WITH_TESTS=1 also runs the CPU test suite in the background of a sweep (the host's spare cores).
 # SECONDS_LEFT bounds the whole call (default 520 s) so that what finished is packed before a kill.
 set -uo pipefail
@@ -122,11 +135,27 @@ startup() {
   mkdir -p "$OUT/startup"
   local physics=jax
   python3 -c "import warp, mujoco_warp" 2>/dev/null && physics="jax warp"
-  for p in $physics; do
-    left=$((end - SECONDS)); [ "$left" -gt 60 ] || break
-    timeout "$left" python3 sweeps/bench_default_run.py --out "$OUT/startup" \
-      --run task=viapoint batch=4096 iterations=100 physics=$p ${DEFAULT_RUN_ARGS:-} 2>&1 | tee -a "$OUT/startup.log"
+  for i in $(seq "${STARTUP_REPEATS:-2}"); do
+    for p in $physics; do
+      left=$((end - SECONDS)); [ "$left" -gt 60 ] || break 2
+      timeout "$left" python3 sweeps/bench_default_run.py --out "$OUT/startup" \
+        --run task=viapoint batch=4096 iterations=100 physics=$p ${DEFAULT_RUN_ARGS:-} 2>&1 | tee -a "$OUT/startup.log"
+    done
   done
+}
+
+physics() {
+  mkdir -p "$OUT/physics"
+  for substeps in "" "--substeps 1"; do  # the tasks' own, then one physics step per control step
+    left=$((end - SECONDS)); [ "$left" -gt 60 ] || break
+    timeout "$left" python3 sweeps/bench.py --tasks viapoint,reach7 --K 4096,65536 --iter-K 4096 --skip cpu,em,fused \
+      --repeats 3 --profile-K 4096 $substeps --out "$OUT/physics" ${PHYSICS_ARGS:-} 2>&1 | tee -a "$OUT/physics.log"
+  done
+}
+
+share() {
+  timeout "$((end - SECONDS))" python3 sweeps/mi_study.py ${SHARE_ARGS:---part fixed10 --configs compared --batch 4096} \
+    --out /tmp/share_runs 2>&1 | tee "$OUT/share.log"
 }
 
 precision() {
@@ -157,5 +186,7 @@ case "$what" in
   stage) stage ;;
   warp) warp ;;
   startup) startup ;;
-  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | precision | maps | study NAME ARGS... | stage | warp | startup" >&2; exit 2 ;;
+  physics) physics ;;
+  share) share ;;
+  *) echo "usage: gpu_session.sh bench | sweep ARGS... | all ARGS... | speed | tests | suite | install | precision | maps | study NAME ARGS... | stage | warp | startup | physics | share" >&2; exit 2 ;;
 esac
