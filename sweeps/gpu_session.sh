@@ -146,10 +146,13 @@ startup() {
 
 physics() {
   mkdir -p "$OUT/physics"
-  for substeps in "" "--substeps 1"; do  # the tasks' own, then one physics step per control step
+  # the tasks' own substeps, then one physics step per control step, then the profile of a step
+  # alone (last: jax.profiler needs CUPTI, which a host may lack, and the rows before are written)
+  for args in "--K 4096,65536 --iter-K 4096 --skip cpu,em,fused" "--K 4096,65536 --iter-K 4096 --skip cpu,em,fused --substeps 1" \
+              "--skip cpu,mjx,iteration,em --profile-K 4096"; do
     left=$((end - SECONDS)); [ "$left" -gt 60 ] || break
-    timeout "$left" python3 sweeps/bench.py --tasks viapoint,reach7 --K 4096,65536 --iter-K 4096 --skip cpu,em,fused \
-      --repeats 3 --profile-K 4096 $substeps --out "$OUT/physics" ${PHYSICS_ARGS:-} 2>&1 | tee -a "$OUT/physics.log"
+    timeout "$left" python3 sweeps/bench.py --tasks viapoint,reach7 --repeats 3 $args --out "$OUT/physics" ${PHYSICS_ARGS:-} \
+      2>&1 | tee -a "$OUT/physics.log"
   done
 }
 
