@@ -57,6 +57,7 @@ from mjx_mips.backend import model_fingerprint
 from mjx_mips.numerics import at_precision
 from mjx_mips.promp import trajectories
 from mjx_mips.task import TaskSpec
+from mjx_mips.unused_physics import lean
 
 
 class Rollout(NamedTuple):
@@ -185,7 +186,7 @@ def simulation(m, layout: ModelLayout, substeps: int, physics: str = "jax"):
         from mjx_mips import warp_physics
 
         return warp_physics.physics(m, layout, substeps)
-    model = backend.mjx().put_model(m)
+    model = backend.mjx().put_model(lean(m))  # the disable flags of what m never uses (mjx_mips.unused_physics)
     return lambda q0, ctrl: _simulate(model, q0, ctrl, layout, substeps)
 
 
@@ -244,6 +245,23 @@ def _simulate(m, q0: Array, ctrl: Array, layout: ModelLayout, substeps: int):
     return q, v, ee, pen
 
 
+def checked_model(task: TaskSpec, physics: str = "jax"):
+    """The MjModel a rollout of `task` with `physics` simulates and its layout (`check_model`), or
+    (None, None) for a task without physics: loaded from the task, checked against it, and for
+    physics "warp" also the packages and what MuJoCo Warp cannot simulate (ConfigError). The
+    checks of make_rollout, which a search makes each time even where it reuses a rollout built
+    earlier for the same model (mjx_mips.search.shared). Raises ValueError."""
+    m = task.load_model()
+    if m is None:
+        return None, None
+    layout = check_model(task, m)
+    if physics == "warp":
+        from mjx_mips import warp_physics
+
+        warp_physics.check_model(task, m)
+    return m, layout
+
+
 def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, physics: str = "jax"):
     """A pure, jittable function W [K, M] -> Rollout for `task` (see the module docstring).
 
@@ -264,14 +282,9 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, p
     phi, dphi = task.basis()
     D, F = len(task.joints), phi.shape[-1]
     M = D * F
-    mj_model = task.load_model()
+    mj_model, layout = checked_model(task, physics)
 
     if mj_model is not None:
-        layout = check_model(task, mj_model)
-        if physics == "warp":
-            from mjx_mips import warp_physics
-
-            warp_physics.check_model(task, mj_model)
         compiled_physics = shared_physics(mj_model, layout, task.substeps, physics)
         traced_physics = simulation(mj_model, layout, task.substeps, physics)
         qpos_adr = jnp.asarray(layout.qpos_adr)
@@ -350,21 +363,6 @@ def make_rollout(task: TaskSpec, chunk_size: int | None = None, sharding=None, p
         q_des, qd_des, q0, ctrl = prepare_c(W)
         return finish_c(W, q_des, qd_des, None if simulate is None else simulate(q0, ctrl))
 
-    def shapes(K: int) -> Rollout:
-        """fn's Rollout for K weight vectors as ShapeDtypeStructs, found without tracing the
-        simulation: its outputs are stated (`_simulate`'s, either physics: q [K, T, nq],
-        v [K, T, nv], ee [K, T, 3], pen [K, T], float32) and only prepare and finish traced."""
-        def stand_in(W):
-            q_des, qd_des, q0, ctrl = prepare(W)
-            sim = None
-            if simulate is not None:
-                n, T = ctrl.shape[:2]
-                sim = tuple(jnp.zeros(s, jnp.float32) for s in ((n, T, mj_model.nq), (n, T, mj_model.nv), (n, T, 3), (n, T)))
-            return finish(W, q_des, qd_des, sim)
-
-        return jax.eval_shape(stand_in, jax.ShapeDtypeStruct((K, M), jnp.float32))
-
-    fn.shapes = shapes
     return fn
 
 

@@ -19,12 +19,14 @@ import dataclasses
 import functools
 import json
 import math
+import os
 
 import jax
 import numpy as np
 import pytest
 import yaml
 
+from _cli import ROOT
 from _fake_search import cli_run
 from _tiers import fast_first
 from mjx_mips import warp_physics
@@ -127,8 +129,7 @@ def test_warp_gives_the_jax_rollouts_records_scores_and_success(name):
         W[0] = hits(name)
     warp_fn = make_rollout(task, physics="warp")
     jx, wa = make_rollout(task)(W), warp_fn(W)
-    assert jax.tree.map(lambda x: (x.shape, x.dtype), wa) == jax.tree.map(lambda x: (x.shape, x.dtype), jx) == jax.tree.map(
-        lambda s: (s.shape, s.dtype), warp_fn.shapes(K))
+    assert jax.tree.map(lambda x: (x.shape, x.dtype), wa) == jax.tree.map(lambda x: (x.shape, x.dtype), jx)
     mj = replay.mujoco_paths(task, W)
     s = replay.score(task, mj)
     contacts = bool((mj.penetration > 0).any())
@@ -228,17 +229,23 @@ def test_runs_made_before_the_setting_keep_their_identity():
 
 
 def test_physics_auto_is_jax_on_the_cpu_and_the_measured_choice_on_a_gpu(monkeypatch):
-    """auto: GPU_PHYSICS's choice per task on a GPU (jax for a task it does not list, or where
-    MuJoCo Warp is missing), jax on the CPU; a config.yaml without physics (a run made before
-    the setting) stays a jax run on a GPU too, whatever GPU_PHYSICS says now."""
+    """auto: GPU_PHYSICS's choice per task and K on a GPU (jax past its largest K, for a task it
+    does not list, or where MuJoCo Warp is missing), jax on the CPU; a config.yaml without physics
+    (a run made before the setting) stays a jax run on a GPU too, whatever GPU_PHYSICS says now.
+    The measured table: MuJoCo Warp for hole_insert up to K = 4096, MJX's JAX implementation
+    everywhere else; the seeds of a program do not change it."""
     assert experiment_from_config({"task": "viapoint", "batch": 16}, "mi_em").run.physics == "jax"  # this CPU
-    monkeypatch.setattr(config_module, "GPU_PHYSICS", {"viapoint": "warp"})
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.75")  # a user's: the runs below leave it (and this session) alone
+    assert [config_module.gpu_physics(t, K) for t, K in (("hole_insert", 4096), ("hole_insert", 4097), ("viapoint", 256),
+                                                          ("reach7", 65536), ("hole", 4096))] == ["warp", "jax", "jax", "jax", "jax"]
+    monkeypatch.setattr(config_module, "GPU_PHYSICS", {"viapoint": ((1024, "warp"),)})
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     warp = "jax" if warp_physics.missing() else "warp"
-    assert config_module.resolve_physics("auto", "viapoint") == warp and config_module.resolve_physics("auto", "reach7") == "jax"
-    assert config_module.resolve_physics("jax", "viapoint") == "jax"
+    assert config_module.resolve_physics("auto", "viapoint", 16) == warp and config_module.resolve_physics("auto", "reach7", 16) == "jax"
+    assert config_module.resolve_physics("auto", "viapoint", 2048) == "jax" and config_module.resolve_physics("jax", "viapoint", 16) == "jax"
     exp = experiment_from_config({"task": "viapoint", "batch": 16}, "mi_em")
     assert exp.run.physics == warp
+    assert experiment_from_config({"task": "viapoint", "batch": 16, "n_seeds": 100}, "mi_em").run.physics == warp
     old = {k: v for k, v in exp.to_dict().items() if k != "physics"}
     assert experiment_from_saved(old).run.physics == "jax"
     assert experiment_from_config({"task": "viapoint", "batch": 16, "shard": True}, "mi_em").run.physics == "jax"
@@ -246,7 +253,7 @@ def test_physics_auto_is_jax_on_the_cpu_and_the_measured_choice_on_a_gpu(monkeyp
 
 # ---- the benchmarks' Warp rows ---------------------------------------------------------------
 def _record(impl, physics=None, **values):
-    rec = {"task": "reach7", "K": 4096, "T": 100, "impl": impl, "device": "a card", "date": "2026-12-22",
+    rec = {"task": "reach7", "K": 4096, "T": 100, "impl": impl, "device": "a card (gpu)", "date": "2026-12-22 10:00",
            "command": "python sweeps/bench.py", "versions": {}, "substeps": 2} | values
     return rec if physics is None else rec | {"physics": physics}
 
@@ -268,12 +275,15 @@ def test_the_benchmark_report_has_the_warp_rows_and_names_the_faster_physics(tmp
     assert benchmarks.faster_physics(recs) == {
         "hole": {"faster": "jax", "by": 2.0, "what": "steps/s, K = 16384"},
         "reach7": {"faster": "warp", "by": 46.0 / 12.0, "what": "iteration ms, K = 4096"}}
-    text = benchmarks.report(recs)
-    assert "| reach7 | jax | 65536 | 99 x 2 | 5e+07 |" in text and "| reach7 | warp | 65536 | 99 x 2 | 2e+08 |" in text
-    assert "| reach7 physics steps/s, K = 65536 | >= 2.5e8 | 2e+08 (MuJoCo Warp) |" in text
-    assert "| one iteration, reach7, K = 4096 (ms) | <= 15 | 12.0 (MuJoCo Warp) |" in text
-    assert "| reach7 | warp | 4096 | mi_em | 10 | 125.0 | 80.0 | 20.0 |" in text
-    assert "| reach7 | warp | 3.83x | iteration ms, K = 4096 |" in text and "| hole | jax | 2.00x | steps/s, K = 16384 |" in text
+    where = "a card (gpu), 2026-12-22"
+    text = benchmarks.report(recs + [_record("mjx", K=65536, steps_per_s=9e8, ratio=1.0, compile_s=1.0, rollout_ms=1.0, device="a CPU (cpu)")])  # no GPU target is a CPU's
+    assert f"| {where} | reach7 | jax | 65536 | 99 x 2 | 5e+07 |" in text and f"| {where} | reach7 | warp | 65536 | 99 x 2 | 2e+08 |" in text
+    assert f"| reach7 physics steps/s, K = 65536 | >= 2.5e8 | 2e+08 (MuJoCo Warp, {where}) |" in text
+    assert f"| one iteration, reach7, K = 4096 (ms) | <= 15 | 12.0 (MuJoCo Warp, {where}) |" in text
+    assert f"| {where} | reach7 | warp | 4096 | mi_em | 10 | 125.0 | 80.0 | 20.0 |" in text
+    assert "| a card (gpu) | reach7 | warp | 3.83x | iteration ms, K = 4096 |" in text
+    assert "| a card (gpu) | hole | jax | 2.00x | steps/s, K = 16384 |" in text
+    assert f"| {where} | hole | 16384 | 1e+07 | 5e+06 | jax 2.00x |" in text and f"| {where} | reach7 | 65536 | 5e+07 | 2e+08 | warp 4.00x |" in text
     benchmarks.plot(recs, tmp_path / "benchmarks.png")  # both physics' lines
     assert (tmp_path / "benchmarks.png").stat().st_size > 0
 
@@ -283,4 +293,46 @@ def test_bench_refuses_an_unknown_physics_in_one_line_before_any_work(tmp_path, 
 
     assert bench.main(["--tasks", "viapoint", "--physics", "jax,mjx", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "error: --physics='jax,mjx': name one or more of jax, warp, comma-separated" and not (tmp_path / "out").exists()
+    assert err == "error: --physics='jax,mjx': name one or more of jax, warp, mjx-warp, comma-separated" and not (tmp_path / "out").exists()
+
+
+def test_jax_leaves_room_on_the_gpu_for_warp_unless_the_user_said_otherwise(monkeypatch):
+    """A configuration that may simulate with MuJoCo Warp (physics=warp, or auto where GPU_PHYSICS
+    names warp for its task and K, batch=auto reading as the GPU's) sets JAX's memory fraction
+    before JAX starts; one that cannot, or a user's own fraction, leaves it as it is."""
+    from mjx_mips.experiment.config import WARP_JAX_MEMORY_FRACTION, leave_room_for_warp, may_use_warp
+
+    assert [may_use_warp(c) for c in ({"physics": "warp", "task": "viapoint"}, {"task": "hole_insert", "batch": "auto"},
+                                      {"task": "hole_insert", "batch": 4096}, {"task": "hole_insert", "batch": 8192},
+                                      {"task": "hole_insert", "batch": 256, "shard": True}, {"task": "viapoint"},
+                                      {"task": "hole_insert", "batch": 256, "physics": "jax"})] == [True, True, True, False, False, False, False]
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "recorded")  # so that the test's own setting is undone after it
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION")
+    assert not leave_room_for_warp([{"task": "viapoint"}]) and "XLA_PYTHON_CLIENT_MEM_FRACTION" not in os.environ
+    assert leave_room_for_warp([{"task": "viapoint"}, {"task": "hole_insert"}])
+    assert os.environ["XLA_PYTHON_CLIENT_MEM_FRACTION"] == WARP_JAX_MEMORY_FRACTION
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.3")
+    assert not leave_room_for_warp([{"physics": "warp"}]) and os.environ["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.3"
+
+
+def test_mjxs_own_warp_route_is_measured_or_refused_in_one_line(tmp_path):
+    """bench.py --physics mjx-warp: MJX's impl='warp' route, its rollouts' row (Warp started before
+    MJX is imported, in the command's own process); in a process whose MJX was imported without
+    warp-lang, the one line saying so."""
+    import subprocess
+    import sys
+
+    from mjx_mips.analysis.benchmarks import bench_mjx_warp_impl
+
+    if "mujoco.mjx" in sys.modules and not __import__("mujoco.mjx.warp", fromlist=["WARP_INSTALLED"]).WARP_INSTALLED:
+        with pytest.raises(ConfigError, match="needs warp-lang imported before mujoco.mjx"):
+            bench_mjx_warp_impl(get_task("viapoint"), 2, 1)
+    if warp_physics.unavailable():
+        pytest.skip(warp_physics.unavailable())
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, str(ROOT / "sweeps" / "bench.py"), "--tasks", "viapoint", "--K", "2", "--repeats", "1",
+                        "--skip", "cpu,iteration,em", "--physics", "mjx-warp", "--out", str(out)], capture_output=True, text=True,
+                       timeout=900, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    (rec,) = json.loads((out / "benchmarks.json").read_text())
+    assert rec["impl"] == "mjx impl=warp" and rec["physics"] == "mjx-warp" and rec["steps_per_s"] > 0 and rec["ee_zero"] is False
