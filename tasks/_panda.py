@@ -20,8 +20,7 @@ What they change, and why (docs/tasks.md says the same for readers):
   collisions are the costliest part of a step; the push task's contacts are explicit pairs of
   primitive geoms (a capsule rod, the box's boxes, the table plane);
 - the integrator is implicitfast (the joint damping integrated implicitly), the timestep the
-  task's control_dt / substeps, and the solver's iterations the scene's (`REACH_ITERATIONS`,
-  `PUSH_ITERATIONS`).
+  task's control_dt / substeps, and the solver's iterations the task's (`Task.solver_iterations`).
 """
 from __future__ import annotations
 
@@ -47,12 +46,10 @@ EE_SITE = "end_effector"  # the package's site between the fingertips, 0.210 m a
 # joint 6 has its zero where Franka's has pi/2 (so q6 = 0 here), and its range -1.6573 .. 2.1127 is
 # Franka's -0.0175 .. 3.7525 less 1.64 rad; the tasks keep the package's.
 READY = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, 0.0, math.pi / 4)
-# Newton iterations (and line-search iterations) per physics step, per scene: MJX runs them all for
-# every world whose solve has not converged (a while loop over the batch), so they are the cost of a
-# constraint row. The reach's rows are joint limits alone; the push's contacts need more (measured in
-# docs/tasks.md: the box's path against MuJoCo C's converged solve).
-REACH_ITERATIONS = 2
-PUSH_ITERATIONS = 8
+# The solver's iterations are each task's (Task.solver_iterations: 2 for the reach, whose rows are
+# joint limits, 8 for the push's contacts; docs/tasks.md measures both against MuJoCo C's converged
+# solve): MJX runs them for every world of a batch whose solve has not converged, so they are what a
+# constraint row costs.
 
 # The push scene, in the Panda's base frame (m): the table top at z = -0.02 as in fancy_gym's
 # BoxPushing (the robot stands on it), the box a 0.1 m square tray whose walls the rod pushes.
@@ -96,9 +93,10 @@ def _scene_xml(folder: pathlib.Path) -> str:
 </mujoco>"""
 
 
-def arm_spec(timestep: float, iterations: int):
+def arm_spec(timestep: float, iterations: int | None):
     """The Panda as the tasks simulate it (module docstring) -> mujoco.MjSpec, to which a task adds
-    its own objects before compiling."""
+    its own objects before compiling. iterations: the Newton solver's and its line search's per
+    step (None: MuJoCo's defaults)."""
     import mujoco
 
     spec = mujoco.MjSpec.from_string(_scene_xml(asset_dir()))
@@ -113,11 +111,12 @@ def arm_spec(timestep: float, iterations: int):
     opt = spec.option
     opt.timestep = timestep
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    opt.iterations = opt.ls_iterations = iterations
+    if iterations is not None:
+        opt.iterations = opt.ls_iterations = iterations
     return spec
 
 
-def reach_model(timestep: float, iterations: int = REACH_ITERATIONS):
+def reach_model(timestep: float, iterations: int | None):
     """The Panda alone, no contacts at all. -> mujoco.MjModel."""
     import mujoco
 
@@ -127,7 +126,7 @@ def reach_model(timestep: float, iterations: int = REACH_ITERATIONS):
 
 
 def push_model(timestep: float, box_start: tuple[float, float], target: tuple[float, float, float],
-               iterations: int = PUSH_ITERATIONS):
+               iterations: int | None):
     """The Panda with a rod in its hand, a table and a box to push. -> mujoco.MjModel.
 
     box_start: (x, y) of the box's centre (m), yaw 0; target: (x, y, yaw) where it must end, drawn
@@ -188,9 +187,16 @@ class PandaTask(Task):
     contacts off. `xml` names where the robot comes from (for tables and exports)."""
 
     def load_model(self):
-        """The Panda alone (`reach_model`) at this task's timestep -> mujoco.MjModel; MissingExtra
-        (one line naming the install command) without the package."""
-        return reach_model(self.timestep)
+        """The Panda alone (`reach_model`) at this task's timestep and solver iterations ->
+        mujoco.MjModel; MissingExtra (one line naming the install command) without the package."""
+        return self._solver_set(reach_model(self.timestep, self.solver_iterations))
+
+    def _solver_set(self, m):
+        """m with the task's own line-search iterations, where it sets them (else its Newton
+        iterations'). -> m."""
+        if self.ls_iterations is not None:
+            m.opt.ls_iterations = self.ls_iterations
+        return m
 
     @property
     def xml_path(self) -> pathlib.Path:

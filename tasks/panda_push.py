@@ -63,7 +63,7 @@ class PushTask(P.PandaTask):
     rot_tol: float = 0.5
 
     def load_model(self):
-        return P.push_model(self.timestep, self.box_start, self.target)
+        return self._solver_set(P.push_model(self.timestep, self.box_start, self.target, self.solver_iterations))
 
     def init_promp(self) -> ProMP:
         """The reaching tasks' initial ProMP (mean constant at `rest`, std `init_std` per weight)
@@ -128,4 +128,5 @@ TASK = PushTask(
     xml=P.SOURCE,
     ee_site="rod_tip",
     accel_weight=1e-5,
+    solver_iterations=8,  # the least that gives MuJoCo C's converged box paths (docs/tasks.md)
 )

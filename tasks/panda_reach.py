@@ -34,6 +34,7 @@ def panda_reach_task(name: str, description: str, targets, cls=None, **extra):
         xml=P.SOURCE,
         ee_site=P.EE_SITE,
         accel_weight=1e-5,
+        solver_iterations=2,  # the joint limits' rows: 1 leaves the hand 12 mm off at a limit (docs/tasks.md)
         **extra,
     )
 
