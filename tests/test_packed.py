@@ -23,7 +23,7 @@ from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
 from mjx_mips.commands import pack as pack_command
 from mjx_mips.commands import tabulate
 from mjx_mips.experiment import packed
-from mjx_mips.experiment.packing import NotPackable, outputs, pack, remove_packed
+from mjx_mips.experiment.packing import NotPackable, outputs, pack
 from mjx_mips.experiment.results import load_run, load_runs
 from mjx_mips.experiment.store import Damaged, NotARun, read_run
 from mjx_mips.experiment.tables import csv_gz_bytes, decoded, column_kind, parquet_bytes, table_from_bytes
@@ -356,16 +356,22 @@ def test_packing_refuses_what_it_cannot_pack_in_one_line_each(made, tmp_path, ca
 
 
 def test_the_folder_is_removed_only_as_it_was_packed(made, tmp_path):
+    """A file changed or added after the archive was made: the folder is renamed back, whole."""
+    from mjx_mips.experiment import packing
+
     root = _copy(made, tmp_path)
     contents = _files(root)
-    changed = dict(contents, **{"multirun.yaml": b"other"})
-    with pytest.raises(NotPackable, match="multirun.yaml changed since it was packed: nothing was removed"):
-        remove_packed(root, changed, [])
-    assert _files(root) == contents
-    (root / "synthetic" / "new.txt").write_text("mine")
-    with pytest.raises(NotPackable, match="new.txt appeared after the packing"):
-        remove_packed(root, contents, [])
-    assert (root / "synthetic" / "new.txt").read_text() == "mine"
+    archive = packed.archive_from_bytes(tmp_path / "x.zip", packed.archive_bytes(root.name, sorted(contents.items())))
+    with packing._Locks(root) as locks:
+        (root / "multirun.yaml").write_bytes(b"other")
+        with pytest.raises(NotPackable, match="multirun.yaml is not in .* as it is .*: .* is kept as it was"):
+            packing.remove_folder(root, archive, locks)
+        assert _files(root) == dict(contents, **{"multirun.yaml": b"other"})
+        (root / "multirun.yaml").write_bytes(contents["multirun.yaml"])
+        (root / "synthetic" / "new.txt").write_text("mine")
+        with pytest.raises(NotPackable, match="new.txt is not in .* as it is"):
+            packing.remove_folder(root, archive, locks)
+        assert (root / "synthetic" / "new.txt").read_text() == "mine" and not packing.removing_folder(root).exists()
 
 
 def test_a_run_cannot_be_written_into_a_packed_root(made, tmp_path, capsys, fake):

@@ -4,27 +4,36 @@
     python sweeps/pack.py results/cpu_runs --remove       # and the folder removed once the archive holds it
     python sweeps/pack.py --all results --remove          # every root of results/, then which pages name which
 
-Beside each root <root>/ it writes <root>.zip (or .tar.xz, --format) holding every file of the
-root, <root>.parquet and <root>.csv.gz holding the DataFrame `load_runs(root)` returns (one row
-per run and iteration, the settings as columns), and <root>.meta.json saying how they were made
-(this command, the date, the card the runs ran on, the columns, each file's sha256); the Parquet
-file carries the same in its metadata. Everything is checked before it is written: a damaged run
-refuses the packing, the archive must hold every file as it is and read, through load_runs, as
-the same DataFrame as the folder, and so must the table. The archive is then read wherever the
-folder was (`load_runs("results/cpu_runs")`, `load_run("results/cpu_runs/viapoint/mi_em/seed0")`,
-`--root results/cpu_runs` of every study command: mjx_mips/experiment/packed.py), the table with
-`load_runs("results/cpu_runs.parquet")` or any Parquet reader. --remove deletes the folder after
-all is written, each file found again as it was packed (mjx_mips/experiment/packing.py). `unzip
-cpu_runs.zip` in results/ gives the folder back. zip loads fastest, tar.xz is 2.2 times smaller
-(mjx_mips/experiment/packed.py has the measurements).
+Beside each root <root>/ it writes <root>.zip (or .tar.xz, --format) holding every file and
+folder of the root, <root>.parquet and <root>.csv.gz holding the DataFrame `load_runs(root)`
+returns (one row per run and iteration, the settings as columns), and <root>.meta.json saying how
+they were made (this command, the date, the card the runs ran on, the columns, each file's
+sha256, which load_runs checks the table against); the Parquet file carries the same in its
+metadata. Every run's lock is held while it packs. Everything is checked before it is written: a
+damaged run refuses the packing, the archive must hold every file as it is and read, through
+load_runs, as the same DataFrame as the folder, and so must the table; an archive already beside
+the root must hold nothing the folder lacks. What is written is read back from disk, and the
+archive of the other format, if one was there, removed: a root has one archive. The archive is
+then read wherever the folder was (`load_runs("results/cpu_runs")`, `--root results/cpu_runs` of
+every study command: mjx_mips/experiment/packed.py), the table with
+`load_runs("results/cpu_runs.parquet")` or any Parquet reader. --remove then removes the folder
+so that a kill at any instant leaves it whole or the archive as its only reading (a
+<root>.removing folder, which the same command run again finishes): each file found in the
+archive as it was packed first (mjx_mips/experiment/packing.py). `unzip cpu_runs.zip` in results/
+gives the folder back. zip loads fastest, tar.xz is 2.2 times smaller (mjx_mips/experiment/packed.py
+has the measurements).
 
 --all packs every folder directly under the given one that holds run folders, then prints, for
 every Markdown page there, the tables of the roots it names (the text a page needs to say which
 table it reads), and the size and file count of the folder.
 
-Exit status: 0 packed, 2 bad input (an option, not a root of runs, a link in it, what a killed run
-left), 4 a run of it is being written, 5 a run of it is damaged, 6 a file could not be written (the
-folder is kept), 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line).
+Exit status: 0 packed, 2 bad input (an option, not a root of runs, a root named '.' or '..' or with
+a control character, a link in it, a name an archive cannot hold, a file that cannot be read,
+what a killed run left, an archive beside it holding runs the folder lacks), 4 a run of it is
+being written, 5 a run of it (or an archive beside it) is damaged, 6 a file could not be written
+or the folder could not be removed (it is kept whole, or what is left of it is in the archive and
+the same command finishes it), 130 interrupted (Ctrl-C or SIGTERM, at any instant: one line; run
+the command again to resume).
 """
 from __future__ import annotations
 
@@ -33,7 +42,7 @@ import pathlib
 import shlex
 import sys
 
-from mjx_mips.commands.common import Parser, Refused, cannot_write, one_line_refusals
+from mjx_mips.commands.common import CANNOT_WRITE, Parser, Refused, in_path, one_line_refusals
 from mjx_mips.experiment import interrupts
 
 
@@ -42,6 +51,8 @@ def _size(data_bytes: int) -> str:
 
 
 def _line(root: pathlib.Path, about: dict, removed: bool) -> str:
+    if "finished" in about:
+        return f"packed {root}: its folder's removal, interrupted before, finished ({about['finished']} holds it)"
     files = ", ".join(f"{name} ({_size(f['bytes'])})" for name, f in about["files"].items())
     return (f"packed {root}: {about['runs']} runs, {about['rows']} rows ({about['card']}) -> {files}, "
             f"{root.name}.meta.json{'; the folder removed' if removed else ''}")
@@ -60,8 +71,8 @@ def _tree_size(folder: pathlib.Path) -> tuple[int, int]:
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("roots", nargs="*", help="results roots that sweeps/run.py wrote (out=)")
-    p.add_argument("--all", metavar="FOLDER", help="pack every root of runs directly under FOLDER (e.g. results)")
+    p.add_argument("roots", type=in_path, nargs="*", help="results roots that sweeps/run.py wrote (out=)")
+    p.add_argument("--all", type=in_path, metavar="FOLDER", help="pack every root of runs directly under FOLDER (e.g. results)")
     p.add_argument("--format", choices=["zip", "tar.xz"], default="zip",
                    help="the archive's format: zip (the default) loads fastest, tar.xz is 2.2 times smaller")
     p.add_argument("--remove", action="store_true", help="remove each root's folder once its archive and table are written")
@@ -85,7 +96,7 @@ def main(argv=None) -> int:
         try:
             about = pack(root, "." + a.format, command, remove=a.remove)
         except OSError as e:
-            raise cannot_write(getattr(e, "filename", None) or root, e) from None
+            raise Refused(f"cannot write {getattr(e, 'filename', None) or root} ({e.strerror or e}): {root} is kept", CANNOT_WRITE) from None
         print(_line(root, about, a.remove), flush=True)
         interrupts.check()
     if a.all:

@@ -18,7 +18,7 @@ from mjx_mips.experiment.checkpoint import Checkpoint, read_checkpoint
 from mjx_mips.experiment.config import Experiment, identity_of
 from mjx_mips.experiment.errors import Damaged, NotARun, damaged, why_damaged
 from mjx_mips.experiment.files import read_regular
-from mjx_mips.experiment.packed import locate
+from mjx_mips.experiment.packed import PackedPath, locate
 
 RUN_FILES = ("config.yaml", "metrics.jsonl", "checkpoint.npz", "summary.json")  # what a run folder holds
 SEED_FOLDER = re.compile(r"^seed(\d+)$")  # a run's folder name
@@ -302,8 +302,12 @@ def read_run(folder, in_place: bool = True) -> RunFiles:
     (`check_rows_within`); a finished run is whole and its summary's final values are its last
     row's (`check_finished`). Raises NotARun (no folder, no config.yaml) or Damaged, one line
     naming the file and why. A run of a packed root is read from its archive (`packed.locate`),
-    checked alike."""
+    checked alike; it lies at <task>/<label>/seed<k> of the archive's root, as load_runs finds
+    runs (an archive of a task's folder or of one run stands for no run: NotARun)."""
     folder = locate(folder)
+    if isinstance(folder, PackedPath) and folder.member.count("/") != 2:  # as load_runs globs */*/* of a root
+        raise NotARun(f"{folder} is not a run folder: an archive packs a root of runs, whose runs lie at "
+                      "<task>/<label>/seed<k> inside it")
     if not folder.is_dir():
         raise NotARun(f"{folder} is not a run folder (not a directory)")
     path = folder / "config.yaml"

@@ -36,7 +36,7 @@ import tempfile
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.config import (NAME_MAX, DEFAULT_METHOD, Experiment, check_key, experiment_from_config,
                                         register_hydra_configs)
-from mjx_mips.experiment.packed import archive_of
+from mjx_mips.experiment.packed import archive_of, unpack_line
 from mjx_mips.experiment.runner import RunError, check_folders, execute
 from mjx_mips.experiment.store import RunFolder, Unwritable, enclosing_run
 from mjx_mips.validation import ConfigError
@@ -232,9 +232,8 @@ def check_out(out: str) -> None:
     _existing(path, out)
     archive = archive_of(path)
     if archive is not None:
-        unpack = "unzip" if archive.name.endswith(".zip") else "tar -xf"
         raise ConfigError("out", out, f"{path} is packed in {archive}, which is read, never written: unpack it "
-                          f"({unpack} {archive.name} in {archive.parent}) to add runs to it, or choose another out=")
+                          f"({unpack_line(archive)}) to add runs to it, or choose another out=")
     folder = enclosing_run(path)
     if folder is not None:
         where = str(folder) if pathlib.Path(os.path.realpath(path)) == path else f"{folder} (where {path} leads)"

@@ -39,26 +39,57 @@ def remove_stale_temporaries(path: pathlib.Path) -> None:
 MAX_FILE_BYTES = 2**30
 
 
+def open_regular(path):
+    """path (links followed) opened for reading in binary, a regular file, and its size: -> (file,
+    bytes). Raises OSError (its message one line) for anything else: a named pipe would block a
+    read until some process wrote to it, a device such as /dev/zero would be read until memory
+    ran out. Opened without blocking, so a pipe is refused at once."""
+    f = open(os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC), "rb")  # closes the descriptor
+    try:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError("not a regular file (a pipe, device or socket is never read)")
+    except BaseException:
+        f.close()
+        raise
+    return f, st.st_size
+
+
 def read_regular(path, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The bytes of path (links followed), a regular file of at most `limit` bytes. Raises
-    OSError (its message one line) for anything else: a named pipe would block the read until
-    some process wrote to it, a device such as /dev/zero would be read until memory ran out.
-    Opened without blocking, so a pipe is refused at once. A member of a packed root
-    (packed.PackedPath) is read from its archive, with the same checks."""
+    """The bytes of path (links followed), a regular file of at most `limit` bytes
+    (`open_regular`). Raises OSError (its message one line) for anything else. Only what the file
+    holds is allocated, never `limit` bytes up front (a reader under an address-space limit reads
+    small files whatever the limit). A member of a packed root (packed.PackedPath) is read from
+    its archive, with the same checks."""
     reader = getattr(path, "read_limited", None)
     if reader is not None:  # duck-typed: packed.py reads its archives with this function
         return reader(limit)
     too_big = OSError(f"larger than {limit} bytes, more than a file of its kind holds")
-    with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC), "rb") as f:  # closes the descriptor
-        st = os.fstat(f.fileno())
-        if not stat.S_ISREG(st.st_mode):
-            raise OSError("not a regular file (a pipe, device or socket is never read)")
-        if st.st_size > limit:
+    f, size = open_regular(path)
+    with f:
+        if size > limit:
             raise too_big
-        data = f.read(limit + 1)  # one more: a file that grew since
-    if len(data) > limit:
+        parts = [f.read(size + 1)]  # one more: a file that grew since its fstat
+        got = len(parts[0])
+        while got > size and got <= limit:  # it grew: read on in bounded pieces, up to one past the limit
+            more = f.read(min(2**20, limit + 1 - got))
+            if not more:
+                break
+            parts.append(more)
+            got += len(more)
+    if got > limit:
         raise too_big
-    return data
+    return b"".join(parts)
+
+
+def sync_folder(folder) -> None:
+    """fsync a folder, so that the renames and deletions in it so far survive a power loss (a
+    file's own fsync does not make its new name durable)."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def check_replaceable(path: pathlib.Path) -> None:

@@ -34,6 +34,45 @@ def _remove_folder(path: pathlib.Path) -> None:
         shutil.rmtree(path)
 
 
+def holder(owner_path: pathlib.Path) -> str:
+    """Who holds a run's lock, as its owner record (seed<k>.owner) says: "pid P on HOST since
+    TIME", or "another process" where there is no readable record."""
+    try:
+        owner = json.loads(read_regular(owner_path, 2**16))
+        return f"pid {owner['pid']} on {owner['host']} since {owner['since']}"
+    except (OSError, ValueError, KeyError, TypeError):
+        return "another process"
+
+
+def lock_run(lock_path: pathlib.Path) -> int | None:
+    """Hold a run's lock as RunFolder.acquire does (an exclusive flock, not waiting, which
+    filelock's lock is), for a process that reads the run and must keep its writers out (packing).
+    Its folder is never made: -> the locked descriptor (close it to release), or None where the
+    lock file is not there and cannot be made (a read-only folder, where no writer can lock the
+    run either). Raises Busy, naming the holder, where another process holds it."""
+    import fcntl
+
+    try:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    except OSError as e:
+        if e.errno not in (errno.EACCES, errno.EROFS, errno.EPERM):
+            raise
+        try:
+            fd = os.open(lock_path, os.O_RDONLY | os.O_CLOEXEC)
+        except FileNotFoundError:
+            return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        run = lock_path.with_suffix("")
+        raise Busy(f"{run} is being written by {holder(run.with_name(run.name + '.owner'))}: wait for it to finish") from None
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
 def _staged(partial: pathlib.Path) -> bool:
     """A staging folder whose run wrote its first checkpoint (config.yaml comes after checkpoint.npz)."""
     return (partial / "config.yaml").is_file() and (partial / "checkpoint.npz").is_file()
@@ -186,12 +225,8 @@ class RunFolder:
             raise
 
     def _busy(self) -> Busy:
-        try:
-            owner = json.loads(read_regular(self.owner_path, 2**16))
-            who = f"pid {owner['pid']} on {owner['host']} since {owner['since']}"
-        except (OSError, ValueError, KeyError, TypeError):
-            who = "another process"
-        return Busy(f"{self.path} is being written by {who}: wait for it to finish, or choose another out= or label=")
+        return Busy(f"{self.path} is being written by {holder(self.owner_path)}: wait for it to finish, or choose another out= "
+                    "or label=")
 
     def _repair(self) -> None:
         """Under the lock: finish or undo a swap a kill interrupted, delete a dead staging folder

@@ -25,14 +25,15 @@ Its table reads in a fraction of a second: `load_runs("results/cpu_runs.parquet"
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from mjx_mips.experiment.packed import locate
-from mjx_mips.experiment.tables import is_table, read_table
+from mjx_mips.experiment.packed import PackedPath, archives_beside, locate
+from mjx_mips.experiment.tables import is_csv_table, is_table, read_table
 from mjx_mips.experiment.store import SEED_FOLDER, Damaged, NotARun, RunError, experiment_of, read_run, restore_state
 
 _FOLDER = ("task", "label", "seed")
@@ -140,19 +141,41 @@ def _run_frames(root: pathlib.Path, strict: bool):
 
 def load_runs(root, strict: bool = False) -> "pandas.DataFrame":
     """Every run folder <root>/<task>/<label>/seed<k>/ with metrics, each checked as the runner
-    checks it (`store.read_run`). -> DataFrame (empty if none). Folders that are not runs or are
-    damaged are skipped with a warning each naming it and why; strict=True raises Damaged at the
-    first instead. A packed root reads as its folder did (`packed.locate`: the folder's name or
-    its archive's), and a table sweeps/pack.py wrote (<root>.parquet) as the DataFrame it holds,
-    which is this one of the root it was packed from (`tables.read_table`)."""
-    import pandas as pd
-
+    checks it (`store.read_run`). -> DataFrame (empty if the root holds none). Folders that are
+    not runs or are damaged are skipped with a warning each naming it and why; strict=True raises
+    Damaged at the first instead. A packed root reads as its folder did (`packed.locate`: the
+    folder's name or its archive's), and a table sweeps/pack.py wrote (<root>.parquet) as the
+    DataFrame it holds, which is this one of the root it was packed from, checked against its
+    <root>.meta.json (`tables.read_table`). A folder on disk with an archive beside it is read,
+    with a warning that the archive is not. A path that is none of these (missing, a file that is
+    not an archive or a table, the table's CSV copy) raises NotARun, strict or not: an empty
+    table would read as a root without runs."""
     if is_table(root):
         try:
             return read_table(root)
         except (OSError, ValueError, KeyError, TypeError) as e:  # pyarrow's ArrowInvalid is a ValueError
             raise Damaged(f"{root} is not a table of runs ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
-    frames = list(_run_frames(locate(root), strict))
+    located = locate(root)
+    if is_csv_table(root) and not isinstance(located, PackedPath) and os.path.lexists(located):
+        raise NotARun(f"{root} is the CSV copy of a table: load_runs reads the table itself, "
+                      f"{str(root)[: -len('.csv.gz')]}.parquet (the same rows, typed); pandas.read_csv reads this one")
+    if not located.is_dir():
+        there = located.exists() if isinstance(located, PackedPath) else os.path.lexists(located)
+        raise NotARun(f"{root} is {'a file, not' if there else 'not there:'} a root of runs "
+                      "(its folder, its archive .zip or .tar.xz, or its table .parquet)")
+    if not isinstance(located, PackedPath):
+        for archive in archives_beside(located):
+            warnings.warn(f"load_runs: {archive} beside {root} is not read: the folder on disk is (an archive stands only "
+                          f"for a folder that is not there); load_runs({str(archive)!r}) reads the archive", stacklevel=2)
+    return runs_frame(located, strict)
+
+
+def runs_frame(root, strict: bool = False) -> "pandas.DataFrame":
+    """load_runs of a root already located (a folder on disk or a PackedPath), without its
+    checks of the name: the DataFrame of its runs (empty if none)."""
+    import pandas as pd
+
+    frames = list(_run_frames(root, strict))
     if not frames:
         return pd.DataFrame(columns=[*_FOLDER, "iteration"])
     df = pd.concat(frames, ignore_index=True)

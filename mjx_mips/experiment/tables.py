@@ -11,19 +11,27 @@ column of text and NaN, which is text with empty cells. The Parquet file's metad
 each column was written and how the table was made (command, date, card: `write_tables`'
 `about`), so `read_table` gives back the DataFrame written, value for value and dtype for dtype;
 the CSV's floats are Python's shortest exact spelling, so it reads back to the same numbers.
+
+A table is read only as the one its <root>.meta.json records (ABOUT, written beside it by
+sweeps/pack.py with each file's size and sha256): an edited value, a column dropped or added, a
+row duplicated, a table without its record beside it are refused in one line (Damaged), never
+read as runs.
 """
 from __future__ import annotations
 
 import gzip
+import hashlib
 import io
 import json
 import math
 import pathlib
 
+from mjx_mips.experiment.errors import Damaged
 from mjx_mips.experiment.files import read_regular
 
 METADATA_KEY = b"mjx_mips"  # the Parquet schema metadata holding `about` and the columns' kinds
 TABLE_FORMATS = (".parquet", ".csv.gz")
+ABOUT = ".meta.json"  # <root>.meta.json: how a root's table and archive were made, each file's sha256
 
 
 def _missing(v) -> bool:
@@ -106,17 +114,51 @@ def read_about_bytes(data: bytes) -> dict:
     meta = pq.read_schema(io.BytesIO(data)).metadata or {}
     if METADATA_KEY not in meta:
         raise ValueError("it holds no mjx_mips metadata (not a table sweeps/pack.py wrote)")
-    return json.loads(meta[METADATA_KEY])
+    about = json.loads(meta[METADATA_KEY])
+    if not isinstance(about, dict) or not isinstance(about.get("columns", {}), dict):
+        raise ValueError("its mjx_mips metadata is not the mapping sweeps/pack.py writes")
+    return about
+
+
+def record_of(table: pathlib.Path) -> pathlib.Path:
+    """The <root>.meta.json that records <root>.parquet (or <root>.csv.gz)."""
+    name = table.name
+    stem = next((name[: -len(f)] for f in TABLE_FORMATS if name.endswith(f)), name)
+    return table.with_name(stem + ABOUT)
+
+
+def check_recorded(path: pathlib.Path, data: bytes) -> None:
+    """data, read from path, is the file its <root>.meta.json records (its size and sha256).
+    Raises Damaged (one line) where the record is missing, does not parse or does not name it, or
+    the bytes differ: an edited table is never read as runs."""
+    record = record_of(path)
+    try:
+        about = json.loads(read_regular(record, 2**24))
+        said = about["files"][path.name]
+        size, digest = said["bytes"], said["sha256"]
+    except FileNotFoundError:
+        raise Damaged(f"{path} cannot be checked: {record.name}, which records its sha256, is not beside it "
+                      "(copy the two together, or pack the root again)") from None
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise Damaged(f"{path} cannot be checked: {record} does not record it ({type(e).__name__}: "
+                      f"{str(e).splitlines()[0] if str(e) else ''}); pack the root again") from None
+    if len(data) != size or hashlib.sha256(data).hexdigest() != digest:
+        raise Damaged(f"{path} is not the table {record.name} records (its sha256 differs: edited or replaced?); "
+                      "restore it, or pack the root again")
 
 
 def read_table(path) -> "pandas.DataFrame":
-    """A Parquet table `parquet_bytes` wrote, as the DataFrame it was written from. Raises
-    ValueError (or pyarrow's ArrowInvalid, an OSError) where it is no such table."""
-    return table_from_bytes(read_regular(pathlib.Path(path)))
+    """A Parquet table `parquet_bytes` wrote, as the DataFrame it was written from, checked
+    against its record (`check_recorded`). Raises Damaged, ValueError (or pyarrow's ArrowInvalid,
+    an OSError) where it is no such table."""
+    path = pathlib.Path(path)
+    data = read_regular(path)
+    check_recorded(path, data)
+    return table_from_bytes(data)
 
 
 def table_from_bytes(data: bytes) -> "pandas.DataFrame":
-    """read_table of a Parquet file's bytes."""
+    """read_table of a Parquet file's bytes (unchecked: the caller holds the bytes it wrote)."""
     import pyarrow.parquet as pq
 
     about = read_about_bytes(data)
@@ -126,3 +168,8 @@ def table_from_bytes(data: bytes) -> "pandas.DataFrame":
 def is_table(path) -> bool:
     """A path named as a table of runs is (.parquet)."""
     return str(path).endswith(".parquet")
+
+
+def is_csv_table(path) -> bool:
+    """A path named as a table's CSV copy is (.csv.gz)."""
+    return str(path).endswith(".csv.gz")
