@@ -106,8 +106,9 @@ FLOAT32_TINY = 1.1754943508222875e-38
 
 
 def number(positive: bool = False, non_negative: bool = False) -> Callable:
-    """A finite number of float32's range (> 0 or >= 0 if asked; a positive one at least float32's
-    smallest normal number)."""
+    """A finite number of float32's range (> 0 or >= 0 if asked), 0 or at least float32's
+    smallest normal number in size: a smaller one is 0 on the device, where it would mean what 0
+    means (a rate of 1e-39 is none)."""
 
     def check(name: str, value: Any) -> float:
         if not _is_real(value) or not math.isfinite(value):
@@ -116,17 +117,18 @@ def number(positive: bool = False, non_negative: bool = False) -> Callable:
             raise ConfigError(name, value, f"must be a number of float32's range (|value| <= {FLOAT32_MAX:.7g})")
         if positive and not value > 0:
             raise ConfigError(name, value, "must be > 0")
-        if positive and value < FLOAT32_TINY:
-            raise ConfigError(name, value, f"must be >= {FLOAT32_TINY:.7g} (float32's smallest normal number; less is 0 on the device)")
         if non_negative and value < 0:
             raise ConfigError(name, value, "must be >= 0")
+        if value != 0 and abs(value) < FLOAT32_TINY:
+            size = f">= {FLOAT32_TINY:.7g}" if value > 0 and (positive or non_negative) else f"0 or at least {FLOAT32_TINY:.7g} in size"
+            raise ConfigError(name, value, f"must be {size} (float32's smallest normal number; less is 0 on the device)")
         return float(value)
 
     return check
 
 
 def fraction(name: str, value: Any) -> float:
-    """A number in [0, 1]."""
+    """A number in [0, 1] (`number`: 0 or at least float32's smallest normal number)."""
     value = number()(name, value)
     if not 0.0 <= value <= 1.0:
         raise ConfigError(name, value, "must be a number in [0, 1]")
@@ -134,7 +136,8 @@ def fraction(name: str, value: Any) -> float:
 
 
 def open_fraction(name: str, value: Any) -> float:
-    """A number in (0, 1)."""
+    """A number in (0, 1), at least float32's smallest normal number (`number`), such as a
+    probability or a rate that must be neither none nor certain."""
     value = number()(name, value)
     if not 0.0 < value < 1.0:
         raise ConfigError(name, value, "must be a number in (0, 1)")

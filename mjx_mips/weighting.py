@@ -16,6 +16,7 @@ Every function takes a valid-sample mask where samples enter a statistic; invali
 from __future__ import annotations
 
 import functools
+from statistics import NormalDist
 
 import jax
 import jax.numpy as jnp
@@ -108,11 +109,14 @@ def null_threshold(null: Array, alpha: float) -> Array:
     two moments to g chi2(h) (g = var / (2 mean), h = 2 mean^2 / var: Satterthwaite), and the
     1 - alpha / T quantile is Wilson and Hilferty's, g h (1 - 2 / (9h) + z sqrt(2 / (9h)))^3,
     z the normal quantile. A null with no spread (every pairing reads the same) gives its mean.
+    alpha is a Python number (a setting, static under jit): z, the normal's upper alpha / T
+    quantile, is computed from alpha / T itself in float64 on the host. In float32, 1 - alpha / T
+    is 1 for alpha / T below 3e-8 (alpha = 1e-6 over 100 timesteps), and the threshold infinite.
     """
     m0 = jnp.mean(null)
     v0 = jnp.var(null)
     n_steps = null.shape[-1]
-    z = jax.scipy.special.ndtri(1.0 - alpha / n_steps)
+    z = -NormalDist().inv_cdf(alpha / n_steps)
     spread = v0 > 0
     h = jnp.where(spread, 2.0 * m0**2 / jnp.where(spread, v0, 1.0), 1.0)
     c = 2.0 / (9.0 * h)

@@ -848,7 +848,7 @@ def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
     partial.write_text(json.dumps([records[0], {k: v for k, v in records[1].items() if k not in ("K", "T")}]))
     em_like.write_text(json.dumps([records[0], records[1] | {"impl": "em_step"}]))  # em_step's table reads em_ms
     cases = [
-        (bench, ["--tasks", "viapoint", "--K", "8,x", "--out", str(tmp_path / "other")], "error: --K='8,x': must be comma-separated positive integers"),
+        (bench, ["--tasks", "viapoint", "--K", "8,x", "--out", str(tmp_path / "other")], "error: argument --K: 'x' is not an integer"),
         (bench, ["--tasks", "viapoint", "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
         (bench_default_run, ["--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
         (bench_report, ["--json", str(out / "benchmarks.json"), "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
@@ -927,10 +927,9 @@ def test_mi_study_prunes_only_its_own_runs_and_stops_at_what_it_did_not_make(tmp
     capsys.readouterr()
     before = _tree(tmp_path)
 
-    # every run refused (batch=1 is no batch): one line, nothing ran, nothing deleted
+    # every run refused (batch=1 is no batch, refused as run.py's batch= is): one line, nothing ran, nothing deleted
     assert mi_study.main(_study(out, "viapoint_switch", "--seeds", "1")[:-4] + ["--batch", "1", "--out", str(out)]) == 2
-    (line,) = stderr_lines(capsys.readouterr().err)
-    assert line.startswith("error: python sweeps/run.py -m task=viapoint_switch ") and "would be refused: batch=1: " in line, line
+    assert stderr_lines(capsys.readouterr().err) == ["error: argument --batch: 1 must be >= 2"]
     assert _tree(tmp_path) == before
 
     # the study's run folder reached through a link into another root: stopped before any run

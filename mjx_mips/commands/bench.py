@@ -36,19 +36,9 @@ from mjx_mips import backend
 from mjx_mips.analysis.benchmarks import (DEFAULT_TASKS, ROLLOUT_IMPL, bench_cpu, bench_em, bench_iteration, bench_mjx,
                                           bench_seeds, peak_memory_bytes)
 from mjx_mips.commands.bench_report import add_records, read_records
-from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, check_folder_out, non_negative,
+from mjx_mips.commands.common import (Parser, Refused, batch_size, batch_sizes, cannot_write, check_folder_out, non_negative,
                                       one_line_refusals, out_path, positive)
 from mjx_mips.experiment import interrupts
-
-
-def _parse_ints(name: str, text: str) -> list[int]:
-    try:
-        values = [int(k) for k in text.split(",") if k]
-    except ValueError:
-        values = []
-    if not values or min(values) < 1:
-        raise Refused(f"{name}={text!r}: must be comma-separated positive integers", BAD_INPUT)
-    return values
 
 
 def append_line(path: pathlib.Path, rec: dict) -> bytes:
@@ -96,9 +86,9 @@ def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     physics = [n for n in task_names() if get_task(n).physics]
     p.add_argument("--tasks", default=",".join(DEFAULT_TASKS), help=f"physics tasks: {', '.join(physics)}")
-    p.add_argument("--K", default="1024,4096,16384,65536", help="batch sizes of the MJX rollout sweep")
-    p.add_argument("--cpu-K", type=positive, default=4096, help="batch of the mujoco.rollout baseline")
-    p.add_argument("--iter-K", type=positive, default=4096, help="batch of the iteration and EM benchmarks")
+    p.add_argument("--K", type=batch_sizes, default="1024,4096,16384,65536", help="batch sizes of the MJX rollout sweep")
+    p.add_argument("--cpu-K", type=batch_size, default=4096, help="batch of the mujoco.rollout baseline")
+    p.add_argument("--iter-K", type=batch_size, default=4096, help="batch of the iteration and EM benchmarks")
     p.add_argument("--repeats", type=positive, default=5)
     p.add_argument("--chunk", type=positive, default=None, help="rollout chunk size (bounds memory)")
     p.add_argument("--method", default="mi_em")
@@ -136,7 +126,7 @@ def main(argv=None) -> int:
         except ConfigError as e:
             raise Refused(str(e)) from None
     out = pathlib.Path(a.out)
-    Ks = _parse_ints("--K", a.K)
+    Ks = list(a.K)
     read_records(out / "benchmarks.json")  # one that is not a list of records: said before the work
     interrupts.check()  # a signal recorded during a lazy import: stop before writing anything
     check_folder_out(out)  # before the work: a bad --out is said at once

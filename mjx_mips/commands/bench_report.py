@@ -15,7 +15,7 @@ import json
 import pathlib
 
 from mjx_mips.analysis.benchmarks import plot, report
-from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, fail, one_line_refusals, out_path,
+from mjx_mips.commands.common import (BAD_INPUT, Parser, Refused, cannot_write, fail, in_path, one_line_refusals, out_path,
                                       read_input, refuse_inside_a_run)
 from mjx_mips.experiment import interrupts
 
@@ -58,9 +58,9 @@ def add_records(path: pathlib.Path, records: list[dict]) -> None:
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--json", default="results/benchmarks.json")
+    p.add_argument("--json", type=in_path, default="results/benchmarks.json")
     p.add_argument("--out", type=out_path, default="results")
-    p.add_argument("--extra", default=None, help="a Markdown file appended to the report")
+    p.add_argument("--extra", type=in_path, default=None, help="a Markdown file appended to the report")
     a = p.parse_args(argv)
     refuse_inside_a_run(a.out, a.out)
     path = pathlib.Path(a.json)

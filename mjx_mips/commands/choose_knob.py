@@ -18,7 +18,7 @@ from __future__ import annotations
 
 
 from mjx_mips.analysis.knob_choice import report
-from mjx_mips.commands.common import Parser, Refused, check_file_out, one_line_refusals, out_path, positive, write_report
+from mjx_mips.commands.common import Parser, Refused, check_file_out, in_path, one_line_refusals, out_path, positive, write_report
 from mjx_mips.experiment.results import load_runs
 
 
@@ -33,7 +33,7 @@ def parse_knobs(text: str) -> list[tuple[str, str]]:
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--root", required=True, help="results root that sweeps/run.py wrote (out=)")
+    p.add_argument("--root", type=in_path, required=True, help="results root that sweeps/run.py wrote (out=)")
     p.add_argument("--knobs", required=True, help="<label prefix>=<incumbent value>[,...], e.g. pi2-h=10,cmaes-std_init=1.0")
     p.add_argument("--at", type=positive, default=40, help="iterations after which the reward decides")
     p.add_argument("--title", default="Choosing the baselines' knobs (the rule of results/gpu_sweep.md)")

@@ -113,6 +113,43 @@ def out_path(text: str) -> str:
     return text
 
 
+def in_path(text: str) -> str:
+    """An input path (a root, a run folder, a file to read): not empty (pathlib reads "" as the
+    working directory, which the user did not name) and without control characters (a newline
+    would cut the one line that names it)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is empty: name the folder or file to read")
+    if not text.isprintable():
+        raise argparse.ArgumentTypeError(f"{text!r} holds a control character (a newline, a tab, ...)")
+    return text
+
+
+def batch_size(text: str) -> int:
+    """A batch of rollouts K, as sweeps/run.py's batch= takes one (its check, one home:
+    config.BATCH_RANGE: 2 <= K < 2**24, the MI's float32 counts exact)."""
+    from mjx_mips.experiment.config import BATCH_RANGE
+    from mjx_mips.validation import ConfigError, integer
+
+    n = _at_least(text, BATCH_RANGE[0])
+    try:
+        return integer(*BATCH_RANGE)("", n)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(f"{n} {e.allowed}") from None
+
+
+def batch_sizes(text: str) -> tuple[int, ...]:
+    """Comma-separated batches of rollouts ("1024,4096"), each a `batch_size`."""
+    return tuple(batch_size(str(k)) for k in integers(text, 1))
+
+
+def integers(text: str, least: int = 1) -> tuple[int, ...]:
+    """Comma-separated integers, each >= least ("10,25,50"). Raises ArgumentTypeError."""
+    parts = text.split(",")
+    if not text or any(not p.strip() for p in parts):
+        raise argparse.ArgumentTypeError(f"{text!r}: give comma-separated integers >= {least}, e.g. 10,25")
+    return tuple(_at_least(p.strip(), least) for p in parts)
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0 as sweeps/run.py's settings take one (`validation.number`: within
     float32's range, at least its smallest normal number: the device computes in float32, where

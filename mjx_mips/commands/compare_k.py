@@ -17,7 +17,7 @@ from __future__ import annotations
 
 
 from mjx_mips.analysis.k_comparison import batch_of, mi_noise_table, ranking_tables
-from mjx_mips.commands.common import Parser, Refused, check_file_out, one_line_refusals, out_path, write_report
+from mjx_mips.commands.common import Parser, Refused, check_file_out, in_path, one_line_refusals, out_path, write_report
 from mjx_mips.commands.tabulate import known_metric, parse_at
 from mjx_mips.experiment.results import load_runs
 
@@ -25,7 +25,7 @@ from mjx_mips.experiment.results import load_runs
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--roots", nargs="+", required=True, help="results roots that sweeps/run.py wrote (out=)")
+    p.add_argument("--roots", type=in_path, nargs="+", required=True, help="results roots that sweeps/run.py wrote (out=)")
     p.add_argument("--names", nargs="*", help="a short name per root (default: K=<batch>)")
     p.add_argument("--metric", default="mean_traj_reward")
     p.add_argument("--at", default="40", help="iteration counts to compare, comma-separated (each root's last is added)")

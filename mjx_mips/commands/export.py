@@ -52,7 +52,7 @@ from __future__ import annotations
 import os
 import pathlib
 
-from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, one_line_refusals, open_run, out_path, prng_seed,
+from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, in_path, one_line_refusals, open_run, out_path, prng_seed,
                                       refuse_inside_a_run, refuse_packed_default, refuse_special_file, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.export import FORMATS, export_arrays, write_csv, write_npz
@@ -83,7 +83,7 @@ def output_path(out: str | None, run_folder: pathlib.Path, stem: str, fmt: str) 
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
+    p.add_argument("run", type=in_path, help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
     p.add_argument("--samples", type=sample_count, default=0,
                    help="weight vectors drawn besides the mean (default 0, at most 65535)")
     p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")

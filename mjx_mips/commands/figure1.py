@@ -34,8 +34,8 @@ import numpy as np
 
 from mjx_mips import promp as pm
 from mjx_mips.analysis.figure1 import CHOICES, METHODS, MIN_BATCH, loop, loop_row, one_shot, plot, std_profile
-from mjx_mips.commands.common import (Parser, Refused, cannot_write, check_folder_out, fail, one_line_refusals, out_path,
-                                      positive, positive_float, prng_seed)
+from mjx_mips.commands.common import (Parser, Refused, batch_size, cannot_write, check_folder_out, fail, one_line_refusals,
+                                      out_path, positive, positive_float, prng_seed)
 from mjx_mips.experiment import interrupts
 from mjx_mips.mi import MISettings
 from mjx_mips.task import record_at
@@ -45,11 +45,11 @@ from mjx_mips.tasks import synthetic
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--K", type=positive, default=500, help="trajectories of the one-shot data set")
+    p.add_argument("--K", type=batch_size, default=500, help="trajectories of the one-shot data set")
     p.add_argument("--data-seed", type=prng_seed, default=1, help="the data set's key: PRNGKey(seed), 0 <= seed < 2**32")
     p.add_argument("--epsilon", type=positive_float, default=0.5, help="REPS KL bound")
     p.add_argument("--em-iters", type=positive, default=20, help="EM iterations of the one-shot fit")
-    p.add_argument("--batch", type=positive, default=256,
+    p.add_argument("--batch", type=batch_size, default=256,
                    help=f"samples per iteration of the loop (>= {MIN_BATCH}: the n_bins = 16 variant)")
     p.add_argument("--iterations", type=positive, default=40)
     p.add_argument("--seeds", type=positive, default=5)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import pathlib
 
-from mjx_mips.commands.common import Parser, Refused, cannot_write, check_prefix_out, one_line_refusals, out_path
+from mjx_mips.commands.common import Parser, Refused, cannot_write, check_prefix_out, in_path, one_line_refusals, out_path
 from mjx_mips.experiment import interrupts
 
 # the methods first, then each control family by value
@@ -36,10 +36,10 @@ def main(argv=None) -> int:
 
     interrupts.check()  # a signal recorded during these imports: stop before any work (it went on to the end)
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--switch-root", required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
-    p.add_argument("--fixed-root", required=True, nargs="+", help="runs of the fixed tasks")
+    p.add_argument("--switch-root", type=in_path, required=True, nargs="+", help="runs of viapoint_switch100 and viapoint_switch200")
+    p.add_argument("--fixed-root", type=in_path, required=True, nargs="+", help="runs of the fixed tasks")
     p.add_argument("--reference", default="reward_em")
-    p.add_argument("--rules", default="results/mi_weighting.md", help="the page whose rules, written before the runs, are applied")
+    p.add_argument("--rules", type=in_path, default="results/mi_weighting.md", help="the page whose rules, written before the runs, are applied")
     p.add_argument("--out", type=out_path, default="results/mi_answer", help="writes <out>.md and <out>.png")
     p.add_argument("--header", default="", help="text put above the tables (commands, machine, date)")
     a = p.parse_args(argv)

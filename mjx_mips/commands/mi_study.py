@@ -30,7 +30,7 @@ import shlex
 import time
 
 from mjx_mips.analysis.mi_study import CONFIGS, PARTS, command_lines, prune_kept_checkpoints
-from mjx_mips.commands.common import DAMAGED, Parser, Refused, one_line_refusals, out_path, positive, prng_seed
+from mjx_mips.commands.common import DAMAGED, Parser, Refused, batch_size, one_line_refusals, out_path, positive, prng_seed
 from mjx_mips.experiment import interrupts
 
 INTERRUPTED = "interrupted; rerun the same command to resume"  # as sweeps/run.py says it: the runs resume
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--part", choices=sorted(PARTS), required=True)
     p.add_argument("--out", type=out_path, required=True, help="the runs' out= root")
-    p.add_argument("--batch", type=positive, default=256)
+    p.add_argument("--batch", type=batch_size, default=256)
     p.add_argument("--configs", default="main,controls", help="groups of CONFIGS, comma-separated")
     p.add_argument("--only", default="", help="these labels alone, comma-separated (default: all)")
     p.add_argument("--task", help="one of the part's tasks alone (e.g. viapoint_switch100)")

@@ -22,14 +22,15 @@ import shlex
 import sys
 import time
 
-from mjx_mips.commands.common import Parser, Refused, check_file_out, one_line_refusals, out_path, positive, write_report
+from mjx_mips.commands.common import (Parser, Refused, batch_size, check_file_out, one_line_refusals, out_path, positive,
+                                      write_report)
 
 
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("--tasks", default="viapoint,reach7,hole_insert", help="tasks of the parts' table, comma-separated")
-    p.add_argument("--K", type=positive, default=4096)
+    p.add_argument("--K", type=batch_size, default=4096, help="the batch of rollouts, as run.py's batch=")
     p.add_argument("--repeats", type=positive, default=5)
     p.add_argument("--search-task", default="viapoint_switch100")
     p.add_argument("--search-method", default="mi_em_cond")

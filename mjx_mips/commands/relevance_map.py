@@ -20,23 +20,23 @@ import pathlib
 import shutil
 import tempfile
 
-from mjx_mips.commands.common import (Parser, Refused, cannot_write, check_file_out, fail, one_line_refusals, open_run, out_path,
-                                      positive, prng_seed)
+from mjx_mips.commands.common import (Parser, Refused, batch_size, cannot_write, check_file_out, fail, in_path, one_line_refusals,
+                                      open_run, out_path, positive, prng_seed)
 from mjx_mips.experiment import interrupts
 
 
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--run", help="an existing run folder (its kept checkpoints)")
+    p.add_argument("--run", type=in_path, help="an existing run folder (its kept checkpoints)")
     p.add_argument("--task", default="viapoint")
     p.add_argument("--method", default="mi_em_cond")
     p.add_argument("--memory", choices=("max", "test", "none"), default="max",
                    help="the method's method.memory (test: the relevance tested against the MI's null)")
     p.add_argument("--iterations", type=positive, default=40)
     p.add_argument("--seed", type=prng_seed, default=0)
-    p.add_argument("--batch", type=positive, default=256)
-    p.add_argument("--runs", help="where to make the run (default: a temporary folder, removed)")
+    p.add_argument("--batch", type=batch_size, default=256)
+    p.add_argument("--runs", type=in_path, help="where to make the run (default: a temporary folder, removed)")
     p.add_argument("--out", type=out_path, required=True, help="the PNG to write")
     a = p.parse_args(argv)
     from mjx_mips.analysis.relevance_map import heat_map, relevance_history

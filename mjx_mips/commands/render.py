@@ -37,8 +37,8 @@ import pathlib
 import sys
 
 from mjx_mips import gl
-from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, check_folder_out, one_line_refusals, open_run, out_path,
-                                      positive, refuse_packed_default, require_physics, run_name, sample_count)
+from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, check_folder_out, in_path, one_line_refusals, open_run,
+                                      out_path, positive, refuse_packed_default, require_physics, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.render import (MAX_GEOM, MAX_SIZE, checkpoints, filmstrip, frames_per_row, render_frames, rerun,
                                     sample_room, trajectories, write_outputs)
@@ -77,7 +77,7 @@ def check_samples(a, task) -> None:
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("run", help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
+    p.add_argument("run", type=in_path, help="a run folder <out>/<task>/<label>/seed<k> with a checkpoint")
     p.add_argument("--samples", type=sample_count, default=4,
                    help="sampled trajectories drawn besides the mean (at most what the renderer's scene holds)")
     p.add_argument("--frames", type=positive, default=None,

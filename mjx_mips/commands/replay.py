@@ -33,7 +33,7 @@ import sys
 
 import numpy as np
 
-from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, one_line_refusals, open_run, out_path, prng_seed,
+from mjx_mips.commands.common import (CANNOT_WRITE, Parser, Refused, in_path, one_line_refusals, open_run, out_path, prng_seed,
                                       refuse_inside_a_run, run_name, sample_count)
 from mjx_mips.experiment import interrupts
 from mjx_mips.motion.replay import machine, replay, table
@@ -42,7 +42,7 @@ from mjx_mips.motion.replay import machine, replay, table
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("runs", nargs="+", help="run folders <out>/<task>/<label>/seed<k> with a checkpoint")
+    p.add_argument("runs", type=in_path, nargs="+", help="run folders <out>/<task>/<label>/seed<k> with a checkpoint")
     p.add_argument("--samples", type=sample_count, default=0,
                    help="weight vectors drawn besides the mean (default 0, at most 65535)")
     p.add_argument("--seed", type=prng_seed, default=0, help="the samples' key: PRNGKey(seed), 0 <= seed < 2**32 (default 0)")

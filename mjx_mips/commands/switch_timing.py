@@ -38,7 +38,7 @@ import pathlib
 import sys
 
 from mjx_mips.analysis.switch_timing import endpoint_stats, plot, switch_runs, tables
-from mjx_mips.commands.common import Parser, Refused, cannot_write, check_prefix_out, one_line_refusals, out_path
+from mjx_mips.commands.common import Parser, Refused, cannot_write, check_prefix_out, in_path, one_line_refusals, out_path
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import finished_only
 from mjx_mips.experiment.store import atomic_write
@@ -46,8 +46,8 @@ from mjx_mips.experiment.store import atomic_write
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
     """--root and --checkpoints: where the switch runs and their checkpoints at the switch are."""
-    p.add_argument("--root", default="results/cpu_switch_runs", help="results root of the switch runs (out=)")
-    p.add_argument("--checkpoints", default="results/switch_checkpoints", help="<task>/<label>/seed<k>.npz at the switch")
+    p.add_argument("--root", type=in_path, default="results/cpu_switch_runs", help="results root of the switch runs (out=)")
+    p.add_argument("--checkpoints", type=in_path, default="results/switch_checkpoints", help="<task>/<label>/seed<k>.npz at the switch")
 
 
 @one_line_refusals
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=out_path, default="results/switch_timing", help="writes <out>.md and <out>.png")
     p.add_argument("--reference", default="reward_em")
     p.add_argument("--header", default="", help="text put above the tables (command, machine, date)")
-    p.add_argument("--also", nargs="*", default=[], help="further roots of switch runs (a task's label in one root only)")
+    p.add_argument("--also", type=in_path, nargs="*", default=[], help="further roots of switch runs (a task's label in one root only)")
     p.add_argument("--tasks", default="", help="these switch tasks alone, comma-separated (default: every one found)")
     a = p.parse_args(argv)
     only = [t for t in a.tasks.split(",") if t]

@@ -15,7 +15,8 @@ from __future__ import annotations
 import pathlib
 
 from mjx_mips.analysis.learning_curves import plot_task, switch_of, switch_table, task_table
-from mjx_mips.commands.common import Parser, Refused, cannot_write, fail, one_line_refusals, out_path, rate, refuse_inside_a_run
+from mjx_mips.commands.common import (Parser, Refused, cannot_write, fail, in_path, one_line_refusals, out_path, rate,
+                                      refuse_inside_a_run)
 from mjx_mips.experiment import interrupts
 from mjx_mips.experiment.results import load_runs
 
@@ -41,7 +42,7 @@ def known_metric(df, metric: str) -> None:
 @one_line_refusals
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
-    p.add_argument("--root", default="runs", help="results root that sweeps/run.py wrote (out=)")
+    p.add_argument("--root", type=in_path, default="runs", help="results root that sweeps/run.py wrote (out=)")
     p.add_argument("--out", type=out_path, default="results/tables", help="folder for the .md tables and .png curves")
     p.add_argument("--metric", default="mean_traj_reward")
     p.add_argument("--at", default="10,25,50", help="iterations to tabulate, comma-separated")

@@ -157,8 +157,34 @@ def hydra_overrides(parsed) -> list[str]:
     return [o.input_line for o in parsed if _is_hydra(o)]
 
 
+# The launchers' numeric options and the least value each allows (Hydra types them, but takes
+# timeout_min=-1, which Submitit then kills the job for, told to rerun, which cannot succeed).
+# joblib's n_jobs takes any integer but 0 (-1: every core).
+LAUNCHER_LEAST = {"timeout_min": 1, "cpus_per_task": 1, "gpus_per_node": 0, "tasks_per_node": 1, "mem_gb": 1, "nodes": 1,
+                  "cpus_per_gpu": 1, "gpus_per_task": 1, "signal_delay_s": 0, "max_num_timeout": 0, "array_parallelism": 1,
+                  "verbose": 0}
+
+
+def check_launcher(options: dict) -> None:
+    """The launcher's options (hydra.launcher as composed): each numeric one within
+    LAUNCHER_LEAST, n_jobs not 0, a timeout a positive number. Raises ConfigError."""
+    from mjx_mips.validation import integer, number
+
+    for key, value in options.items():
+        name = f"hydra.launcher.{key}"
+        if value is None:
+            continue
+        if key in LAUNCHER_LEAST:
+            integer(LAUNCHER_LEAST[key])(name, value)
+        elif key == "n_jobs" and integer()(name, value) == 0:
+            raise ConfigError(name, value, "must be a number of parallel jobs >= 1, or -1 for one per core")
+        elif key == "timeout":
+            number(positive=True)(name, value)
+
+
 def compose_job(overrides: list[str]) -> tuple[dict, str]:
-    """The composed config of one job as a plain dict, and its method. Raises ConfigError."""
+    """The composed config of one job as a plain dict, and its method (the launcher's options
+    checked: `check_launcher`). Raises ConfigError."""
     from hydra import compose, initialize
     from hydra.errors import HydraException
     from omegaconf import OmegaConf
@@ -171,7 +197,7 @@ def compose_job(overrides: list[str]) -> tuple[dict, str]:
         raw = OmegaConf.to_container(cfg, resolve=True)
     except (HydraException, OmegaConfBaseException) as e:
         raise ConfigError("override", " ".join(overrides), str(e).splitlines()[0]) from None
-    raw.pop("hydra", None)
+    check_launcher((raw.pop("hydra", None) or {}).get("launcher") or {})
     return raw, method
 
 

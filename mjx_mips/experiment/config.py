@@ -38,6 +38,7 @@ GPU_BATCH = 4096
 CPU_BATCH = 256
 SEED_LIMIT = 2**32  # jax.random.PRNGKey keeps 32 bits of a seed: larger ones would repeat others
 BATCH_LIMIT = 2**24  # the MI histogram's float32 counts are exact up to 2^24 samples (mi.py)
+BATCH_RANGE = (2, BATCH_LIMIT)  # batch= in [2, BATCH_LIMIT): a spread needs two samples
 # physics=auto on a GPU: the physics measured faster for each task (`python sweeps/bench.py
 # --physics jax,warp`, results/perf-notes.md); jax for a task not listed, and everywhere on the
 # CPU, where MuJoCo Warp launches its kernels one by one. Empty until the GPU has measured both.
@@ -80,7 +81,7 @@ class RunSettings(Settings):
     seed: int = setting(0, "random seed; iteration i uses fold_in(PRNGKey(seed), i)", integer(0, SEED_LIMIT))
     n_seeds: int = setting(1, "seeds seed .. seed + n_seeds - 1 as one vmapped program, each its own run folder", integer(1))
     batch: Union[int, str] = setting("auto", f"K rollouts per iteration; auto: {GPU_BATCH} on a GPU, {CPU_BATCH} on the CPU",
-                                     integer_or_auto(2, BATCH_LIMIT))
+                                     integer_or_auto(*BATCH_RANGE))
     iterations: int = setting(100, "policy-search iterations", integer(1))
     fit_to: str = setting("desired", "trajectories the EM fits: desired (commanded) | executed (simulated)", choice(FIT_TARGETS))
     chunk: Optional[int] = setting(None, "simulate at most this many worlds at a time (bounds memory); null: all", optional(integer(1)))
@@ -203,8 +204,11 @@ def check_key(key: str, value: Any, methods: list[str]) -> None:
 
 
 def _settings(cls, values: dict, prefix: str, method: str):
-    """cls(**values) with ConfigErrors reported under prefix and unknown keys refused."""
+    """cls(**values) with ConfigErrors reported under prefix and unknown keys refused (a key
+    that is not a name, such as train(params={1: 2})'s, too)."""
     for key in values:
+        if not isinstance(key, str):
+            raise ConfigError(f"{prefix}{key!r}", values[key], "a setting is named by a string (a key of its mapping)")
         check_key(prefix + key, values[key], [method])
     try:
         return cls(**values)
@@ -222,7 +226,10 @@ def experiment_from_config(config: dict, method: str) -> Experiment:
     mi_values = config.pop("mi", {}) or {}
     method_values = config.pop("method", {}) or {}
     run = _settings(RunSettings, config, "", method)
-    get_task(run.task)  # an unknown task: its one-line ConfigError
+    task = get_task(run.task)  # an unknown task: its one-line ConfigError
+    if run.physics == "warp" and task.load_model() is None:
+        raise ConfigError("physics", run.physics, f"task {run.task} has no physics model to simulate: physics=warp needs one "
+                          "(physics=auto or jax runs it, its rollout its desired trajectory)")
     if run.seed + run.n_seeds > SEED_LIMIT:
         raise ConfigError("n_seeds", run.n_seeds, f"seed + n_seeds must stay below {SEED_LIMIT}")
     if run.physics == "warp" and run.shard:
