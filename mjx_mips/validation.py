@@ -138,7 +138,7 @@ def fraction(name: str, value: Any) -> float:
 def open_fraction(name: str, value: Any) -> float:
     """A number in (0, 1), at least float32's smallest normal number (`number`), such as a
     probability or a rate that must be neither none nor certain."""
-    value = number()(name, value)
+    value = number(positive=True)(name, value) if _is_real(value) and value > 0 else number()(name, value)
     if not 0.0 < value < 1.0:
         raise ConfigError(name, value, "must be a number in (0, 1)")
     return value

@@ -123,6 +123,20 @@ def signal_after_start(start, sig: int, delay: float, startup: float, tries: int
                          f"status {status}, stderr {lines}")
 
 
+def unprivileged() -> list[str]:
+    """A command prefix under which file permissions hold: none for a user; for root (whom
+    permissions do not stop) a user namespace without a mapping of root. Skips where neither works."""
+    import shutil
+
+    import pytest
+
+    if os.geteuid() != 0:
+        return []
+    if shutil.which("unshare") and subprocess.run(["unshare", "--user", "true"], capture_output=True).returncode == 0:
+        return ["unshare", "--user"]
+    pytest.skip("running as root, and no user namespace to drop root's permission override in")
+
+
 def skip_only_without_gl(why: str) -> None:
     """Skip a test that needs an OpenGL context (why: what failed), but only where there is no GL
     at all: a machine with a GL library (CI: Mesa's EGL) or a display must render, so there the

@@ -6,15 +6,13 @@ the working directory.
 The command line runs in this process (`cli.main`) with the search of tests/_fake_search.py,
 whose calls tell whether anything would have compiled.
 """
-import os
 import pathlib
-import shutil
 import subprocess
 import sys
 
 import pytest
 
-from _cli import ENV
+from _cli import ENV, unprivileged
 from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -128,6 +126,21 @@ def test_settings_beyond_float32_are_refused(tmp_path, capsys, fake, args, needl
     assert needle in refused(capsys, fake, tmp_path, *ARGS, *args, f"out={tmp_path}")
 
 
+@pytest.mark.parametrize("args, needle", [
+    (["-m", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=-1"], "hydra.launcher.timeout_min=-1: must be an integer >= 1"),
+    (["-m", "hydra/launcher=submitit_local", "hydra.launcher.cpus_per_task=0"], "hydra.launcher.cpus_per_task=0: must be an integer >= 1"),
+    (["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=0"], "hydra.launcher.n_jobs=0: must be a number of parallel jobs >= 1, or -1"),
+    (["physics=warp"], "physics='warp': task synthetic has no physics model to simulate: physics=warp needs one"),
+    (["method=mi_em_cond", "method.memory=test", "method.alpha=1e-39"], "method.alpha=1e-39: must be >= 1.175494e-38"),
+    (["method=mi_em_mix", "method.e_const=1e-39"], "method.e_const=1e-39: must be 0 or at least 1.175494e-38 in size"),
+])
+def test_values_their_consumer_cannot_mean_are_refused(tmp_path, capsys, fake, args, needle):
+    """Issue 46: accepted, then a job killed for its time limit (Submitit's timeout_min=-1, which it
+    tells to rerun), a launcher of no worker, a physics for a task it cannot simulate, a rate or a
+    fraction below float32's smallest normal number, which the device reads as 0."""
+    assert needle in refused(capsys, fake, tmp_path, *ARGS, *args, f"out={tmp_path}")
+
+
 def test_float32_edges_that_are_allowed():
     from mjx_mips.validation import FLOAT32_MAX, FLOAT32_TINY, number
 
@@ -187,20 +200,10 @@ def test_the_callers_logging_is_left_alone(tmp_path, capsys, fake):
 # --------------------------------------------------------------------------- item 10: a read-only out=
 
 
-def _unprivileged() -> list[str]:
-    """A command prefix under which file permissions hold: none for a user; for root (whom
-    permissions do not stop) a user namespace without a mapping of root. Skips where neither works."""
-    if os.geteuid() != 0:
-        return []
-    if shutil.which("unshare") and subprocess.run(["unshare", "--user", "true"], capture_output=True).returncode == 0:
-        return ["unshare", "--user"]
-    pytest.skip("running as root, and no user namespace to drop root's permission override in")
-
-
 def test_a_read_only_out_is_exit_6_and_its_finished_runs_are_still_skipped(tmp_path, capsys, fake):
     out = tmp_path / "ro"
     assert cli_run(capsys, *ARGS, f"out={out}")[0] == 0
-    prefix = _unprivileged()
+    prefix = unprivileged()
     for p in [out, *out.rglob("*")]:
         p.chmod(p.stat().st_mode & ~0o222)
     try:

@@ -230,3 +230,29 @@ def test_null_threshold_is_the_chi_square_quantile_and_its_test_holds_its_rate()
     m0, q = float(jnp.mean(null)), float(weighting.null_threshold(null, alpha))
     r = np.asarray(weighting.evidence(jnp.asarray([m0 - 0.01, m0, q, 2 * q - m0]), null, alpha))
     np.testing.assert_allclose(r, [0, 0, 1, 2], atol=1e-5)
+
+
+@pytest.mark.parametrize("alpha", [0.05, 1e-6, 1e-30])
+def test_the_null_threshold_is_its_formula_in_float64_for_a_rate_below_float32s_resolution(alpha):
+    """Issue 46: with alpha = 1e-6 over T = 100 timesteps, 1 - alpha/T is 1 in float32, so the
+    threshold was infinite and memory=test never found a timestep relevant. The threshold is the
+    Wilson-Hilferty quantile of the Satterthwaite-matched chi-square, here evaluated in float64
+    (the null's moments and the normal's upper alpha/T quantile from SciPy): float32's moments of
+    1600 values (relative error a few 1e-7 each, the sums' growth with it) bound the difference
+    far below the 1e-4 allowed."""
+    from scipy import stats
+
+    from mjx_mips import weighting
+
+    rng = np.random.default_rng(7)
+    null = rng.gamma(4.0, 0.01, size=(16, 100))
+    q = float(weighting.null_threshold(jnp.asarray(null, jnp.float32), alpha))
+    x = np.asarray(jnp.asarray(null, jnp.float32), np.float64)
+    m0, v0 = x.mean(), x.var()
+    h = 2 * m0**2 / v0
+    c = 2 / (9 * h)
+    z = stats.norm.isf(alpha / x.shape[-1])
+    want = v0 / (2 * m0) * h * (1 - c + z * np.sqrt(c)) ** 3
+    assert np.isfinite(q) and q == pytest.approx(want, rel=1e-4)
+    r = np.asarray(weighting.evidence(jnp.asarray([m0, 2 * want - m0], jnp.float32), jnp.asarray(null, jnp.float32), alpha))
+    np.testing.assert_allclose(r, [0, 2], rtol=1e-3)  # twice the critical excess above the null's mean: 2, not 0

@@ -310,6 +310,8 @@ def test_settings_are_checked():
         make_method("mi_em_cond", 8, 10, memory="ema")
     with pytest.raises(ConfigError, match=r"alpha=1.0: must be a number in \(0, 1\)"):
         make_method("mi_em_cond", 8, 10, memory="test", alpha=1.0)
+    with pytest.raises(ConfigError, match=r"alpha=1e-39: must be >= 1.175494e-38 \(float32's smallest normal number"):
+        make_method("mi_em_cond", 8, 10, memory="test", alpha=1e-39)
     with pytest.raises(ConfigError, match="half_life=0: must be > 0"):
         make_method("mi_em_mix", 8, 10, memory="test", half_life=0)
     with pytest.raises(ConfigError, match="relevance='eta': memory=test tests the MI itself: use relevance=mi with it"):

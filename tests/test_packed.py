@@ -8,9 +8,13 @@ it, the CSV as pandas.read_csv parses it."""
 import gzip
 import io
 import json
+import os
 import pathlib
 import shutil
+import subprocess
+import sys
 import tarfile
+import tempfile
 import warnings
 import zipfile
 
@@ -424,9 +428,458 @@ def test_pack_all_packs_every_root_and_names_the_pages_that_read_them(made, tmp_
 
 
 def test_a_table_that_is_not_one_is_one_line(tmp_path):
+    import hashlib
+
     (tmp_path / "x.parquet").write_bytes(b"not parquet")
+    (tmp_path / "x.meta.json").write_text(json.dumps({"files": {"x.parquet": {"bytes": 11, "sha256": hashlib.sha256(b"not parquet").hexdigest()}}}))
     with pytest.raises(Damaged, match=f"^{tmp_path / 'x.parquet'} is not a table of runs \\("):
         load_runs(tmp_path / "x.parquet")
     with pytest.raises(NotARun):
         read_run(tmp_path / "missing" / "synthetic" / "mi_em" / "seed0")
 
+
+
+# ---- issue 46: packing never loses or hides a run -------------------------------------------------
+
+
+def _unpack(archive: pathlib.Path, into: pathlib.Path, only: str | None = None) -> None:
+    """The archive's members (those under <top>/<only>/ if given) written under `into`, the
+    folder it packed (the standard library's reading: the reference), existing files replaced."""
+    with tempfile.TemporaryDirectory() as scratch:
+        top = _extracted(archive, pathlib.Path(scratch))
+        source = top / only if only else top
+        shutil.copytree(source, into / only if only else into, dirs_exist_ok=True)
+
+
+def _stderr_line(capsys) -> str:
+    (line,) = capsys.readouterr().err.splitlines()
+    return line
+
+
+def test_a_folder_made_again_from_part_of_its_archive_is_never_packed_over_it(made, tmp_path, capsys):
+    """`pack r --remove`, then r/ made again with one run of it (a partial unzip), then `pack r`:
+    refused in one line (2) naming the runs only the archive holds; the archive and the folder as
+    they were, and load_runs of the folder warns that the archive beside it is not read. Unpacked
+    whole over the folder, it packs again, to the same archive."""
+    root = _copy(made, tmp_path)
+    assert pack_command.main([str(root), "--remove"]) == 0
+    archive = outputs(root)["archive"]
+    packed_bytes = archive.read_bytes()
+    _unpack(archive, root, "synthetic/mi_em/seed0")
+    before = _files(root)
+    capsys.readouterr()
+    assert pack_command.main([str(root)]) == 2  # it holds the run's lock while it looks: its lock file is made, as a writer's
+    assert _stderr_line(capsys) == (f"error: {archive} holds 2 runs the folder does not (synthetic/eps07/seed0, ...): packing {root} "
+                                    f"would lose them; unpack the archive over the folder first (unzip {archive.name} in "
+                                    f"{archive.parent}), or move it away")
+    assert archive.read_bytes() == packed_bytes and _files(root) == before | {"synthetic/mi_em/seed0.lock": b""}
+    (warning,) = _warned(root)
+    assert warning == (f"load_runs: {archive} beside {root} is not read: the folder on disk is (an archive stands only for a "
+                       f"folder that is not there); load_runs({str(archive)!r}) reads the archive")
+    _unpack(archive, root)
+    assert pack_command.main([str(root)]) == 0
+    assert archive.read_bytes() == packed_bytes
+
+
+def test_every_run_is_locked_for_the_whole_packing(made, tmp_path, monkeypatch):
+    """A run's lock as its writer takes it (filelock, RunFolder.acquire) is held by pack from before
+    it reads the runs until the folder is gone: a resume started while the archive is written or the
+    folder removed is Busy. It used to be checked once, at the scan, so a run locked after it had
+    its files deleted under its writer."""
+    from filelock import FileLock, Timeout
+
+    from mjx_mips.experiment import packing
+
+    root = _copy(made, tmp_path)
+    runs = ["synthetic/mi_em/seed0", "synthetic/mi_em/seed1", "synthetic/eps07/seed0"]
+    checked = []
+
+    def locked_out(where: str) -> None:
+        for run in runs:
+            lock = FileLock(str((root if root.exists() else packing.removing_folder(root)) / f"{run}.lock"))
+            with pytest.raises(Timeout):
+                lock.acquire(timeout=0)
+        checked.append(where)
+
+    real_write, real_delete = packing.atomic_write, getattr(packing, "_delete", None)
+    monkeypatch.setattr(packing, "atomic_write", lambda path, data: (locked_out(path.name), real_write(path, data))[1])
+    monkeypatch.setattr(packing, "_delete", lambda *a: (locked_out("delete"), real_delete(*a))[1], raising=False)
+    pack(root, remove=True)
+    assert checked == ["study_runs.zip", "study_runs.parquet", "study_runs.csv.gz", "study_runs.meta.json", "delete"]
+    assert not root.exists() and len(load_runs(root)) == 12
+
+
+def test_two_packings_of_one_root_at_once_the_second_is_busy(made, tmp_path, monkeypatch, capsys):
+    """A second `pack --remove` started while the first writes its archive: Busy (4), one line,
+    nothing of its own written; the first finishes. The second used to pack too, and the loser of
+    the removal said "cannot write ... checkpoint.npz" for a file it failed to read."""
+    from mjx_mips.experiment import packing
+
+    root = _copy(made, tmp_path)
+    statuses, real_write = [], packing.atomic_write
+
+    def write(path, data):
+        if not statuses:
+            statuses.append("started")  # once: the second packing's own writes (if it gets to any) go through
+            statuses[:] = [pack_command.main([str(root), "--remove"]), _stderr_line(capsys)]
+        real_write(path, data)
+
+    monkeypatch.setattr(packing, "atomic_write", write)
+    assert pack(root, remove=True)["runs"] == 3
+    assert statuses[0] == 4 and statuses[1].startswith(f"error: {root / 'synthetic'}") and "is being written by" in statuses[1]
+    assert not root.exists() and len(load_runs(root)) == 12
+
+
+def test_the_archive_is_synced_and_read_back_from_disk_before_the_first_removal(made, tmp_path, monkeypatch, capsys):
+    """The folder holding the outputs is fsynced after their renames and before the root is touched;
+    an archive that does not read back from disk as written (a disk that did not keep it) stops
+    the removal: status 6, one line, the folder whole."""
+    from mjx_mips.experiment import packing
+
+    root = _copy(made, tmp_path)
+    events, real_sync, real_rename = [], getattr(packing, "sync_folder", None), os.rename
+    monkeypatch.setattr(packing, "sync_folder", lambda f: (events.append(("sync", pathlib.Path(f))), real_sync(f))[1], raising=False)
+    monkeypatch.setattr(os, "rename", lambda a, b: (events.append(("rename", pathlib.Path(a))), real_rename(a, b))[1])
+    pack(root, remove=True)
+    assert events.index(("sync", root.parent)) < events.index(("rename", root))
+
+    monkeypatch.undo()
+    root = _copy(made, tmp_path / "again")
+    before, real_write = _files(root), packing.atomic_write
+
+    def lossy(path, data):  # the archive as a failing disk would give it back
+        real_write(path, data)
+        if path.name.endswith(".zip"):
+            with open(path, "r+b") as f:
+                f.seek(len(data) // 2)
+                f.write(bytes([data[len(data) // 2] ^ 0xFF]))
+
+    monkeypatch.setattr(packing, "atomic_write", lossy)
+    capsys.readouterr()
+    assert pack_command.main([str(root), "--remove"]) == 6
+    line = _stderr_line(capsys)
+    assert line == f"error: cannot write {outputs(root)['archive']} (read back from disk, it differs from what was written): {root} is kept"
+    assert _files(root) == before
+
+
+@pytest.mark.parametrize("nth", [1, 6])
+def test_an_interrupted_removal_leaves_the_archive_the_only_reading_and_the_rerun_finishes_it(made, tmp_path, monkeypatch, capsys, nth):
+    """Ctrl-C (the handler's KeyboardInterrupt) at the nth file deleted by `pack --remove`:
+    load_runs of the root reads every run, from the archive, without a word; the same command run
+    again finishes the removal (0, one line). It used to leave a half-removed folder beside the
+    archive that load_runs read 4, 3 or 0 runs of, and the rerun exited 5."""
+    root = _copy(made, tmp_path)
+    df = load_runs(root)
+    real_unlink, calls = os.unlink, []
+
+    def unlink(path, *a, **kw):
+        calls.append(path)
+        if len(calls) == nth:
+            raise KeyboardInterrupt
+        return real_unlink(path, *a, **kw)
+
+    monkeypatch.setattr(os, "unlink", unlink)
+    with pytest.raises(KeyboardInterrupt):
+        pack_command.main([str(root), "--remove"])
+    monkeypatch.undo()
+    capsys.readouterr()
+    removing = root.with_name(root.name + ".removing")
+    assert not root.exists() and removing.is_dir()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pd.testing.assert_frame_equal(load_runs(root), df, check_exact=True)
+    assert pack_command.main([str(root), "--remove"]) == 0
+    assert capsys.readouterr().out == (f"packed {root}: its folder's removal, interrupted before, finished "
+                                       f"({outputs(root)['archive']} holds it)\n")
+    assert not removing.exists() and not root.exists()
+    pd.testing.assert_frame_equal(load_runs(root), df, check_exact=True)
+
+
+def test_a_read_only_run_folder_keeps_the_whole_folder(made, tmp_path):
+    """One run folder that cannot be written: `pack --remove` (permissions in force: a user, or
+    root in a user namespace) exits 6 with one line saying the folder is kept, and it is, every file;
+    the archive is written. It used to delete 13 of the 17 files first."""
+    from _cli import ENV, unprivileged
+
+    prefix = unprivileged()
+    root = _copy(made, tmp_path)
+    run = root / "synthetic" / "mi_em" / "seed1"
+    before = _files(root)
+    run.chmod(0o555)
+    try:
+        r = subprocess.run([*prefix, sys.executable, "-c", "import sys; from mjx_mips.commands import pack; "
+                            "sys.exit(pack.main(sys.argv[1:]))", str(root), "--remove"],
+                           capture_output=True, text=True, env=ENV, timeout=300)
+    finally:
+        run.chmod(0o755)
+    assert r.returncode == 6, r.stderr
+    assert r.stderr.splitlines() == [f"error: {run} is read-only (or not this user's): {root} is kept whole beside its archive "
+                                     f"{outputs(root)['archive']}; make it writable and pack again with --remove"]
+    assert _files(root) == before and outputs(root)["archive"].is_file()
+
+
+def test_packing_in_the_other_format_leaves_one_archive(made, tmp_path):
+    """`pack r --format tar.xz --remove` after `pack r` (zip): the zip is removed once the tar.xz
+    holds all it held, so load_runs reads the runs the table holds. Two archives of one root (made
+    by hand) are refused in one line. The older zip used to stay and be read instead."""
+    root = _copy(made, tmp_path)
+    pack(root, ".zip")
+    (root / "synthetic" / "mi_em" / "seed0" / "notes.txt").write_text("after the first packing\n")
+    pack(root, ".tar.xz", remove=True)
+    assert not outputs(root, ".zip")["archive"].exists() and outputs(root, ".tar.xz")["archive"].is_file()
+    assert packed.locate(root / "synthetic/mi_em/seed0/notes.txt").read_text() == "after the first packing\n"
+    pd.testing.assert_frame_equal(load_runs(root), load_runs(outputs(root)["parquet"]), check_exact=True)
+    other = _copy(made, tmp_path / "other")
+    pack(other, ".zip")
+    shutil.copy(outputs(other, ".zip")["archive"], outputs(root, ".zip")["archive"])
+    with pytest.raises(Damaged) as e:
+        load_runs(root)
+    assert str(e.value) == (f"{root} is packed twice, in {outputs(root, '.zip')['archive']} and {outputs(root, '.tar.xz')['archive']}: "
+                            f"one of them is stale; keep the one {root.name}.meta.json names and move the other away")
+
+
+def _rewritten(table: pathlib.Path, edit) -> None:
+    """table rewritten by pyarrow with edit(its Arrow table), its schema's metadata kept."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(table)
+    meta = t.schema.metadata
+    pq.write_table(edit(t, pa).replace_schema_metadata(meta), table)
+
+
+EDITS = {
+    "value": lambda t, pa: t.set_column(t.schema.get_field_index("mean_reward"), "mean_reward",
+                                        pa.array(np.asarray(t["mean_reward"]) + 1.0)),
+    "column-dropped": lambda t, pa: t.drop_columns(["mean_reward"]),
+    "column-added": lambda t, pa: t.append_column("extra", pa.array(np.zeros(len(t)))),
+    "rows-duplicated": lambda t, pa: pa.concat_tables([t, t]),
+}
+
+
+@pytest.mark.parametrize("edit", [*EDITS, "no-record"])
+def test_a_table_other_than_its_record_says_is_refused(made, tmp_path, edit):
+    """<root>.parquet edited (a value, a column dropped or added, rows duplicated) or without the
+    <root>.meta.json that records its sha256: one line, Damaged, never read as runs. It used to load
+    without a word."""
+    root = _copy(made, tmp_path)
+    pack(root)
+    paths = outputs(root)
+    if edit == "no-record":
+        paths["about"].unlink()
+        why = f"cannot be checked: {paths['about'].name}, which records its sha256, is not beside it"
+    else:
+        _rewritten(paths["parquet"], EDITS[edit])
+        why = f"is not the table {paths['about'].name} records (its sha256 differs: edited or replaced?)"
+    with pytest.raises(Damaged) as e:
+        load_runs(paths["parquet"], strict=False)
+    assert str(e.value).startswith(f"{paths['parquet']} {why}")
+
+
+@pytest.mark.parametrize("strict", [False, True])
+def test_load_runs_of_what_is_no_root_raises(made, tmp_path, strict):
+    """A missing path, a file that is neither an archive nor a table, a table's CSV copy: NotARun
+    naming it, strict or not. Each used to be an empty DataFrame, as a root without runs is."""
+    root = _copy(made, tmp_path)
+    pack(root)
+    (tmp_path / "notes.txt").write_text("x")
+    for path, why in ((tmp_path / "missing", "is not there: a root of runs"), (tmp_path / "notes.txt", "is a file, not a root of runs"),
+                      (outputs(root)["csv"], "is the CSV copy of a table: load_runs reads the table itself")):
+        with pytest.raises(NotARun) as e:
+            load_runs(path, strict=strict)
+        assert str(e.value).startswith(f"{path} {why}"), str(e.value)
+    (tmp_path / "empty").mkdir()
+    assert load_runs(tmp_path / "empty", strict=strict).empty  # a root without runs is one
+
+
+def test_tabulate_of_a_table_whose_metadata_is_not_a_mapping_is_one_line(made, tmp_path, capsys):
+    """A Parquet table (recorded as it is) whose mjx_mips metadata is a JSON list: tabulate says
+    it in one line, status 5. It was an AttributeError traceback."""
+    import hashlib
+
+    import pyarrow.parquet as pq
+
+    root = _copy(made, tmp_path)
+    pack(root)
+    paths = outputs(root)
+    _rewritten(paths["parquet"], lambda t, pa: t.replace_schema_metadata({b"mjx_mips": b"[1, 2]"}))
+    t = pq.read_table(paths["parquet"])
+    pq.write_table(t.replace_schema_metadata({b"mjx_mips": b"[1, 2]"}), paths["parquet"])
+    data = paths["parquet"].read_bytes()
+    about = json.loads(paths["about"].read_text())
+    about["files"][paths["parquet"].name] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    paths["about"].write_text(json.dumps(about))
+    capsys.readouterr()
+    assert tabulate.main(["--root", str(paths["parquet"]), "--out", str(tmp_path / "t")]) == 5
+    assert _stderr_line(capsys) == (f"error: {paths['parquet']} is not a table of runs (ValueError: its mjx_mips metadata is not "
+                                    "the mapping sweeps/pack.py writes)")
+
+
+# ---- issue 46: every reader bounded ---------------------------------------------------------------
+
+
+def _peak_bytes(fn) -> int:
+    """The most memory Python allocated while fn() ran (tracemalloc: every bytes object counts)."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_opening_an_archive_allocates_what_it_holds_not_its_bound(made, tmp_path, fmt):
+    """load_runs of a packed root of a few kB allocates a few MB at most: the archive file is never
+    read whole (a zip) nor with a buffer of its bound. open_archive read 2**32 + 1 bytes up front,
+    so every packed root failed under a 3 GB address limit."""
+    root = _copy(made, tmp_path)
+    pack(root, fmt, remove=True)
+    packed._OPEN.clear()
+    assert _peak_bytes(lambda: load_runs(root)) < 2**25
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_a_member_larger_than_any_run_file_is_refused_before_it_is_decompressed(tmp_path, monkeypatch, fmt):
+    """A 64 MiB member of zeros (a few kB compressed) in an archive whose members may hold 1 MiB
+    (files.MAX_FILE_BYTES, lowered for the test: the bound is the same code at any size): refused
+    whole, in one line, by its header, and no more than a few MiB allocated. A tar.xz's member was
+    decompressed whole (a 3.5 GiB one took 46 s and 7.5 GB)."""
+    monkeypatch.setattr(packed, "MAX_FILE_BYTES", 2**20)
+    big = 2**26
+    path = tmp_path / f"r{fmt}"
+    if fmt == ".zip":
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("r/x/y/seed0/config.yaml", b"task: x\n")
+            with z.open("r/x/y/seed0/metrics.jsonl", "w", force_zip64=True) as f:
+                for _ in range(big // 2**20):
+                    f.write(bytes(2**20))
+    else:
+        import lzma
+
+        with lzma.open(path, "wb", preset=0) as xz, tarfile.open(fileobj=xz, mode="w|") as t:
+            info = tarfile.TarInfo("r/x/y/seed0/metrics.jsonl")
+            info.size = big
+            t.addfile(info, io.BufferedReader(io.BytesIO(bytes(big))))
+    assert path.stat().st_size < 2**20
+    packed._OPEN.clear()
+    errors = []
+
+    def load():
+        try:
+            load_runs(path)
+        except Damaged as e:
+            errors.append(str(e))
+
+    assert _peak_bytes(load) < 2**23
+    assert errors == [f"{path} is not an archive of a results root (its member 'r/x/y/seed0/metrics.jsonl' holds {big} bytes, "
+                      f"more than any run's file ({2**20})); pack the root's folder with python sweeps/pack.py"]
+
+
+def test_a_tar_that_decompresses_past_the_bound_is_refused_before_it_is_held(tmp_path, monkeypatch):
+    """A tar.xz of many members, each within the bound, more than MAX_PACKED_BYTES in all (lowered
+    for the test): refused in one line once the bound is passed, without holding the rest."""
+    monkeypatch.setattr(packed, "MAX_PACKED_BYTES", 2**22)
+    path = tmp_path / "r.tar.xz"
+    with tarfile.open(path, "w:xz", preset=0) as t:
+        for i in range(32):
+            info = tarfile.TarInfo(f"r/x/y/seed0/f{i}")
+            info.size = 2**20
+            t.addfile(info, io.BytesIO(bytes(2**20)))
+    with pytest.raises(Damaged, match=f"its members hold more than {2**22} bytes"):
+        packed.open_archive(path)
+
+
+# ---- issue 46: what packing and the readers refuse, one line each --------------------------------
+
+
+def test_roots_and_names_an_archive_cannot_hold_are_refused_in_one_line(made, tmp_path, capsys, monkeypatch):
+    """'.', '..', a root with a newline, a file named with a tab or a backslash, a run file larger
+    than any run's (a sparse 1.1 GB file): status 2 and one line each, nothing written. They were a
+    ValueError (1), status 5, a cut message, "r.zip is not an archive" (5, of an archive never
+    written) and "cannot write" (6)."""
+    root = _copy(made, tmp_path)
+
+    def refused(argv, text) -> None:
+        assert pack_command.main(argv) == 2
+        line = _stderr_line(capsys)
+        assert line == f"error: {text}", line
+
+    monkeypatch.chdir(root)
+    refused(["."], ".: name the root by its own name, not '.' or '..' (its archive and tables are named after it, beside it: "
+                   f"pack {root.name} from the folder above)")
+    monkeypatch.chdir(root / "synthetic")
+    refused([".."], "..: name the root by its own name, not '.' or '..' (its archive and tables are named after it, beside it: "
+                    f"pack {root.name} from the folder above)")
+    refused([str(root) + "\nx"], f"argument roots: {str(root) + chr(10) + 'x'!r} holds a control character (a newline, a tab, ...)")
+    for name, why in (("a\tb.txt", "holds a control character (a tab, a newline, ...)"),
+                      ("a\\b.txt", "holds a backslash, a folder separator to some unpackers")):
+        (root / name).write_text("mine")
+        refused([str(root)], f"{root / name}: its name {why}: an archive would not hold it as it is; rename it, then pack")
+        (root / name).unlink()
+    big = root / "synthetic" / "mi_em" / "big.log"
+    with open(big, "wb") as f:
+        f.truncate(11 * 10**8)
+    refused([str(root)], f"{big} cannot be read (larger than {2**30} bytes, more than a file of its kind holds): nothing was written")
+    assert not any(p.exists() for p in outputs(root).values())
+
+
+def test_empty_folders_are_packed_and_so_never_removed_unseen(made, tmp_path):
+    """A folder holding nothing (a user's notes/, an empty label folder): in the archive, as the
+    standard library extracts it; --remove used to drop them."""
+    root = _copy(made, tmp_path)
+    (root / "notes").mkdir()
+    (root / "synthetic" / "empty_label").mkdir()
+    pack(root, remove=True)
+    top = _extracted(outputs(root)["archive"], tmp_path / "x")
+    assert (top / "notes").is_dir() and (top / "synthetic" / "empty_label").is_dir()
+    assert packed.locate(root / "notes").is_dir()
+
+
+def test_a_zip_written_by_writestr_reads_its_runs(made, tmp_path):
+    """zipfile.writestr(name, data) gives each member the mode 0o600 without file-type bits:
+    regular files. Every run read as "no config.yaml"."""
+    root = _copy(made, tmp_path)
+    files = _files(root)
+    path = tmp_path / "plain" / f"{root.name}.zip"
+    path.parent.mkdir()
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in files.items():
+            z.writestr(f"{root.name}/{name}", data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pd.testing.assert_frame_equal(load_runs(path), load_runs(root), check_exact=True)
+
+
+def test_an_archive_stands_only_for_a_root_as_load_runs_reads_it(made, tmp_path, capsys):
+    """root/<task>.zip (a task's folder zipped by hand) holds no run load_runs lists, and load_run
+    reads none from it either (it did); a path leaving an archive by '..' is NotARun, one line
+    through the commands (a raw ValueError)."""
+    from mjx_mips.commands import export
+
+    root = _copy(made, tmp_path)
+    task = root / "synthetic"
+    task.with_name("synthetic.zip").write_bytes(packed.archive_bytes("synthetic", sorted(_files(task).items())))
+    shutil.rmtree(task)
+    with pytest.raises(NotARun, match="an archive packs a root of runs, whose runs lie at <task>/<label>/seed<k> inside it"):
+        load_run(root / "synthetic" / "mi_em" / "seed0")
+    assert load_runs(root).empty
+    pack(_copy(made, tmp_path / "p"), remove=True)
+    up = outputs(tmp_path / "p" / "results" / made.name)["archive"] / ".."
+    with pytest.raises(NotARun, match=r"is no path inside the packed root .*: its '\.\.' leads above the archive's top folder"):
+        load_run(up)
+    capsys.readouterr()
+    for main, argv in ((tabulate.main, ["--root", str(up), "--out", str(tmp_path / "t")]), (export.main, [str(up / "x" / "y" / "z"), "--out", str(tmp_path / "e.npz")])):
+        assert main(argv) == 2
+        assert "its '..' leads above the archive's top folder" in _stderr_line(capsys)
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_a_member_both_a_file_and_a_folder_makes_the_archive_foreign(tmp_path, fmt):
+    path = _raw(tmp_path / f"r{fmt}", [CONFIG, ("r/x/y/seed0/config.yaml/inner", b"x")])
+    with pytest.raises(Damaged) as e:
+        load_runs(path)
+    assert str(e.value) == (f"{path} is not an archive of a results root (it holds r/x/y/seed0/config.yaml both as a file and as a "
+                            "folder); pack the root's folder with python sweeps/pack.py")

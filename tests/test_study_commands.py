@@ -754,6 +754,15 @@ BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out
     ("figure1", ["--epsilon", "1e39"], "error: argument --epsilon: 1e39 must be a number of float32's range (|value| <= 3.402823e+38)"),
     ("figure1", ["--epsilon", "1e-39"], "error: argument --epsilon: 1e-39 must be >= 1.175494e-38 (float32's smallest normal number; "
                                         "less is 0 on the device)"),
+    # issue 46: every numeric option through the shared checks (precision --K was a ConfigError traceback), paths not empty
+    ("precision", ["--K", "1"], "error: argument --K: 1 must be >= 2"),
+    ("precision", ["--K", str(2**40)], f"error: argument --K: {2**40} must be an integer >= 2 and < 16777216"),
+    ("bench", ["--K", "1024,1"], "error: argument --K: 1 must be >= 2"),
+    ("bench", ["--iter-K", str(2**24)], "error: argument --iter-K: 16777216 must be an integer >= 2 and < 16777216"),
+    ("relevance_map", ["--batch", "1", "--out", "x.png"], "error: argument --batch: 1 must be >= 2"),
+    ("tabulate", ["--root", ""], "error: argument --root: '' is empty: name the folder or file to read"),
+    ("compare_k", ["--roots", "a\nb"], "error: argument --roots: 'a\\nb' holds a control character (a newline, a tab, ...)"),
+    ("pack", ["--all", " "], "error: argument --all: ' ' is empty: name the folder or file to read"),
     ("blend_step", ["--label"], "error: argument --label: expected one argument"),
     ("bench_report", ["--json"], "error: argument --json: expected one argument"),
     ("bench_default_run", ["--out"], "error: argument --out: expected one argument"),

@@ -75,6 +75,12 @@ def test_steps_resumed_at_i_continue_as_one_loop():
     (lambda: train("synthetic", mi=[1]), "mi=[1]: must be a mapping of setting names to values, e.g. {'n_bins': 8}"),
     (lambda: train("synthetic", params={"epsilon": np.float32("nan")}), "method.epsilon=np.float32(nan): must be a finite number"),
     (lambda: train("synthetic", params={"epsilon": np.bool_(True)}), "method.epsilon=np.True_: must be a finite number"),
+    # issue 46: a key that is no name was a TypeError; physics=warp on a task without a model ran as jax
+    (lambda: train("synthetic", params={1: 2}), "method.1=2: a setting is named by a string (a key of its mapping)"),
+    (lambda: train("synthetic", mi={None: 3}), "mi.None=3: a setting is named by a string"),
+    (lambda: train("synthetic", physics="warp"), "physics='warp': task synthetic has no physics model to simulate"),
+    (lambda: train("synthetic", "mi_em_cond", params={"memory": "test", "alpha": 1e-39}),
+     "method.alpha=1e-39: must be >= 1.175494e-38 (float32's smallest normal number; less is 0 on the device)"),
 ])
 def test_bad_settings_are_one_line_errors_before_anything_runs(call, message):
     with pytest.raises(ConfigError) as e:
