@@ -883,3 +883,32 @@ def test_a_member_both_a_file_and_a_folder_makes_the_archive_foreign(tmp_path, f
         load_runs(path)
     assert str(e.value) == (f"{path} is not an archive of a results root (it holds r/x/y/seed0/config.yaml both as a file and as a "
                             "folder); pack the root's folder with python sweeps/pack.py")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["KILL", "TERM", "INT"])
+def test_a_signal_during_the_removal_of_a_real_process_leaves_the_archive_the_only_reading(made, tmp_path, sig):
+    """`python sweeps/pack.py r --remove` SIGKILLed, or sent SIGTERM or SIGINT (one line, 130),
+    right after its third deletion: load_runs(r) reads every run from the archive, without a
+    word, and the same command run again finishes the removal. Each used to leave a half-removed
+    folder beside the archive, read in part."""
+    from _cli import ENV
+
+    root = _copy(made, tmp_path)
+    df = load_runs(root)
+    script = pathlib.Path(__file__).resolve().parent.parent / "sweeps" / "pack.py"
+    helper = pathlib.Path(__file__).resolve().parent / "_kill_at_write.py"
+    r = subprocess.run([sys.executable, str(helper), "--nth-unlink", "3", sig, "--", str(script), str(root), "--remove"],
+                       capture_output=True, text=True, env=ENV, timeout=300)
+    if sig == "KILL":
+        assert r.returncode == -9
+    else:
+        assert r.returncode == 130 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not root.exists() and root.with_name(root.name + ".removing").is_dir()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pd.testing.assert_frame_equal(load_runs(root), df, check_exact=True)
+    r = subprocess.run([sys.executable, str(script), str(root), "--remove"], capture_output=True, text=True, env=ENV, timeout=300)
+    assert r.returncode == 0 and "removal, interrupted before, finished" in r.stdout, r.stderr
+    assert not root.with_name(root.name + ".removing").exists()
+    pd.testing.assert_frame_equal(load_runs(root), df, check_exact=True)
