@@ -46,13 +46,21 @@ def pytest_addoption(parser):
                      help="the full tier: the tests marked slow too (real processes, kills, Brax training, 4 devices)")
 
 
+# $MJX_MIPS_TEST_RUN_LENGTH=N: the session runs its first N tests alone. The README's test command
+# (`python -m pytest -q`), run by tests/test_readme.py in the fast tier, gets its run length so.
+RUN_LENGTH = "MJX_MIPS_TEST_RUN_LENGTH"
+
+
 def pytest_collection_modifyitems(config, items):
-    if config.getoption("--full") or config.option.markexpr:
-        return
-    slow = [item for item in items if item.get_closest_marker("slow")]
-    if slow:
-        config.hook.pytest_deselected(items=slow)
-        items[:] = [item for item in items if not item.get_closest_marker("slow")]
+    if not (config.getoption("--full") or config.option.markexpr):
+        slow = [item for item in items if item.get_closest_marker("slow")]
+        if slow:
+            config.hook.pytest_deselected(items=slow)
+            items[:] = [item for item in items if not item.get_closest_marker("slow")]
+    length = os.environ.get(RUN_LENGTH)
+    if length and len(items) > int(length):
+        config.hook.pytest_deselected(items=items[int(length):])
+        items[:] = items[: int(length)]
 
 
 # --------------------------------------------------------------------------- the suite itself
