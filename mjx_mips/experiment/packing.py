@@ -5,7 +5,8 @@
     python sweeps/pack.py --all results --remove       # every root under results/; which pages name which
 
 `pack` holds the lock of every run of the root for its whole length (`folder.lock_run`, the lock
-a run's writer takes: no run is resumed or replaced while it is packed), reads the root as
+a run's writer takes, its empty lock file made where a run has none, as a writer makes it: no run
+is resumed or replaced while it is packed), reads the root as
 `load_runs(root, strict=True)` does (a damaged run refuses the packing, naming it), makes the
 archive (`packed.archive_bytes`: every file and folder of the root, byte for byte) and checks it
 before anything is written: it holds every file as it is on disk, and `load_runs` reads from it
