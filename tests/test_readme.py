@@ -89,8 +89,22 @@ def test_every_block_is_one_this_test_runs_or_text():
 
 
 def _copy_of_the_repository(into: pathlib.Path) -> pathlib.Path:
-    """The repository as a fresh clone has it (NOT_COPIED left out; links kept as links)."""
-    shutil.copytree(ROOT, into, symlinks=True, ignore=shutil.ignore_patterns(*NOT_COPIED))
+    """The repository as a fresh clone has it: in a git work tree the files git tracks or would
+    (what .gitignore leaves out, a user's runs and the README's own outputs, is not copied), else
+    every file but NOT_COPIED; the package's links to tasks/ and sweeps/ made as the checkout has them."""
+    listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                            capture_output=True) if shutil.which("git") else None
+    if listed is None or listed.returncode != 0:
+        shutil.copytree(ROOT, into, symlinks=True, ignore=shutil.ignore_patterns(*NOT_COPIED))
+        return into
+    for name in filter(None, listed.stdout.decode().split("\0")):
+        source, target = ROOT / name, into / name
+        if source.is_file() and not source.is_symlink():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target)
+    for link in ("mjx_mips/tasks", "mjx_mips/sweeps"):
+        if (ROOT / link).is_symlink() and not os.path.lexists(into / link):
+            (into / link).symlink_to(os.readlink(ROOT / link))
     return into
 
 
