@@ -806,6 +806,15 @@ BAD_OPTIONS = [  # (command, argv, its one line): a value of the wrong kind, out
     ("figure1", ["--epsilon", "1e39"], "error: argument --epsilon: 1e39 must be a number of float32's range (|value| <= 3.402823e+38)"),
     ("figure1", ["--epsilon", "1e-39"], "error: argument --epsilon: 1e-39 must be >= 1.175494e-38 (float32's smallest normal number; "
                                         "less is 0 on the device)"),
+    # issue 46: every numeric option through the shared checks (precision --K was a ConfigError traceback), paths not empty
+    ("precision", ["--K", "1"], "error: argument --K: 1 must be >= 2"),
+    ("precision", ["--K", str(2**40)], f"error: argument --K: {2**40} must be an integer >= 2 and < 16777216"),
+    ("bench", ["--K", "1024,1"], "error: argument --K: 1 must be >= 2"),
+    ("bench", ["--iter-K", str(2**24)], "error: argument --iter-K: 16777216 must be an integer >= 2 and < 16777216"),
+    ("relevance_map", ["--batch", "1", "--out", "x.png"], "error: argument --batch: 1 must be >= 2"),
+    ("tabulate", ["--root", ""], "error: argument --root: '' is empty: name the folder or file to read"),
+    ("compare_k", ["--roots", "a\nb"], "error: argument --roots: 'a\\nb' holds a control character (a newline, a tab, ...)"),
+    ("pack", ["--all", " "], "error: argument --all: ' ' is empty: name the folder or file to read"),
     ("blend_step", ["--label"], "error: argument --label: expected one argument"),
     ("bench_report", ["--json"], "error: argument --json: expected one argument"),
     ("bench_default_run", ["--out"], "error: argument --out: expected one argument"),
@@ -900,7 +909,7 @@ def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
     partial.write_text(json.dumps([records[0], {k: v for k, v in records[1].items() if k not in ("K", "T")}]))
     em_like.write_text(json.dumps([records[0], records[1] | {"impl": "em_step"}]))  # em_step's table reads em_ms
     cases = [
-        (bench, ["--tasks", "viapoint", "--K", "8,x", "--out", str(tmp_path / "other")], "error: --K='8,x': must be comma-separated positive integers"),
+        (bench, ["--tasks", "viapoint", "--K", "8,x", "--out", str(tmp_path / "other")], "error: argument --K: 'x' is not an integer"),
         (bench, ["--tasks", "viapoint", "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
         (bench_default_run, ["--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
         (bench_report, ["--json", str(out / "benchmarks.json"), "--out", str(out)], f"error: {out / 'benchmarks.json'} is not a JSON list of records"),
@@ -979,10 +988,9 @@ def test_mi_study_prunes_only_its_own_runs_and_stops_at_what_it_did_not_make(tmp
     capsys.readouterr()
     before = _tree(tmp_path)
 
-    # every run refused (batch=1 is no batch): one line, nothing ran, nothing deleted
+    # every run refused (batch=1 is no batch, refused as run.py's batch= is): one line, nothing ran, nothing deleted
     assert mi_study.main(_study(out, "viapoint_switch", "--seeds", "1")[:-4] + ["--batch", "1", "--out", str(out)]) == 2
-    (line,) = stderr_lines(capsys.readouterr().err)
-    assert line.startswith("error: python sweeps/run.py -m task=viapoint_switch ") and "would be refused: batch=1: " in line, line
+    assert stderr_lines(capsys.readouterr().err) == ["error: argument --batch: 1 must be >= 2"]
     assert _tree(tmp_path) == before
 
     # the study's run folder reached through a link into another root: stopped before any run
