@@ -98,15 +98,15 @@ def main(argv=None) -> int:
         raise Refused(f"--fixed-root: no finished run of the fixed tasks ({', '.join(a.fixed_tasks)}) "
                       f"under {', '.join(a.fixed_root)}")
     ks = sorted({int(k) for k in switch_df.batch.unique()} | {int(k) for k in fixed_df.batch.unique()})
-    per_k = {}  # K -> (rows, chosen): each batch size judged on its own, against the reference at that K
+    per_k = {}  # K -> (rows, chosen, fixed cost): each batch size judged on its own, against the reference at that K
     for K in ks:
         fixed_k = fixed_df[fixed_df.batch == K]
         if a.reference not in set(fixed_k.label):
             raise Refused(f"--reference={a.reference!r}: the fixed runs at K = {K} have "
                           f"{', '.join(sorted(set(fixed_k.label))) or 'none'}")
-        rows = mw.verdicts(mw.late_switch(switch_df[switch_df.batch == K], a.switches), mw.fixed_cost(fixed_k, a.reference),
-                           a.switches, a.fixed_tasks)
-        per_k[K] = (rows, mw.chosen_controls(rows, switches=a.switches))
+        cost = mw.fixed_cost(fixed_k, a.reference)
+        rows = mw.verdicts(mw.late_switch(switch_df[switch_df.batch == K], a.switches), cost, a.switches, a.fixed_tasks)
+        per_k[K] = (rows, mw.chosen_controls(rows, switches=a.switches), cost)
     kept = []  # what a self-update keeps of the end point's spread at the switch (blend_step.py's measurement)
     for root in a.switch_root:
         for task in sorted(switch_df.task.unique()):
@@ -123,24 +123,24 @@ def main(argv=None) -> int:
                if len(ks) > 1 else "| task | method | kept (mean ± 95% CI over seeds) | lowest seed |\n|---|---|---|---|\n")
                + "\n".join(kept) + "\n")
     many = len(ks) > 1
-    conclusion = "\n\n".join((f"**At K = {K}.** " if many else "") + mw.conclusion(*per_k[K]) for K in ks)
+    conclusion = "\n\n".join((f"**At K = {K}.** " if many else "") + mw.conclusion(*per_k[K][:2]) for K in ks)
     answer = "\n".join(mw.answer_table(rows, chosen, a.switches, k=K if many else None, head_line=i == 0)
-                       for i, (K, (rows, chosen)) in enumerate(per_k.items()))
+                       for i, (K, (rows, chosen, _)) in enumerate(per_k.items()))
     glance = "\n".join(mw.glance_table(rows, chosen, a.switches, a.fixed_tasks, order=GLANCE_ORDER, k=K if many else None,
                                        head_line=i == 0)
-                       for i, (K, (rows, chosen)) in enumerate(per_k.items()))
+                       for i, (K, (rows, chosen, _)) in enumerate(per_k.items()))
     fixed_md = ""
-    for K, (rows, _) in per_k.items():
+    for K, (rows, _, cost) in per_k.items():
         seeds = {t: int(fixed_df[(fixed_df.batch == K) & (fixed_df.label == a.reference) & (fixed_df.task == t)].seed.nunique())
                  for t in a.fixed_tasks}
         counts = ", ".join(f"{t} {n}" for t, n in seeds.items() if n)
         fixed_md += (f"## The fixed tasks{f' at K = {K}' if many else ''} ({a.reference}'s seeds: {counts}; mean ± 95% CI; "
-                     f"ratio: to {a.reference}'s mean)\n\n" + mw.fixed_table({r.label: r.fixed for r in rows if r.fixed}) + "\n\n")
+                     f"ratio: to {a.reference}'s mean)\n\n" + mw.fixed_table(cost) + "\n\n")
         if a.separation:
             fixed_md += (f"## Which fixed tasks separate a method from {a.reference}{f' at K = {K}' if many else ''}\n\n"
                          f"A task separates a method from {a.reference} where their 95% intervals over seeds do not overlap, of the "
                          "iterations until the mean succeeds or of the samples' final success.\n\n"
-                         + mw.separation_table({r.label: r.fixed for r in rows if r.fixed}, a.reference, a.fixed_tasks) + "\n\n")
+                         + mw.separation_table(cost, a.reference, a.fixed_tasks) + "\n\n")
     text = (f"# Does MI weighting pay? The answer\n\n{a.header}\n\n"
             f"The rules ({a.rules}, written before the runs): the target is the mean re-succeeding within "
             f"{mw.WITHIN} iterations after the switch in >= {mw.SEEDS_NEEDED} of 10 seeds at "
