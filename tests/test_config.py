@@ -28,7 +28,7 @@ def test_defaults_validate():
 @pytest.mark.parametrize(
     "kw, needle",
     [
-        ({"task": "nope"}, "task='nope': choose one of hole, hole_insert, multi_viapoint, reach7, synthetic, viapoint"),
+        ({"task": "nope"}, "task='nope': choose one of hole, hole_insert, multi_viapoint, panda_push, panda_reach, panda_switch100, reach7, synthetic, viapoint"),
         ({"batch": 0}, "batch=0: must be an integer >= 2"),
         ({"batch": -5}, "batch=-5: must be an integer >= 2"),
         ({"batch": "many"}, "batch='many': must be an integer"),
