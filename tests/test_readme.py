@@ -6,7 +6,9 @@ into the working tree), as a newcomer types them in a fresh clone.
 
 What is stubbed, and only that (tests/_readme_python.py, the `python` and `pip` on their PATH):
 the fast tier sets the run length ($MJX_MIPS_TEST_RUN_LENGTH=1: a run of the search goes one
-iteration, a test session runs one test); the full tier runs every command in full. `pip
+iteration, a test session runs one test); the full tier runs every command in full but the
+README's own test command, which runs its first test in both tiers (.ci/run runs that command
+whole, right before the full tier: inside the full tier it would run the fast tier twice). `pip
 install` is checked, not done, in both: every extra it names declared, every requirement
 installed at an allowed version (an install would change the environment under test). A command
 whose README comment says "(GPU)" is for a GPU machine: the suite runs on the CPU
@@ -136,6 +138,10 @@ def test_the_readme_runs_as_written(sandbox, command):
     if is_for_a_gpu(command):
         pytest.skip(f"README.md:{command.line} is for a GPU machine (its comment says so); the suite runs on the CPU")
     repo, env = sandbox
+    if command.runner == "bash" and re.search(r"\bpytest\b", command.text):
+        # The README's test command is .ci/run's first step, run there whole right before the full
+        # tier; inside the suite it runs its first test (the fast tier's stub), in both tiers.
+        env = dict(env, MJX_MIPS_TEST_RUN_LENGTH="1")
     if command.runner == "python":
         script = repo.parent / f"readme_block_{command.line}.py"
         script.write_text(command.text)
