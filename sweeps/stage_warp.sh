@@ -6,10 +6,10 @@
 #                                             # what every mode but `warp` needs, about 8 MB as tar.xz
 # --no-warp is the way to a host's first call now that the tracked tree (about 50 MB, mostly
 # results/) leaves no room for fetch_wheels.sh's .whl (about 20 MB of wheels) in one 64 MiB call.
-# Since 2026-12-25 results/ is about 68 MB of tracked files, more than a call carries: make the
-# calls from a checkout whose results/ lacks the roots' archives and tables (2026-12-25's Panda
-# runs were made so: a branch deleting results/*.tar.xz, *.parquet, *.csv.gz, checked out for the
-# calls only, about 9.5 MB tracked), then copy what comes back into results/ on the full checkout.
+# On 2026-12-25 results/ reached about 68 MB of tracked files, more than a call carries; the Panda
+# runs of that day were made from a checkout without the roots' archives and tables (about 9.5 MB
+# tracked), what came back copied into results/ after. Since the roots' CSV copies left results/
+# (one table per root, the same day) the tree is about 48 MB: a call has room for a ~14 MB part.
 # The GPU panda tasks also need gymnasium-robotics' wheel (26 MB) beside the dependencies.
 # Why parts: a device call carries at most 64 MiB, the working tree included, and warp-lang's
 # wheel alone is ~150 MB (its warp.so is 298 MB, ~78 MB under xz). So the payload goes over

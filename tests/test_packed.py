@@ -88,7 +88,7 @@ def test_a_packed_root_reads_as_its_folder_by_either_name(made, tmp_path, fmt):
     runs = {name: load_run(root / name) for name in ("synthetic/mi_em/seed0", "synthetic/eps07/seed0")}
     about = pack(root, fmt, command="python sweeps/pack.py x", remove=True)
     paths = outputs(root, fmt)
-    assert not root.exists() and all(p.is_file() for p in paths.values())
+    assert not root.exists() and all(paths[k].is_file() for k in ("archive", "parquet", "about")) and not paths["csv"].exists()
     locks = [k for k in before if k.endswith(".lock")]  # seed<k>.lock: empty, held while a run is written; not packed
     assert len(locks) == 3 and _files(_extracted(paths["archive"], tmp_path / "x")) == {k: v for k, v in before.items() if k not in locks}
     assert "study_runs/synthetic/eps07/seed0/checkpoints/it00002.npz" in (
@@ -121,10 +121,33 @@ def test_packing_the_same_folder_twice_gives_the_same_archive(made, tmp_path, fm
     import os
 
     os.utime(two / "multirun.yaml", (1e9, 1e9))
-    pack(one, fmt)
-    pack(two, fmt)
+    pack(one, fmt, csv=True)
+    pack(two, fmt, csv=True)
     assert outputs(one, fmt)["archive"].read_bytes() == outputs(two, fmt)["archive"].read_bytes()
     assert outputs(one, fmt)["csv"].read_bytes() == outputs(two, fmt)["csv"].read_bytes()
+
+
+def test_one_table_per_root_unless_the_csv_is_asked_for(made, tmp_path, capsys):
+    """pack writes the Parquet table alone (no data twice in results/); --csv adds the CSV, and of
+    a root already packed writes it from its table: the bytes packing with the folder writes,
+    not recorded in the .meta.json; a CSV beside a root is written again when it is packed."""
+    one, two = _copy(made, tmp_path / "a"), _copy(made, tmp_path / "b")
+    pack(one, remove=True)
+    assert not outputs(one)["csv"].exists()
+    assert set(json.loads(outputs(one)["about"].read_text())["files"]) == {"study_runs.zip", "study_runs.parquet"}
+    record = outputs(one)["about"].read_bytes()
+    assert pack_command.main([str(one), "--csv"]) == 0
+    assert capsys.readouterr().out.startswith(f"wrote {outputs(one)['csv']} (")
+    pack(two, csv=True)
+    assert outputs(one)["csv"].read_bytes() == outputs(two)["csv"].read_bytes()
+    assert outputs(one)["about"].read_bytes() == record
+    assert "study_runs.csv.gz" in json.loads(outputs(two)["about"].read_text())["files"]
+    stale = _copy(made, tmp_path / "c")
+    outputs(stale)["csv"].write_bytes(b"an older copy")
+    pack(stale)
+    assert outputs(stale)["csv"].read_bytes() == outputs(two)["csv"].read_bytes()
+    assert pack_command.main([str(tmp_path / "nothing"), "--csv"]) == 2
+    assert "is not a folder of runs" in capsys.readouterr().err
 
 
 def test_the_csv_holds_the_same_numbers_as_pandas_reads_it(made, tmp_path):
@@ -132,7 +155,7 @@ def test_the_csv_holds_the_same_numbers_as_pandas_reads_it(made, tmp_path):
     values exactly (floats spelled as Python spells them) and the text columns as they are."""
     root = _copy(made, tmp_path)
     df = load_runs(root)
-    pack(root)
+    pack(root, csv=True)
     csv = pd.read_csv(outputs(root)["csv"])
     assert list(csv.columns) == list(df.columns) and len(csv) == len(df)
     for c in df.columns:
@@ -422,8 +445,8 @@ def test_pack_all_packs_every_root_and_names_the_pages_that_read_them(made, tmp_
     assert f"- {results / 'page.md'}: a_runs.parquet, a_runs_long.parquet" in out
     assert f"- {results / 'tables' / 't.md'}: a_runs_long.parquet" in out and not any("other.md" in x for x in out)
     assert sorted(p.name for p in results.iterdir()) == sorted(
-        [f"a_runs{s}" for s in (".zip", ".parquet", ".csv.gz", ".meta.json")]
-        + [f"a_runs_long{s}" for s in (".zip", ".parquet", ".csv.gz", ".meta.json")] + ["other.md", "page.md", "tables"])
+        [f"a_runs{s}" for s in (".zip", ".parquet", ".meta.json")]
+        + [f"a_runs_long{s}" for s in (".zip", ".parquet", ".meta.json")] + ["other.md", "page.md", "tables"])
     assert len(load_runs(results / "a_runs_long")) == 12
 
 
@@ -505,7 +528,7 @@ def test_every_run_is_locked_for_the_whole_packing(made, tmp_path, monkeypatch):
     monkeypatch.setattr(packing, "atomic_write", lambda path, data: (locked_out(path.name), real_write(path, data))[1])
     monkeypatch.setattr(packing, "_delete", lambda *a: (locked_out("delete"), real_delete(*a))[1], raising=False)
     pack(root, remove=True)
-    assert checked == ["study_runs.zip", "study_runs.parquet", "study_runs.csv.gz", "study_runs.meta.json", "delete"]
+    assert checked == ["study_runs.zip", "study_runs.parquet", "study_runs.meta.json", "delete"]
     assert not root.exists() and len(load_runs(root)) == 12
 
 
@@ -681,7 +704,7 @@ def test_load_runs_of_what_is_no_root_raises(made, tmp_path, strict):
     """A missing path, a file that is neither an archive nor a table, a table's CSV copy: NotARun
     naming it, strict or not. Each used to be an empty DataFrame, as a root without runs is."""
     root = _copy(made, tmp_path)
-    pack(root)
+    pack(root, csv=True)
     (tmp_path / "notes.txt").write_text("x")
     for path, why in ((tmp_path / "missing", "is not there: a root of runs"), (tmp_path / "notes.txt", "is a file, not a root of runs"),
                       (outputs(root)["csv"], "is the CSV copy of a table: load_runs reads the table itself")):

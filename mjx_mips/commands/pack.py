@@ -1,15 +1,20 @@
-"""Pack a results root: its runs as one table (Parquet and CSV.gz), its folders as one archive.
+"""Pack a results root: its runs as one table (Parquet; CSV.gz on demand), its folders as one archive.
 
-    python sweeps/pack.py results/cpu_runs                # cpu_runs.zip, .parquet, .csv.gz, .meta.json beside it
+    python sweeps/pack.py results/cpu_runs                # cpu_runs.zip, .parquet, .meta.json beside it
     python sweeps/pack.py results/cpu_runs --remove       # and the folder removed once the archive holds it
     python sweeps/pack.py --all results --remove          # every root of results/, then which pages name which
+    python sweeps/pack.py results/cpu_runs --csv          # cpu_runs.csv.gz too; of a packed root, from its table
 
 Beside each root <root>/ it writes <root>.zip (or .tar.xz, --format) holding every file and
-folder of the root, <root>.parquet and <root>.csv.gz holding the DataFrame `load_runs(root)`
-returns (one row per run and iteration, the settings as columns), and <root>.meta.json saying how
+folder of the root, <root>.parquet holding the DataFrame `load_runs(root)` returns (one row per
+run and iteration, the settings as columns), and <root>.meta.json saying how
 they were made (this command, the date, the card the runs ran on, the columns, each file's
 sha256, which load_runs checks the table against); the Parquet file carries the same in its
-metadata. Every run's lock is held while it packs. Everything is checked before it is written: a
+metadata. --csv writes the same rows as text too, <root>.csv.gz (a spreadsheet, R's read.csv;
+recorded in the .meta.json when packed with the folder; a CSV already beside a root is written
+again whenever it is packed, so it never goes stale); of a root already packed (its folder gone,
+its table beside it) it writes only that CSV, from the table, checked against its record first.
+One table per root is what results/ commits: the CSV is a copy, made when a reader wants it. Every run's lock is held while it packs. Everything is checked before it is written: a
 damaged run refuses the packing, the archive must hold every file as it is and read, through
 load_runs, as the same DataFrame as the folder, and so must the table; an archive already beside
 the root must hold nothing the folder lacks. What is written is read back from disk, and the
@@ -76,10 +81,12 @@ def main(argv=None) -> int:
     p.add_argument("--format", choices=["zip", "tar.xz"], default="zip",
                    help="the archive's format: zip (the default) loads fastest, tar.xz is 2.2 times smaller")
     p.add_argument("--remove", action="store_true", help="remove each root's folder once its archive and table are written")
+    p.add_argument("--csv", action="store_true",
+                   help="write <root>.csv.gz too (the table as text); of a packed root, from its table alone")
     a = p.parse(argv)
     if bool(a.roots) == bool(a.all):
         raise Refused("name the roots to pack, or --all FOLDER, not both" if a.roots else "name the roots to pack, or --all FOLDER")
-    from mjx_mips.experiment.packing import pack, packed_roots, pages_naming, roots_under
+    from mjx_mips.experiment.packing import outputs, pack, packed_roots, pages_naming, removing_folder, roots_under, write_csv
 
     interrupts.check()  # a signal recorded during a lazy import: stop before reading anything
     command = "python sweeps/pack.py " + shlex.join(sys.argv[1:] if argv is None else [str(x) for x in argv])
@@ -90,11 +97,20 @@ def main(argv=None) -> int:
         roots = roots_under(folder)
         if not roots and not packed_roots(folder):
             raise Refused(f"--all {a.all}: no folder of runs (<root>/<task>/<label>/seed<k>/) directly under it")
+        if a.csv:  # the roots packed already there, their CSV from their table
+            roots += [folder / n for n in packed_roots(folder) if not os.path.lexists(folder / n)]
     else:
         roots = [pathlib.Path(r) for r in a.roots]
     for root in roots:
+        table_only = (a.csv and not os.path.lexists(root) and not os.path.lexists(removing_folder(root))
+                      and outputs(root)["parquet"].is_file())
         try:
-            about = pack(root, "." + a.format, command, remove=a.remove)
+            if table_only:
+                csv = write_csv(root)
+                print(f"wrote {csv} ({_size(csv.stat().st_size)}): the rows of {csv.name[: -len('.csv.gz')]}.parquet as text", flush=True)
+                interrupts.check()
+                continue
+            about = pack(root, "." + a.format, command, remove=a.remove, csv=a.csv)
         except OSError as e:
             raise Refused(f"cannot write {getattr(e, 'filename', None) or root} ({e.strerror or e}): {root} is kept", CANNOT_WRITE) from None
         print(_line(root, about, a.remove), flush=True)

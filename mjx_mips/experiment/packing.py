@@ -1,6 +1,7 @@
 """A results root packed: its runs as one table, its folders as one archive beside it.
 
-    python sweeps/pack.py results/cpu_runs             # beside it: cpu_runs.zip, .parquet, .csv.gz, .meta.json
+    python sweeps/pack.py results/cpu_runs             # beside it: cpu_runs.zip, .parquet, .meta.json
+    python sweeps/pack.py results/cpu_runs --csv       # and cpu_runs.csv.gz (of a packed root: from its table)
     python sweeps/pack.py results/cpu_runs --remove    # and the folder removed, once the archive holds it
     python sweeps/pack.py --all results --remove       # every root under results/; which pages name which
 
@@ -13,8 +14,9 @@ before anything is written: it holds every file as it is on disk, and `load_runs
 the DataFrame it read from the folder (the same rows, columns and dtypes); so does the Parquet
 table read back. An archive already beside the root (either format) must hold nothing the folder
 lacks (a folder made again from part of it would otherwise replace it whole). Then it writes,
-each file whole (`files.atomic_write`): the archive, the table as Parquet and as CSV.gz
-(`tables.py`) and <root>.meta.json, how they were made (the command, the date, the card the runs
+each file whole (`files.atomic_write`): the archive, the table as Parquet (`tables.py`), as
+CSV.gz too where asked (csv=True) or where a CSV was beside the root already (it stays the
+table's), and <root>.meta.json, how they were made (the command, the date, the card the runs
 ran on as their summaries say, the runs' dates and versions, the columns' kinds, each file's size
 and sha256); then fsyncs their folder, reads each back from disk and checks it is what was
 written, and removes the archive of the other format if there was one (a root has one archive).
@@ -53,7 +55,7 @@ from mjx_mips.experiment.packed import (DEFAULT_FORMAT, FORMATS, MAX_PACKED_BYTE
                                         archive_of, archives_beside, name_problem, open_archive, unpack_line)
 from mjx_mips.experiment.results import runs_frame
 from mjx_mips.experiment.store import atomic_write  # the store's name: what tests/_kill_at_write.py replaces
-from mjx_mips.experiment.tables import ABOUT, csv_gz_bytes, parquet_bytes, table_from_bytes
+from mjx_mips.experiment.tables import ABOUT, csv_gz_bytes, parquet_bytes, read_table, table_from_bytes
 
 REMOVING = ".removing"  # <root>.removing: the folder of a root being removed, once its archive holds it
 _RUN_SIDE_FILE = re.compile(r"^seed\d+\.(lock|owner)$")  # beside a run folder: its lock, its holder's name
@@ -304,8 +306,9 @@ def _read_back(paths: dict[str, pathlib.Path], blobs: dict[str, bytes]) -> dict[
     return disk
 
 
-def pack(root, fmt: str = DEFAULT_FORMAT, command: str = "", remove: bool = False) -> dict:
-    """Pack one results root (module docstring). -> <root>.meta.json's contents (with
+def pack(root, fmt: str = DEFAULT_FORMAT, command: str = "", remove: bool = False, csv: bool = False) -> dict:
+    """Pack one results root (module docstring); csv: write <root>.csv.gz too (it is written
+    anyway where one is beside the root). -> <root>.meta.json's contents (with
     "finished": the archive, where it only finished an interrupted removal). Raises NotPackable,
     Busy, Damaged (a run of the root: load_runs' strict reading; an archive beside it that does not
     read), Unwritable (the folder could not be removed: it is kept whole, or what is left of
@@ -329,6 +332,7 @@ def pack(root, fmt: str = DEFAULT_FORMAT, command: str = "", remove: bool = Fals
     if remove and os.path.lexists(removing):
         finish_removal(root)  # what an earlier removal left beside the folder made again: only what the archive holds
     paths = outputs(root, fmt)
+    csv = csv or os.path.lexists(paths["csv"])  # a CSV beside the root is kept the table's copy, never left stale
     with _Locks(root) as locks:
         tree = scan_locked(root, locks)
         df = runs_frame(root, strict=True)
@@ -345,13 +349,14 @@ def pack(root, fmt: str = DEFAULT_FORMAT, command: str = "", remove: bool = Fals
         now = datetime.datetime.now(datetime.timezone.utc)
         about = {"root": root.name, "command": command, "date": now.strftime("%Y-%m-%d %H:%M UTC")} | _cards(archive, df) | {
             "runs": int(df.groupby(["task", "label", "seed"]).ngroups), "rows": len(df),
-            "tables": {"parquet": paths["parquet"].name, "csv": paths["csv"].name}, "archive": paths["archive"].name,
+            "tables": {"parquet": paths["parquet"].name} | ({"csv": paths["csv"].name} if csv else {}),
+            "archive": paths["archive"].name,
             "read_with": f"mjx_mips.experiment.results.load_runs({str(paths['parquet'])!r}) or load_runs({str(root)!r})",
             "software": _software()}
         table = parquet_bytes(df, about)
         if not _same(table_from_bytes(table), df):
             raise RuntimeError(f"the table of {root} does not read back as its rows (a bug: nothing was written)")
-        blobs = {"archive": data, "parquet": table, "csv": csv_gz_bytes(df)}
+        blobs = {"archive": data, "parquet": table} | ({"csv": csv_gz_bytes(df)} if csv else {})
         about = about | {"columns": {c: str(t) for c, t in zip(df.columns, df.dtypes)},
                          "files": {paths[k].name: _digest(b) for k, b in blobs.items()}}
         blobs["about"] = (json.dumps(about, indent=1) + "\n").encode()
@@ -366,6 +371,25 @@ def pack(root, fmt: str = DEFAULT_FORMAT, command: str = "", remove: bool = Fals
         if remove:
             remove_folder(root, archive_from_bytes(paths["archive"], disk["archive"]), locks)
     return about
+
+
+def write_csv(root) -> pathlib.Path:
+    """<root>.csv.gz written beside a packed root from its table <root>.parquet (read as
+    load_runs reads it: checked against <root>.meta.json first), the same bytes `pack(csv=True)`
+    writes for those rows; read back from disk and checked. Not recorded in <root>.meta.json (a
+    copy made on demand: the table is the root's data). -> its path. Raises NotPackable (no table
+    beside the root), Damaged (the table is not the one its record names), OSError."""
+    root = pathlib.Path(root)
+    check_root_name(root)
+    paths = outputs(root)
+    if not paths["parquet"].is_file():
+        raise NotPackable(f"{root}: no table {paths['parquet'].name} beside it to write the CSV of "
+                          f"(a folder of runs: python sweeps/pack.py {root} --csv packs it with its CSV)")
+    blob = csv_gz_bytes(read_table(paths["parquet"]))
+    atomic_write(paths["csv"], blob)
+    sync_folder(root.parent)
+    _read_back({"csv": paths["csv"]}, {"csv": blob})
+    return paths["csv"]
 
 
 def _removable(root: pathlib.Path, archive: Archive) -> None:

@@ -1,7 +1,8 @@
-"""A study's rows as one table: the DataFrame `load_runs` returns, as Parquet and as CSV.gz.
+"""A study's rows as one table: the DataFrame `load_runs` returns, as Parquet (and as CSV.gz on demand).
 
     results/cpu_runs.parquet    typed (pandas, R's arrow, DuckDB, Polars); load_runs reads it back identical
-    results/cpu_runs.csv.gz     the same rows as text (a spreadsheet, R's read.csv, pandas.read_csv)
+    cpu_runs.csv.gz             the same rows as text (a spreadsheet, R's read.csv, pandas.read_csv):
+                                `python sweeps/pack.py <root> --csv`, a copy results/ does not commit
 
 One row per run and iteration, the settings as columns (`results.load_runs`'s docstring). Every
 column keeps its dtype: numbers and text as themselves; a column of mixed values (a setting some
