@@ -69,16 +69,7 @@ def patch(monkeypatch, interrupt_at=None) -> list:
     return calls
 
 
-# ---- the command line in this process, with the fake search ----------------------------------
-import pytest  # noqa: E402
-
-
-@pytest.fixture
-def fake(monkeypatch):
-    """The fake search in place (`patch`); the list of its calls (empty: nothing compiled)."""
-    return patch(monkeypatch)
-
-
+# ---- the command line in this process, with the fake search (tests/conftest.py's `fake` fixture) -
 def cli_run(capsys, *args) -> tuple[int, list[str]]:
     """cli.main as sweeps/run.py calls it. -> (exit status, stderr lines)."""
     from mjx_mips.experiment import cli

@@ -61,14 +61,25 @@ def pytest_collection_modifyitems(config, items):
         items[:] = items[: int(length)]
 
 
+# --------------------------------------------------------------------------- shared fixtures
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    """The fake search in place of make_search (tests/_fake_search.py: nothing compiles); the
+    list of its calls."""
+    import _fake_search
+
+    return _fake_search.patch(monkeypatch)
+
+
 # --------------------------------------------------------------------------- the suite itself
 # No test may read or write a user's results: every run goes to an explicit out= in a temporary
 # folder (tests/_cli.py refuses a command line without one). This checks it for the whole
 # session: the default results root runs/ and Hydra's default output folders, of the repository
 # and of the working directory, are as they were before the first test.
 import stat  # noqa: E402
-
-import pytest  # noqa: E402
 
 _REPO = pathlib.Path(__file__).resolve().parent.parent
 _DEFAULT_OUTPUTS = ("runs", "outputs", "multirun")

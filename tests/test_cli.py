@@ -7,7 +7,7 @@ import math
 import pytest
 
 from _cli import metrics, run_cli
-from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
+from _fake_search import cli_run
 from mjx_mips.experiment.cli import validate_all
 from mjx_mips.methods import make_method, method_names
 from mjx_mips.validation import ConfigError

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from _cli import alive, lock_held, metrics, owner_pids, run_cli, start_cli, stderr_lines, wait_until_gone
-from _fake_search import fake, patch  # noqa: F401 (fake: a fixture)
+from _fake_search import patch
 from mjx_mips.experiment import cli
 from mjx_mips.experiment.store import checkpoint_bytes
 

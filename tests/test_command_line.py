@@ -13,7 +13,7 @@ import sys
 import pytest
 
 from _cli import ENV, unprivileged
-from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
+from _fake_search import cli_run
 
 HERE = pathlib.Path(__file__).resolve().parent
 ARGS = ["task=synthetic", "batch=8", "iterations=2", "checkpoint_every=1", "progress=false"]

@@ -16,49 +16,13 @@ from hypothesis import strategies as st
 
 from mjx_mips import em, mi, oracles, promp as pm, reps, weighting
 from mjx_mips.oracles import posterior as posterior_literal
-from test_mi import mi_oracle  # the float64 histogram oracle of tests/test_mi.py
-
-
-
-# --------------------------------------------------------------------------- float64 oracles
-
-
-def mstep_loops(mu_k, Sigma_k, Y, delta, phi):
-    """Eqs 5-7 term by term: for k, for t."""
-    K, T, D = Y.shape
-    M = mu_k.shape[1]
-    tot = 0.0
-    mu = np.zeros(M)
-    for k in range(K):
-        for t in range(T):
-            tot += delta[k, t]
-            mu += delta[k, t] * mu_k[k]
-    mu /= tot
-    Sw = np.zeros((M, M))
-    Sy = np.zeros((D, D))
-    for k in range(K):
-        for t in range(T):
-            P = np.kron(np.eye(D), phi[t][None, :])  # Psi_t^T [D, M]
-            dm = mu - mu_k[k]
-            Sw += delta[k, t] * (Sigma_k[k] + np.outer(dm, dm))
-            r = Y[k, t] - P @ mu_k[k]
-            Sy += delta[k, t] * (P @ Sigma_k[k] @ P.T + np.outer(r, r))
-    return mu, Sw / tot, Sy / tot
-
-
-def em_step_oracle(params, Y, delta, estep):
-    """One EM step in float64: the literal E-step (c from delta as em.py documents), loop M-step."""
-    mu, Sw, Sy, phi = params
-    c = delta / delta.mean(1, keepdims=True) if estep == "weighted" else np.ones_like(delta)
-    mu_k, Sigma_k = posterior_literal(mu, Sw, Sy, phi, Y, c)
-    return mstep_loops(mu_k, Sigma_k, Y, delta, phi)
 
 
 def test_the_vectorised_oracle_is_the_loop_oracle():
-    """mjx_mips.oracles (also behind sweeps/bench.py) against the term-by-term loops above."""
+    """mjx_mips.oracles (also behind sweeps/bench.py) against its M-step term by term (oracles.em_step_loops)."""
     p, params, Y, delta = _problem(3)
     for estep in ("trajectory", "weighted"):
-        for got, want in zip(oracles.em_step(*params, Y, delta, estep), em_step_oracle(params, Y, delta, estep)):
+        for got, want in zip(oracles.em_step(*params, Y, delta, estep), oracles.em_step_loops(*params, Y, delta, estep)):
             np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
 
 
@@ -128,7 +92,7 @@ def test_posterior_information_form_equals_literal_inverse(weighted):
 @pytest.mark.parametrize("estep", ["trajectory", "weighted"])
 def test_em_step_equals_loop_evaluation_of_eqs_5_to_7(estep):
     p, params, Y, delta = _problem(1)
-    want_mu, want_Sw, want_Sy = em_step_oracle(params, Y, delta, estep)
+    want_mu, want_Sw, want_Sy = oracles.em_step_loops(*params, Y, delta, estep)
     out = em.em_step(p, jnp.asarray(Y), jnp.asarray(delta), estep)
     _close(out.mu_w, want_mu)
     _close(out.Sigma_w, want_Sw)
@@ -159,7 +123,7 @@ def test_zero_weights_return_input_unchanged():
     Y0[:4] = np.nan
     for estep in ("trajectory", "weighted"):
         out = em.em_step(p, jnp.asarray(Y0), jnp.asarray(delta0), estep)
-        for got, want in zip(out, em_step_oracle(params, Y[4:], delta[4:], estep)):
+        for got, want in zip(out, oracles.em_step_loops(*params, Y[4:], delta[4:], estep)):
             _close(got, want)
     # In the weighted E-step an observation of zero weight has zero precision: its value is unused.
     delta1 = delta.copy()
@@ -216,7 +180,7 @@ def test_eta_and_mi_weights_equal_oracle():
     d = rng.random(K)
     mi_t = mi.timestep_mi(jnp.asarray(Y_bad), jnp.asarray(R), B, mask=jnp.asarray(mask))
     eta_t = weighting.eta(jnp.asarray(Y_bad), mi_t, jnp.asarray(mask))
-    want_mi = np.array([sum(mi_oracle(Y[mask, t, j], R[mask], B) for j in range(D)) for t in range(T)])
+    want_mi = np.array([sum(oracles.mutual_information(Y[mask, t, j], R[mask], B) for j in range(D)) for t in range(T)])
     want_eta = np.array([np.trace(np.cov(Y[mask, t].T, bias=True)) for t in range(T)]) * want_mi
     np.testing.assert_allclose(np.asarray(mi_t), want_mi, atol=2e-5)
     np.testing.assert_allclose(np.asarray(eta_t), want_eta, rtol=1e-4, atol=1e-5)

@@ -13,7 +13,7 @@ from mjx_mips.motion import export
 from mjx_mips.promp import sample_weights
 from mjx_mips.rollout import make_rollout
 from mjx_mips.tasks import get_task
-from test_replay import fabricate_run
+from _builders import fabricate_run
 
 N = 7  # 1 + 7 rows: the shapes test_rollout compiles for the planar arm
 

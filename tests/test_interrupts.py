@@ -187,7 +187,7 @@ def test_the_user_commands_stop_in_one_line_with_status_130(tmp_path, startup, s
     """export and replay (render and tabulate share the same two lines: interrupts.install at
     their top, interrupts.run_main at their end), a signal during their imports or their MJX
     work: one line, status 130, and no output file."""
-    from test_replay import fabricate_run
+    from _builders import fabricate_run
 
     run = fabricate_run(tmp_path / "runs", "viapoint")
     out = tmp_path / "out" / ("motion.npz" if script == "export" else "replay.md")

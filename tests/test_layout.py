@@ -86,6 +86,14 @@ def test_no_test_imports_sweeps():
     assert not bad, "\n".join(bad)
 
 
+def test_no_test_imports_another_test():
+    """What several tests share lives in tests/_builders.py, the fixtures in conftest.py, the
+    float64 references in mjx_mips/oracles.py: a test file is never another's library."""
+    bad = [f"{f.name} imports {module}" for f in sorted(ROOT.joinpath("tests").glob("*.py"))
+           for module, _ in _imports(f) if module.split(".")[0].startswith("test_")]
+    assert not bad, "\n".join(bad)
+
+
 def _imported_modules(f: pathlib.Path, modules: dict[str, pathlib.Path]) -> set[str]:
     """The package's modules a file imports (`from pkg import mod` names mod; `from mod import name`, mod)."""
     out = set()

@@ -11,30 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mjx_mips import mi
+from mjx_mips import mi, oracles
 
 ATOL = 1e-5
-
-
-def _bins_np(x: np.ndarray, B: int) -> np.ndarray:
-    rank = np.empty(len(x), np.int64)
-    rank[np.argsort(x, kind="stable")] = np.arange(len(x))
-    return rank * B // len(x)
-
-
-def mi_oracle(x, y, B, miller_madow=False):
-    """Plug-in MI (nats) of equal-frequency bins, float64, from explicit counts."""
-    bx, by = _bins_np(np.asarray(x), B), _bins_np(np.asarray(y), B)
-    K = len(bx)
-    joint = np.zeros((B, B))
-    np.add.at(joint, (bx, by), 1.0)
-    p = joint / K
-    px, py = p.sum(1), p.sum(0)
-    nz = p > 0
-    val = np.sum(p[nz] * np.log(p[nz] / np.outer(px, py)[nz]))
-    if miller_madow:
-        val += ((px > 0).sum() + (py > 0).sum() - nz.sum() - 1) / (2 * K)
-    return min(max(val, 0.0), np.log(B))
 
 
 def test_bins_are_equal_frequency_and_ties_break_by_index():
@@ -54,7 +33,7 @@ def test_matches_numpy_oracle(K, B):
     for a, b in [(x, y), (x, yi), (yi, np.round(x))]:
         for mm in (False, True):
             got = float(mi.binned_mi(jnp.asarray(a), jnp.asarray(b), B, miller_madow=mm))
-            assert got == pytest.approx(mi_oracle(a, b, B, mm), abs=ATOL)
+            assert got == pytest.approx(oracles.mutual_information(a, b, B, mm), abs=ATOL)
 
 
 @pytest.mark.parametrize("B", [2, 6])
@@ -97,7 +76,7 @@ def test_mi_in_range_and_equals_oracle(x, y, mm):
     B = 5
     got = float(mi.binned_mi(jnp.asarray(x), jnp.asarray(y), B, miller_madow=mm))
     assert -1e-7 <= got <= np.log(B) + ATOL
-    assert got == pytest.approx(mi_oracle(x, y, B, mm), abs=ATOL)
+    assert got == pytest.approx(oracles.mutual_information(x, y, B, mm), abs=ATOL)
 
 
 def test_mask_equals_subset_and_ignores_masked_values():
@@ -109,7 +88,7 @@ def test_mask_equals_subset_and_ignores_masked_values():
     x_bad = np.where(mask, x, np.nan)
     y_bad = np.where(mask, y, -np.inf)
     for mm in (False, True):
-        want = mi_oracle(x[mask], y[mask], B, mm)  # the subset alone, K = mask.sum()
+        want = oracles.mutual_information(x[mask], y[mask], B, mm)  # the subset alone, K = mask.sum()
         got = float(mi.binned_mi(jnp.asarray(x_bad), jnp.asarray(y_bad), B, miller_madow=mm, mask=jnp.asarray(mask)))
         assert got == pytest.approx(want, abs=ATOL)
 
@@ -120,7 +99,7 @@ def test_timestep_mi_equals_per_column_oracle_and_reductions():
     R = rng.normal(size=K)
     Y = rng.normal(size=(K, T, D)) + np.linspace(0, 2, T)[None, :, None] * R[:, None, None]
     mask = rng.random(K) < 0.8
-    per = np.array([[mi_oracle(Y[mask, t, d], R[mask], B) for d in range(D)] for t in range(T)])
+    per = np.array([[oracles.mutual_information(Y[mask, t, d], R[mask], B) for d in range(D)] for t in range(T)])
     Yj, Rj, mj = jnp.asarray(Y), jnp.asarray(R), jnp.asarray(mask)
     for reduce, f in (("sum", np.sum), ("mean", np.mean), ("max", np.max)):
         got = np.asarray(mi.timestep_mi(Yj, Rj, B, reduce=reduce, mask=mj))
@@ -198,7 +177,7 @@ def test_null_profile_is_the_profile_of_each_pairing_by_the_oracle():
     for j in range(4):
         shift = (j + 1) * len(valid) // 5
         Rs = np.roll(Rv, -shift)
-        want = [sum(mi_oracle(Yv[:, t, d], Rs, B) for d in range(D)) for t in range(T)]
+        want = [sum(oracles.mutual_information(Yv[:, t, d], Rs, B) for d in range(D)) for t in range(T)]
         np.testing.assert_allclose(null[j], want, atol=ATOL)
     profile = np.asarray(mi.timestep_mi(jnp.asarray(Y, jnp.float32), jnp.asarray(R, jnp.float32), B, mask=jnp.asarray(mask)))
     assert profile[1] > 4 * null[:, 1].max()  # the telling timestep reads far above its null

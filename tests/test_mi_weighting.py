@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from mjx_mips import promp as pm
-from mjx_mips import weighting
+from mjx_mips import oracles, weighting
 from mjx_mips.methods import make_method
 from mjx_mips.methods.base import Batch
 from mjx_mips.validation import ConfigError
@@ -85,41 +85,6 @@ def test_a_block_with_zero_relevance_keeps_its_marginal_exactly():
 
 
 # --------------------------------------------------------------------------- keep_conditional
-def _sqrtm(S, power):
-    w, Q = np.linalg.eigh(S)
-    return (Q * w**power) @ Q.T
-
-
-def _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, tol, bounded=True):
-    """Jeffrey's rule in float64, with the relevant directions and the partition written out.
-    bounded: with the gain bounded where the new fit widens a relevant direction (keep_conditional's
-    docstring): H_w = H S_aa^1/2 P S_aa^-1/2, P = min(1, G^-1/2) for G = S_aa^-1/2 S_new,aa S_aa^-1/2."""
-    _, s, Vt = np.linalg.svd(np.where(relevant[:, None], phi, 0.0))
-    s = np.concatenate([s, np.zeros(phi.shape[1] - s.size)])
-    keep = (s >= tol * s[0]) & (s[0] > 0)
-    U = np.kron(np.eye(D), Vt.T)
-    k = np.tile(keep, D)
-    a, b = np.flatnonzero(k), np.flatnonzero(~k)
-    mo_r, mn_r, So_r, Sn_r = U.T @ mo, U.T @ mn, U.T @ So @ U, U.T @ Sn @ U
-    Saa, Sna = So_r[np.ix_(a, a)], Sn_r[np.ix_(a, a)]
-    H = So_r[np.ix_(b, a)] @ np.linalg.inv(Saa)
-    Hw = H
-    if bounded:
-        G = _sqrtm(Saa, -0.5) @ Sna @ _sqrtm(Saa, -0.5)
-        w, Q = np.linalg.eigh(G)
-        P = (Q * np.minimum(1.0, w ** -0.5)) @ Q.T
-        Hw = H @ _sqrtm(Saa, 0.5) @ P @ _sqrtm(Saa, -0.5)
-    m = np.empty_like(mo)
-    m[a] = mn_r[a]
-    m[b] = mo_r[b] + Hw @ (mn_r[a] - mo_r[a])
-    C = np.empty_like(So)
-    C[np.ix_(a, a)] = Sna
-    C[np.ix_(a, b)] = Sna @ Hw.T
-    C[np.ix_(b, a)] = C[np.ix_(a, b)].T
-    C[np.ix_(b, b)] = So_r[np.ix_(b, b)] - H @ So_r[np.ix_(a, b)] + Hw @ Sna @ Hw.T
-    return U @ m, U @ C @ U.T, keep
-
-
 @pytest.mark.parametrize("lo, hi", [(10, 16), (0, 4), (24, 30)])
 @pytest.mark.parametrize("shrunk", [False, True])
 def test_keep_conditional_is_jeffreys_rule_of_the_oracle(lo, hi, shrunk):
@@ -136,7 +101,7 @@ def test_keep_conditional_is_jeffreys_rule_of_the_oracle(lo, hi, shrunk):
     relevant[lo:hi] = True
     got, info = jax.jit(pm.keep_conditional, static_argnums=3)(old, new, jnp.asarray(relevant), 0.01)
     mo, So, mn, Sn, phi = _f64(old.mu_w, old.Sigma_w, new.mu_w, new.Sigma_w, old.phi)
-    mu, S, keep = _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, 0.01)
+    mu, S, keep = oracles.jeffrey(mo, So, mn, Sn, phi, D, relevant, 0.01)
     assert 0 < keep.sum() < keep.size  # a real split
     np.testing.assert_allclose(np.asarray(got.mu_w), mu, rtol=0, atol=2e-4 * np.abs(mu).max())
     np.testing.assert_allclose(np.asarray(got.Sigma_w), S, rtol=0, atol=2e-4 * np.abs(S).max())
@@ -144,7 +109,7 @@ def test_keep_conditional_is_jeffreys_rule_of_the_oracle(lo, hi, shrunk):
     assert float(info.fallback) == 0 and float(info.correlation) < 1
     if shrunk:  # nothing bound: the unbounded oracle is the same rule
         assert float(info.widened) == 0
-        mu0, S0, _ = _jeffrey_oracle(mo, So, mn, Sn, phi, D, relevant, 0.01, bounded=False)
+        mu0, S0, _ = oracles.jeffrey(mo, So, mn, Sn, phi, D, relevant, 0.01, bounded=False)
         np.testing.assert_allclose(mu, mu0, rtol=0, atol=1e-12 * np.abs(mu).max())
         np.testing.assert_allclose(S, S0, rtol=0, atol=1e-12 * np.abs(S).max())
     # the oracle's own promise: at the relevant timesteps the trajectory distribution is new's, up to

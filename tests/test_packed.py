@@ -23,7 +23,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from _fake_search import cli_run, fake  # noqa: F401 (fake: a fixture)
+from _fake_search import cli_run
 from mjx_mips.commands import pack as pack_command
 from mjx_mips.commands import tabulate
 from mjx_mips.experiment import packed

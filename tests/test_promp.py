@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_mips import promp as pm
+from mjx_mips import oracles, promp as pm
 
 # Jitted wrappers: promp.py's functions are plain, and eager dispatch compiles op by op.
 fit = jax.jit(pm.fit)
@@ -18,15 +18,6 @@ condition = jax.jit(pm.condition)
 least_squares_weights = jax.jit(pm.least_squares_weights)
 trajectory_covariance = jax.jit(pm.trajectory_covariance, static_argnames="include_noise")
 sample_weights = jax.jit(pm.sample_weights, static_argnums=2)
-
-
-def _psi_t(phi_t: np.ndarray, D: int) -> np.ndarray:
-    """Psi_t^T [D, M], written out: row d holds phi_t in columns d*F..(d+1)*F."""
-    F = phi_t.shape[0]
-    P = np.zeros((D, D * F))
-    for d in range(D):
-        P[d, d * F : (d + 1) * F] = phi_t
-    return P
 
 
 def _random_spd(rng, n, scale=1.0):
@@ -60,9 +51,9 @@ def test_trajectories_are_psi_t_transpose_w():
     phi = np.asarray(pm.basis(T, F), np.float64)
     W = rng.normal(size=(5, D * F))
     Y = np.asarray(pm.trajectories(jnp.asarray(W), jnp.asarray(phi)))
-    want = np.stack([[_psi_t(phi[t], D) @ w for t in range(T)] for w in W])
+    want = np.stack([[oracles.psi_t(phi[t], D) @ w for t in range(T)] for w in W])
     np.testing.assert_allclose(Y, want, rtol=1e-5, atol=1e-5)
-    np.testing.assert_allclose(np.asarray(pm.psi_t(jnp.asarray(phi[3]), D)), _psi_t(phi[3], D), atol=1e-7)
+    np.testing.assert_allclose(np.asarray(pm.psi_t(jnp.asarray(phi[3]), D)), oracles.psi_t(phi[3], D), atol=1e-7)
 
 
 def test_least_squares_equals_lstsq():
@@ -72,7 +63,7 @@ def test_least_squares_equals_lstsq():
     Y = rng.normal(size=(K, T, D))
     W = np.asarray(least_squares_weights(jnp.asarray(Y), jnp.asarray(phi), reg=0.0), np.float64)
     # The design matrix of the whole trajectory, Psi^T [T*D, M], rows in (t, d) order.
-    A = np.concatenate([_psi_t(phi[t], D) for t in range(T)])
+    A = np.concatenate([oracles.psi_t(phi[t], D) for t in range(T)])
     want = np.stack([np.linalg.lstsq(A, Y[k].reshape(-1), rcond=None)[0] for k in range(K)])
     assert np.linalg.cond(phi.T @ phi) < 1e4  # so float32 normal equations lose < 1e-3
     np.testing.assert_allclose(W, want, rtol=1e-3, atol=1e-3 * np.abs(want).max())
@@ -89,7 +80,7 @@ def test_condition_equals_information_form():
     t, y, So = 11, rng.normal(size=D), _random_spd(rng, D, 0.01)
     out = condition(p, t, jnp.asarray(y, jnp.float32), jnp.asarray(So, jnp.float32))
     # Textbook Bayes in information form, an algebra independent of the gain form in promp.py.
-    P = _psi_t(np.asarray(p.phi, np.float64)[t], D)
+    P = oracles.psi_t(np.asarray(p.phi, np.float64)[t], D)
     prec = np.linalg.inv(Sw) + P.T @ np.linalg.solve(So, P)
     S_new = np.linalg.inv(prec)
     mu_new = S_new @ (np.linalg.solve(Sw, mu) + P.T @ np.linalg.solve(So, y))
@@ -108,8 +99,8 @@ def test_trajectory_covariance_equals_loops():
     pos, vel = trajectory_covariance(p)
     pos0, _ = trajectory_covariance(p, include_noise=False)
     phi, dphi = np.asarray(p.phi, np.float64), np.asarray(p.dphi, np.float64)
-    want_pos = np.stack([_psi_t(phi[t], D) @ Sw @ _psi_t(phi[t], D).T for t in range(T)])
-    want_vel = np.stack([_psi_t(dphi[t], D) @ Sw @ _psi_t(dphi[t], D).T for t in range(T)])
+    want_pos = np.stack([oracles.psi_t(phi[t], D) @ Sw @ oracles.psi_t(phi[t], D).T for t in range(T)])
+    want_vel = np.stack([oracles.psi_t(dphi[t], D) @ Sw @ oracles.psi_t(dphi[t], D).T for t in range(T)])
     np.testing.assert_allclose(np.asarray(pos0), want_pos, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(np.asarray(pos), want_pos + Sy, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(np.asarray(vel), want_vel, rtol=1e-5, atol=1e-5 * np.abs(want_vel).max())
@@ -130,18 +121,6 @@ def test_fit_recovers_sample_moments_and_samples_have_the_moments():
     np.testing.assert_allclose(np.cov(W64.T), np.asarray(p.Sigma_w), atol=0.03)
 
 
-def _blend_oracle(mu_o, S_o, mu_n, S_n, phi, D, e):
-    """The blend written out in trajectory space (float64): the [T*D] time-major trajectory
-    distributions of both ProMPs, E = diag(e_t) on every joint, then least squares back to w."""
-    P = np.concatenate([_psi_t(phi[t], D) for t in range(phi.shape[0])])  # Psi^T [T*D, M]
-    E = np.kron(np.diag(e), np.eye(D))
-    I = np.eye(E.shape[0])
-    m = (I - E) @ P @ mu_o + E @ P @ mu_n
-    C = np.sqrt(I - E) @ P @ S_o @ P.T @ np.sqrt(I - E) + np.sqrt(E) @ P @ S_n @ P.T @ np.sqrt(E)
-    back = np.linalg.pinv(P)
-    return back @ m, back @ C @ back.T
-
-
 def test_blend_per_timestep_matches_the_trajectory_space_oracle():
     rng = np.random.default_rng(5)
     T, F, D = 30, 6, 2
@@ -156,7 +135,7 @@ def test_blend_per_timestep_matches_the_trajectory_space_oracle():
     blend = jax.jit(pm.blend_per_timestep)
     for e in (rng.uniform(size=T), np.zeros(T), np.ones(T), (np.arange(T) > T // 2).astype(float)):
         got = blend(old, new, jnp.asarray(e, jnp.float32))
-        want_mu, want_S = _blend_oracle(*args, phi, D, e)
+        want_mu, want_S = oracles.blend(*args, phi, D, e)
         # pinv of the basis (cond ~1e2 here) and products of M x M matrices in float32
         np.testing.assert_allclose(np.asarray(got.mu_w), want_mu, atol=1e-4 * np.abs(want_mu).max())
         np.testing.assert_allclose(np.asarray(got.Sigma_w), want_S, atol=1e-4 * np.abs(want_S).max())

@@ -219,7 +219,7 @@ def test_every_frames_and_samples_beyond_the_task_are_one_line_before_any_work(t
     --samples 100000000 in an XLA abort: each is refused in one line, status 2, before anything
     is simulated or rendered."""
     from mjx_mips import gl
-    from test_replay import fabricate_run
+    from _builders import fabricate_run
 
     run = str(fabricate_run(tmp_path / "runs", "viapoint"))
     for name in ("trajectories", "render_frames", "rerun"):
@@ -329,7 +329,7 @@ def test_no_working_backend_with_a_bad_display_is_status_7_and_one_line(tmp_path
     GLFW's failure and what to install; it was status 1, GLFW warnings and a traceback."""
     import os
 
-    from test_replay import fabricate_run
+    from _builders import fabricate_run
 
     run = fabricate_run(tmp_path / "runs", "viapoint")
     env = dict(os.environ, DISPLAY=":77", MUJOCO_GL="glfw")

@@ -37,6 +37,7 @@ import jax
 import numpy as np
 import pytest
 
+from _builders import fabricate_run
 from _tiers import fast_first
 from mjx_mips.analysis.replay_bound import rounding_bound
 from mjx_mips.commands import replay as replay_command
@@ -121,32 +122,6 @@ def test_hole_within_the_bound_until_the_first_contact_and_the_same_contacts():
 
 
 # ---- the command line -------------------------------------------------------------------------
-def fabricate_run(out, task_name, method="mi_em", iterations=1):
-    """A finished run folder written through the store, its distribution a moving one (the mean
-    moved to a sample of the initial distribution), without running a search."""
-    from mjx_mips.experiment.config import experiment_from_config
-    from mjx_mips.experiment.store import RunFolder
-    from mjx_mips.methods import get_method
-
-    exp = experiment_from_config({"task": task_name, "batch": 8, "iterations": iterations, "out": str(out), "progress": False}, method)
-    task = get_task(task_name)
-    pm = task.init_promp()
-    pm = pm._replace(mu_w=sample_weights(pm, jax.random.PRNGKey(7), 1)[0], Sigma_w=0.25 * pm.Sigma_w)
-    state = get_method(method)(exp.params, 8, task.n_weights).init(pm)
-    f = RunFolder(exp)
-    f.acquire()
-    try:
-        f.begin(state)
-        for i in range(iterations):
-            f.append({"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": 0.0})
-        f.checkpoint(state, iterations)
-        f.finish({"task": task_name, "final": {}})
-    finally:
-        f.close()
-        f.release()
-    return exp.folder
-
-
 def test_command_line_writes_the_table(tmp_path, capsys):
     run = fabricate_run(tmp_path / "runs", "viapoint")
     out = tmp_path / "replay.md"

@@ -13,28 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mjx_mips import reps
+from mjx_mips import oracles, reps
 
 K = 200  # one sample count throughout: each new shape is another XLA compile
-
-
-def kl_np(d, n=None):
-    d = np.asarray(d, np.float64)
-    n = len(d) if n is None else n
-    nz = d > 0
-    return float(np.sum(d[nz] * np.log(d[nz] * n)))
-
-
-def tilt_np(R, eta):
-    s = (R - R.max()) / eta
-    e = np.exp(s)
-    return e / e.sum()
-
-
-def dual_np(eta, R, eps):
-    eta = np.asarray(eta, np.float64)[..., None]
-    m = R.max()
-    return m + eta[..., 0] * (eps + np.log(np.mean(np.exp((R - m) / eta), axis=-1)))
 
 
 def _rewards(seed, offset=100.0, scale=5.0):
@@ -49,8 +30,8 @@ def test_sums_to_one_and_kl_equals_epsilon(eps, seed):
     d = np.asarray(d, np.float64)
     assert np.all(d >= 0)
     assert d.sum() == pytest.approx(1.0, abs=2e-6)
-    assert kl_np(d) == pytest.approx(eps, rel=1e-4)
-    assert kl_np(tilt_np(R, float(eta))) == pytest.approx(eps, rel=1e-4)
+    assert oracles.reps_kl(d) == pytest.approx(eps, rel=1e-4)
+    assert oracles.reps_kl(oracles.reps_weights(R, float(eta))) == pytest.approx(eps, rel=1e-4)
     assert float(reps.kl_to_uniform(jnp.asarray(d, jnp.float32))) == pytest.approx(eps, rel=1e-4)
 
 
@@ -58,7 +39,7 @@ def test_sums_to_one_and_kl_equals_epsilon(eps, seed):
 def test_small_epsilon_eta_is_accurate(eps):
     R = _rewards(3)
     _, eta = reps.reps_weights(jnp.asarray(R), eps)
-    assert kl_np(tilt_np(R, float(eta))) == pytest.approx(eps, rel=1e-4)
+    assert oracles.reps_kl(oracles.reps_weights(R, float(eta))) == pytest.approx(eps, rel=1e-4)
 
 
 @pytest.mark.parametrize("eps", [0.1, 1.0])
@@ -69,18 +50,18 @@ def test_eta_minimises_the_dual(eps):
     # Dense grid search in log eta, coarse (7e-3 apart over 7 decades) then fine (1.4e-6 apart)
     # around the coarse minimum: the dual is convex, so this brackets the minimiser.
     coarse = np.linspace(np.log(1e-3), np.log(1e4), 2301)
-    j = np.argmin(dual_np(np.exp(coarse), R, eps))
+    j = np.argmin(oracles.reps_dual(np.exp(coarse), R, eps))
     fine = np.linspace(coarse[max(j - 1, 0)], coarse[min(j + 1, len(coarse) - 1)], 10001)
-    g = dual_np(np.exp(fine), R, eps)
+    g = oracles.reps_dual(np.exp(fine), R, eps)
     i = np.argmin(g)
     assert 0 < i < len(fine) - 1
     assert abs(np.log(eta) - fine[i]) < 1e-4
     # No grid point does better than the returned eta (up to float64 rounding of g).
-    assert dual_np(eta, R, eps) <= g[i] + 1e-12 * abs(g[i])
+    assert oracles.reps_dual(eta, R, eps) <= g[i] + 1e-12 * abs(g[i])
     # The jax dual agrees with the oracle, and its gradient is eps - KL (= 0 at the optimum).
-    assert float(reps.reps_dual(jnp.float32(eta), jnp.asarray(R), eps)) == pytest.approx(dual_np(eta, R, eps), rel=1e-6)
+    assert float(reps.reps_dual(jnp.float32(eta), jnp.asarray(R), eps)) == pytest.approx(oracles.reps_dual(eta, R, eps), rel=1e-6)
     grad = jax.grad(reps.reps_dual)(jnp.float32(2 * eta), jnp.asarray(R), eps)
-    assert float(grad) == pytest.approx(eps - kl_np(tilt_np(R, 2 * eta)), abs=1e-4)
+    assert float(grad) == pytest.approx(eps - oracles.reps_kl(oracles.reps_weights(R, 2 * eta)), abs=1e-4)
 
 
 def test_scale_and_offset_invariance():
@@ -109,7 +90,7 @@ def test_epsilon_beyond_max_kl_gives_mass_on_maximisers(n_max):
         assert float(eta) == pytest.approx(1e-6 * (R.max() - R.min()), rel=1e-5)
     # Just below the limit the KL bound is still met.
     d, _ = reps.reps_weights(jnp.asarray(R), 0.9 * kl_max)
-    assert kl_np(d) == pytest.approx(0.9 * kl_max, rel=1e-4)
+    assert oracles.reps_kl(d) == pytest.approx(0.9 * kl_max, rel=1e-4)
 
 
 def test_mask_excludes_samples():
@@ -121,11 +102,11 @@ def test_mask_excludes_samples():
     assert np.all(d[~mask] == 0)
     # The valid part is the REPS solution of the subset alone: the tilt at eta, with KL = eps
     # against the uniform distribution over the subset.
-    np.testing.assert_allclose(d[mask], tilt_np(R[mask], float(eta)), rtol=1e-5, atol=1e-8)
-    assert kl_np(tilt_np(R[mask], float(eta))) == pytest.approx(0.4, rel=1e-4)
+    np.testing.assert_allclose(d[mask], oracles.reps_weights(R[mask], float(eta)), rtol=1e-5, atol=1e-8)
+    assert oracles.reps_kl(oracles.reps_weights(R[mask], float(eta))) == pytest.approx(0.4, rel=1e-4)
     assert float(reps.kl_to_uniform(jnp.asarray(d), jnp.asarray(mask))) == pytest.approx(0.4, rel=1e-4)
     assert float(reps.reps_dual(eta, jnp.asarray(R_bad), 0.4, jnp.asarray(mask))) == pytest.approx(
-        dual_np(float(eta), R[mask], 0.4), rel=1e-6
+        oracles.reps_dual(float(eta), R[mask], 0.4), rel=1e-6
     )
 
 
@@ -152,9 +133,9 @@ def test_property_kl_is_min_of_epsilon_and_max(R, eps):
     # Hypothesis found a top gap of 2e-4 x the range whose float32 solve lands 2e-4 (relative) off
     # eps: gaps up to 1e-3 x the range count as near-ties, held to the weights' sum only.
     if eps < kl_max and (R32.max() - second) > 1e-3 * (R32.max() - R32.min()):
-        assert kl_np(d) == pytest.approx(eps, rel=1e-4, abs=2e-6)
+        assert oracles.reps_kl(d) == pytest.approx(eps, rel=1e-4, abs=2e-6)
     elif eps >= kl_max:
-        assert kl_np(d) == pytest.approx(kl_max, abs=1e-5)
+        assert oracles.reps_kl(d) == pytest.approx(kl_max, abs=1e-5)
 
 
 def test_vmap():

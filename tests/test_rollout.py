@@ -14,17 +14,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjx_mips.promp import condition, least_squares_weights, sample_weights
+from _builders import K, rollout_fn, through_targets
+from mjx_mips.promp import least_squares_weights, sample_weights
 from mjx_mips.backend import compiler_options
 from mjx_mips.rollout import Rollout, check_model, controls, make_rollout, rollout
 from mjx_mips.tasks import get_task, task_names
-
-K = 8
-
-
-@functools.lru_cache(maxsize=None)
-def rollout_fn(name):
-    return make_rollout(get_task(name))
 
 
 @functools.lru_cache(maxsize=None)
@@ -233,39 +227,6 @@ def test_a_finite_state_whose_score_overflows_is_flagged_too():
 
 
 # ---- reachable success: hand-built trajectories through the targets ---------------------------
-def inverse_kinematics(m, site, target, q, iters=100):
-    """Damped least-squares IK of a site position (float64 MuJoCo). -> q [nq]."""
-    d = mujoco.MjData(m)
-    q = np.array(q, np.float64)
-    for _ in range(iters):
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        err = np.asarray(target) - d.site_xpos[site]
-        J = np.zeros((3, m.nv))
-        mujoco.mj_jacSite(m, d, J, None, site)
-        q = q + J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), err)
-    return q
-
-
-def through_targets(task, shift=(0.0, 0.0, 0.0), ilc_steps=2):
-    """Weights [M] of a trajectory through the task's targets (moved by `shift`): the initial
-    ProMP conditioned on IK postures at the target records, then `ilc_steps` steps of
-    iterative learning control (w += least-squares fit of the joint tracking error)."""
-    m = task.load_model()
-    lay = check_model(task, m)
-    pm, q = task.init_promp(), np.array(task.rest)
-    for tg, i in zip(task.targets, task.target_indices):
-        q = inverse_kinematics(m, lay.site, np.add(tg.point, shift), q)
-        pm = condition(pm, i, jnp.asarray(q, jnp.float32), 1e-6 * jnp.eye(task.n_dims))
-    w = pm.mu_w
-    ref = pm.phi @ w.reshape(task.n_dims, -1).T  # [T, D]
-    for _ in range(ilc_steps):
-        ro = rollout_fn(task.name)(jnp.tile(w, (K, 1)))
-        w = w + least_squares_weights((ref - ro.q_joints[0])[None], pm.phi)[0]
-    return w
-
-
 @pytest.mark.parametrize("name", ["viapoint", "multi_viapoint", "panda_reach"])
 def test_a_trajectory_through_the_targets_succeeds_and_a_miss_does_not(name):
     t = get_task(name)

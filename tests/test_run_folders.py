@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from _cli import ENV
-from _fake_search import cli_run, fake, patch  # noqa: F401 (fake: a fixture)
+from _fake_search import cli_run, patch
 from mjx_mips.experiment import cli
 from mjx_mips.experiment.results import load_runs
 from mjx_mips.experiment.store import Damaged

@@ -24,9 +24,8 @@ import time
 
 import pytest
 
-from _cli import ENV, ROOT, signal_after_start, skip_only_without_gl, stderr_lines
-from _fake_search import fake  # noqa: F401 (a fixture)
-from test_tabulate import _write_run
+from _cli import ENV, ROOT, alive, signal_after_start, skip_only_without_gl, stderr_lines
+from _builders import write_metrics_run
 
 HERE = pathlib.Path(__file__).resolve().parent
 KILL_AT_WRITE = HERE / "_kill_at_write.py"
@@ -67,15 +66,15 @@ def tuning_root(root: pathlib.Path, shift: float = 0.0) -> pathlib.Path:
     for label, final in (("pi2-h3", -0.5), ("pi2-h10", -0.3)):
         for seed in (0, 1):
             r = final + shift + 0.01 * seed
-            _write_run(root, "toy", label, seed, [-1.0, r - 0.1, r], [0.0, 0.2, 0.4 + 0.1 * seed])
+            write_metrics_run(root, "toy", label, seed, [-1.0, r - 0.1, r], [0.0, 0.2, 0.4 + 0.1 * seed])
     return root
 
 
 def tabulate_root(root: pathlib.Path, seeds: int) -> pathlib.Path:
     """tests/test_tabulate.py's kind of run folders: two labels of one task, `seeds` seeds."""
     for seed in range(seeds):
-        _write_run(root, "toy", "a", seed, [0.0, 1.0 + seed, 4.0 + seed], [0.0, 0.1 * seed, 0.2 + 0.3 * seed])
-    _write_run(root, "toy", "b", 0, [-1.0, -1.0, -1.0], [0.0, 0.0, 0.0])
+        write_metrics_run(root, "toy", "a", seed, [0.0, 1.0 + seed, 4.0 + seed], [0.0, 0.1 * seed, 0.2 + 0.3 * seed])
+    write_metrics_run(root, "toy", "b", 0, [-1.0, -1.0, -1.0], [0.0, 0.0, 0.0])
     return root
 
 
@@ -178,14 +177,6 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
-def _alive(pid: int) -> bool:
-    try:
-        state = pathlib.Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 @pytest.mark.slow
 def test_bench_default_run_stops_its_run_with_it_and_leaves_nothing(tmp_path):
     """A SIGTERM to bench_default_run while its `python sweeps/run.py` child runs: the child is
@@ -210,7 +201,7 @@ def test_bench_default_run_stops_its_run_with_it_and_leaves_nothing(tmp_path):
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=300)
     assert (proc.returncode, stderr_lines(err)) == (130, ["interrupted"])
-    assert not _alive(child)
+    assert not alive(child)
     assert _entries(tmp) == [] and _entries(out) == []
 
 
@@ -357,7 +348,7 @@ def test_export_csv_killed_at_each_write(tmp_path):
     """export.py --format csv: the table (.csv), then its sidecar (.json), each old or new. A kill
     at the second write leaves the new table beside the old sidecar (each whole, the pair not
     matching) until the command is run again. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
-    from test_replay import fabricate_run
+    from _builders import fabricate_run
 
     folder = fabricate_run(tmp_path / "runs", "viapoint")
     seed = {"old": 1, "new": 2}
@@ -931,7 +922,7 @@ def test_bad_benchmark_input_is_one_line_and_status_2(tmp_path, capsys):
 @pytest.mark.slow
 def test_replay_killed_at_its_write(tmp_path):
     """replay.py --out: its one report, old or new. Fast twin: test_choose_knob_killed_at_its_write_leaves_the_old_table."""
-    from test_replay import fabricate_run
+    from _builders import fabricate_run
 
     folder = fabricate_run(tmp_path / "runs", "viapoint")
     seed = {"old": 1, "new": 2}
@@ -944,7 +935,7 @@ def test_render_killed_at_each_write(tmp_path):
     """render.py: the GIF, then the filmstrip PNG, each old or new (skipped only where there is
     no GL at all, as tests/test_render.py's real frame is: with a GL library it must render). Fast twin:
     test_choose_knob_killed_at_its_write_leaves_the_old_table."""
-    from test_replay import fabricate_run
+    from _builders import fabricate_run
 
     probe = subprocess.run([sys.executable, "-c", "from mjx_mips import gl; gl.choose()"], env=ENV,
                            capture_output=True, text=True, cwd=tmp_path)

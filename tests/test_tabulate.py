@@ -1,10 +1,8 @@
 """The tabulate step turns a fixture of metrics files into the right numbers, through the runs'
 DataFrame (mjx_mips.experiment.results)."""
-import json
 import math
 
-import yaml
-
+from _builders import write_metrics_run
 from mjx_mips.analysis import learning_curves
 from mjx_mips.commands import tabulate
 from mjx_mips.experiment.results import iterations_to, load_runs, mean_ci
@@ -15,23 +13,12 @@ T_975_DF1 = math.tan(math.pi * 0.475)
 T_975_DF2 = 0.95 * math.sqrt(2.0 / (1.0 - 0.95**2))
 
 
-def _write_run(root, task, label, seed, rewards, success):
-    folder = root / task / label / f"seed{seed}"
-    folder.mkdir(parents=True)
-    rows = [
-        {"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": r, "mean_reward": r - 1.0, "success_rate": s}
-        for i, (r, s) in enumerate(zip(rewards, success))
-    ]
-    (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    (folder / "config.yaml").write_text(yaml.safe_dump({"task": task, "seed": seed, "batch": 8, "method": {"name": label, "epsilon": 0.5}}))
-
-
 def _fixture(tmp_path):
     # method "a": three seeds whose reward at iteration 2 is 1, 2, 3 and final success 0.2/0.6/1.0
-    _write_run(tmp_path, "toy", "a", 0, [0.0, 1.0, 4.0], [0.0, 0.1, 0.2])
-    _write_run(tmp_path, "toy", "a", 1, [0.0, 2.0, 5.0], [0.0, 0.6, 0.6])
-    _write_run(tmp_path, "toy", "a", 2, [0.0, 3.0, 6.0], [0.5, 0.9, 1.0])
-    _write_run(tmp_path, "toy", "b", 0, [-1.0, -1.0, -1.0], [0.0, 0.0, 0.0])
+    write_metrics_run(tmp_path, "toy", "a", 0, [0.0, 1.0, 4.0], [0.0, 0.1, 0.2])
+    write_metrics_run(tmp_path, "toy", "a", 1, [0.0, 2.0, 5.0], [0.0, 0.6, 0.6])
+    write_metrics_run(tmp_path, "toy", "a", 2, [0.0, 3.0, 6.0], [0.5, 0.9, 1.0])
+    write_metrics_run(tmp_path, "toy", "b", 0, [-1.0, -1.0, -1.0], [0.0, 0.0, 0.0])
     return load_runs(tmp_path)
 
 
@@ -84,8 +71,8 @@ def test_iterations_to_threshold():
 
 
 def test_switch_table_counts_from_the_change(tmp_path):
-    _write_run(tmp_path, "sw", "m", 0, [0.0] * 6, [1.0, 1.0, 0.0, 0.2, 0.6, 1.0])
-    _write_run(tmp_path, "sw", "m", 1, [0.0] * 6, [1.0, 1.0, 0.0, 0.0, 0.0, 0.7])
+    write_metrics_run(tmp_path, "sw", "m", 0, [0.0] * 6, [1.0, 1.0, 0.0, 0.2, 0.6, 1.0])
+    write_metrics_run(tmp_path, "sw", "m", 1, [0.0] * 6, [1.0, 1.0, 0.0, 0.0, 0.0, 0.7])
     table = learning_curves.switch_table(load_runs(tmp_path), switch=2)
     m = [c.strip() for c in table.strip().splitlines()[2].strip("|").split("|")]
     assert m[2] == "1 ± 0" and m[3] == "0 ± 0"  # just before: every sample succeeded; at the switch none
@@ -157,9 +144,9 @@ def test_compare_k_ranks_the_methods_of_both_roots(tmp_path):
     from mjx_mips.commands import compare_k
 
     _fixture(tmp_path / "small")  # after 3 iterations a (5 ± ...) beats b (-1)
-    _write_run(tmp_path / "big", "toy", "a", 0, [0.0, -3.0], [0.0, 0.0])
-    _write_run(tmp_path / "big", "toy", "b", 0, [0.0, -2.0], [0.0, 0.0])
-    _write_run(tmp_path / "big", "toy", "c", 0, [0.0, 9.0], [0.0, 0.0])  # only in one root: not ranked
+    write_metrics_run(tmp_path / "big", "toy", "a", 0, [0.0, -3.0], [0.0, 0.0])
+    write_metrics_run(tmp_path / "big", "toy", "b", 0, [0.0, -2.0], [0.0, 0.0])
+    write_metrics_run(tmp_path / "big", "toy", "c", 0, [0.0, 9.0], [0.0, 0.0])  # only in one root: not ranked
     out = tmp_path / "k.md"
     assert compare_k.main(["--roots", str(tmp_path / "small"), str(tmp_path / "big"), "--names", "S", "L",
                            "--at", "1", "--out", str(out)]) == 0

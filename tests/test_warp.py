@@ -111,8 +111,8 @@ def test_warp_stays_within_the_float32_bound_of_mujoco_c(name):
 # ---- every physics task: the JAX rollout's records, scores and success ----------------------
 @functools.lru_cache(maxsize=None)
 def hits(name):
-    """Weights whose motion meets the task's targets (test_rollout's hand-built trajectories)."""
-    from test_rollout import through_targets
+    """Weights whose motion meets the task's targets (tests/_builders.py's hand-built trajectories)."""
+    from _builders import through_targets
 
     return np.asarray(through_targets(get_task(name)))
 
