@@ -4,11 +4,13 @@ written without a search, and weights whose motion meets a task's targets.
     fabricate_run(out, "viapoint")                      a finished run folder through the store
     write_metrics_run(root, "toy", "a", 0, [0, 1], [0, .5])  a run folder of bare metrics, by hand
     through_targets(get_task("viapoint"))               weights [M] through the task's targets
+    tuning_root, tabulate_root, switch_root, answer_roots, benchmark_records: the study commands' inputs
 """
 from __future__ import annotations
 
 import functools
 import json
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +22,7 @@ from mjx_mips.promp import condition, least_squares_weights, sample_weights
 from mjx_mips.rollout import check_model, make_rollout
 from mjx_mips.tasks import get_task
 
+ROOT = pathlib.Path(__file__).resolve().parent.parent
 K = 8  # the tests' batch: one shape, one compile per task
 
 
@@ -100,3 +103,79 @@ def through_targets(task, shift=(0.0, 0.0, 0.0), ilc_steps=2):
         ro = rollout_fn(task.name)(jnp.tile(w, (K, 1)))
         w = w + least_squares_weights((ref - ro.q_joints[0])[None], pm.phi)[0]
     return w
+
+
+# ---- the study commands' inputs, made up
+def tuning_root(root: pathlib.Path, shift: float = 0.0) -> pathlib.Path:
+    """Runs of two values of pi2's h on one task, two seeds, three iterations (choose_knob,
+    compare_k); shift moves every reward (another input, other outputs)."""
+    for label, final in (("pi2-h3", -0.5), ("pi2-h10", -0.3)):
+        for seed in (0, 1):
+            r = final + shift + 0.01 * seed
+            write_metrics_run(root, "toy", label, seed, [-1.0, r - 0.1, r], [0.0, 0.2, 0.4 + 0.1 * seed])
+    return root
+
+
+def tabulate_root(root: pathlib.Path, seeds: int) -> pathlib.Path:
+    """tests/test_tabulate.py's kind of run folders: two labels of one task, `seeds` seeds."""
+    for seed in range(seeds):
+        write_metrics_run(root, "toy", "a", seed, [0.0, 1.0 + seed, 4.0 + seed], [0.0, 0.1 * seed, 0.2 + 0.3 * seed])
+    write_metrics_run(root, "toy", "b", 0, [-1.0, -1.0, -1.0], [0.0, 0.0, 0.0])
+    return root
+
+
+def switch_root(root: pathlib.Path, late: int) -> pathlib.Path:
+    """Finished runs of viapoint_switch (the goal counts from iteration 20), 24 iterations, two
+    labels of two seeds, the mean succeeding again `late` iterations into the switch (one seed of
+    "m" never); no checkpoints at the switch (switch_timing leaves the end points out)."""
+    import yaml
+
+    S, n = 20, 24
+    for label, firsts in (("reward_em", [S + late, S + late + 1]), ("m", [S + 1, None])):
+        for seed, first in enumerate(firsts):
+            folder = root / "viapoint_switch" / label / f"seed{seed}"
+            folder.mkdir(parents=True)
+            rows = []
+            for i in range(n):
+                ok = i < S or (first is not None and i >= first)
+                rows.append({"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": float(ok) - 1.0,
+                             "mean_traj_success": float(ok), "success_rate": 0.6 if ok else 0.4})
+            (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+            (folder / "config.yaml").write_text(yaml.safe_dump(
+                {"task": "viapoint_switch", "seed": seed, "batch": 8, "iterations": n, "method": {"name": label}}))
+    return root
+
+
+def benchmark_records(path: pathlib.Path, n: int) -> pathlib.Path:
+    """The first n records of results/benchmarks.json (as sweeps/bench.py wrote them), as a file."""
+    path.write_text(json.dumps(json.loads((ROOT / "results" / "benchmarks.json").read_text())[:n], indent=1) + "\n")
+    return path
+
+
+def answer_roots(root: pathlib.Path, m_first: int, batch: int = 8) -> dict[str, pathlib.Path]:
+    """Finished runs of mi_answer's study at K = batch, made up: viapoint_switch100 and 200
+    (reward_em and "m", four seeds each, re-succeeding 2 to 30 iterations after the switch) and
+    the fixed tasks viapoint and reach7 (the same labels, two seeds, the mean succeeding from
+    iteration 5, and m_first for "m"). -> {"switch": root, "fixed": root}."""
+    import yaml
+
+    def write(part, task, label, seed, rows):
+        folder = root / part / task / label / f"seed{seed}"
+        folder.mkdir(parents=True)
+        (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        (folder / "config.yaml").write_text(yaml.safe_dump(
+            {"task": task, "seed": seed, "batch": batch, "iterations": len(rows), "method": {"name": label}}))
+
+    for label, after in (("reward_em", [3, 20, 8, 12]), ("m", [2, 4, 6, 30])):
+        for S in (100, 200):
+            for seed, n in enumerate(after):
+                write("switch", f"viapoint_switch{S}", label, seed, [
+                    {"iteration": i, "rollouts": batch * (i + 1), "mean_traj_reward": 0.0, "success_rate": 0.8,
+                     "mean_traj_success": float(i < S or i >= S + n - 1)} for i in range(S + 25)])
+        for task in ("viapoint", "reach7"):
+            for seed in range(2):
+                first = 5 if label == "reward_em" else m_first
+                write("fixed", task, label, seed, [
+                    {"iteration": i, "rollouts": batch * (i + 1), "mean_traj_reward": 0.0, "mean_traj_success": float(i >= first - 1),
+                     "success_rate": 0.9 if i >= first - 1 else 0.1} for i in range(20)])
+    return {"switch": root / "switch", "fixed": root / "fixed"}

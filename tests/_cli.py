@@ -1,7 +1,8 @@
-"""Helpers for tests that run `python sweeps/run.py` (and the other commands) as a user would, in a subprocess."""
+"""Helpers for tests that run `python sweeps/run.py` and the other commands as a user would, in a subprocess: started, interrupted, killed at a write (tests/_kill_at_write.py)."""
 import json
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -148,3 +149,102 @@ def skip_only_without_gl(why: str) -> None:
     has_gl = ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa") or os.environ.get("DISPLAY")
     assert not has_gl, f"a GL backend is installed but none opened a context: {why}"
     pytest.skip(why)
+
+
+# ---- the study commands as processes: interrupted, killed at a write (tests/_kill_at_write.py)
+KILL_AT_WRITE = pathlib.Path(__file__).resolve().parent / "_kill_at_write.py"
+STUDY_RESUME = "interrupted; rerun the same command to resume"  # mi_study's line, sweeps/run.py's
+COMMANDS = sorted(p.stem for p in (ROOT / "mjx_mips" / "commands").glob("*.py") if p.stem not in ("__init__", "common"))
+
+
+def script(name: str) -> str:
+    return str(ROOT / "sweeps" / f"{name}.py")
+
+
+def entries_under(folder: pathlib.Path) -> list[str]:
+    """Everything under folder (hidden files, i.e. temporaries, included), relative; [] if it is not there."""
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) if folder.exists() else []
+
+
+def tree_of(root: pathlib.Path) -> dict[str, bytes | str | None]:
+    """Everything under root, links not followed: a file's bytes, a link's target ("-> target"),
+    None for a folder, by path relative to root."""
+    out = {}
+    for folder, dirs, files in os.walk(root):
+        for name in dirs + files:
+            path = pathlib.Path(folder, name)
+            key = str(path.relative_to(root))
+            out[key] = f"-> {os.readlink(path)}" if path.is_symlink() else (None if path.is_dir() else path.read_bytes())
+    return out
+
+
+def temporaries_in(folder: pathlib.Path) -> list[str]:
+    return sorted(p.name for p in folder.glob(".*.tmp*"))
+
+
+def interrupt(cwd: pathlib.Path, startup: float, delay: float, name: str, *args, sig=signal.SIGTERM,
+              env=ENV) -> tuple[int, list[str]]:
+    """Start `python sweeps/<name>.py args`, send it sig `delay` seconds after its first statement
+    (_cli.signal_after_start). -> (status, stderr lines)."""
+    return signal_after_start(lambda: subprocess.Popen([sys.executable, script(name), *map(str, args)], stdout=subprocess.PIPE,
+                                                       stderr=subprocess.PIPE, env=env, cwd=cwd), sig, delay, startup)
+
+
+# JAX's persistent compilation cache, the session's (conftest.py): a command that does not turn it
+# on itself (export.py) then compiles its programs once for all its processes here
+CACHED = dict(ENV, JAX_COMPILATION_CACHE_DIR=ENV["MJX_MIPS_CACHE"]) if "MJX_MIPS_CACHE" in ENV else ENV
+
+
+def run_script(argv: list, cwd: pathlib.Path, kill_at: int | None = None) -> subprocess.CompletedProcess:
+    """`python <argv>` (argv[0] a script), or under tests/_kill_at_write.py, SIGKILLed at its kill_at-th write."""
+    harness = [str(KILL_AT_WRITE), "--nth", str(kill_at), "--"] if kill_at else []
+    return subprocess.run([sys.executable, *harness, *map(str, argv)], capture_output=True, text=True, env=CACHED, cwd=cwd,
+                          timeout=600)
+
+
+def outputs_in(folder: pathlib.Path) -> dict[str, bytes]:
+    """The outputs in folder: its files but temporaries (hidden) and lock files (benchmarks.json.lock)."""
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())
+            if p.is_file() and not p.name.startswith(".") and p.suffix != ".lock"}
+
+
+def check_kill_at_writes(tmp_path: pathlib.Path, command, writes: list[int], timed: bool = False) -> None:
+    """command(out, version) -> a script's command line (the script first) writing into the
+    folder out alone, from the "old" input or the "new" one. For each write n in writes: over
+    the old outputs, the new command SIGKILLed at its n-th write (its temporary written, not
+    renamed) leaves each output with its old bytes or its whole new ones (never torn) and the
+    dead temporary, whole too; the command run again then writes every new output and leaves
+    no temporary. timed: the outputs say how long they took ("(cpu, 62 s)"), which is compared
+    as "<n> s"."""
+    if timed:
+        import re
+
+        untimed = lambda outputs: {k: re.sub(rb"\b\d+ s\b", b"<n> s", v) for k, v in outputs.items()}  # noqa: E731
+    else:
+        untimed = lambda outputs: outputs  # noqa: E731
+    old = tmp_path / "old"
+    old.mkdir()
+    r = run_script(command(old, "old"), tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    before = untimed(outputs_in(old))
+    assert before and not temporaries_in(old)
+    for n in writes:
+        out = tmp_path / f"kill{n}"
+        shutil.copytree(old, out)
+        r = run_script(command(out, "new"), tmp_path, kill_at=n)
+        assert r.returncode == -signal.SIGKILL, (n, r.returncode, r.stderr[-3000:])
+        killed, (dead,) = untimed(outputs_in(out)), temporaries_in(out)
+        dead_bytes = untimed({dead: (out / dead).read_bytes()})[dead]
+        r = run_script(command(out, "new"), tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+        after = untimed(outputs_in(out))
+        assert not temporaries_in(out), n  # the dead writer's temporary removed
+        assert set(killed) == set(after) == set(before), n
+        assert [k for k in before if before[k] == after[k]] == [], n  # old and new differ everywhere: the checks say something
+        for name in before:
+            assert killed[name] in (before[name], after[name]), (n, name)  # never torn
+        target = dead[1:].rsplit(".tmp", 1)[0]
+        assert killed[target] == before[target], n  # the killed write left its file as it was
+        assert dead_bytes == after[target], n  # the temporary held the whole new file
+        written = [k for k in before if killed[k] == after[k]]
+        assert len(written) == n - 1, (n, written)  # the writes before it landed, whole
