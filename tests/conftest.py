@@ -14,9 +14,17 @@ program compiled once (about 5 s per arm on a CPU) is loaded, not compiled, by t
 import os
 import pathlib
 import shutil
+import signal
 import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# A suite started in the background of a non-interactive shell (`pytest &`, nohup, some CI
+# runners) inherits SIGINT ignored, and every process it starts inherits that too until it installs
+# its own handler: a Ctrl-C sent at a command's first statement would be lost, not refused
+# (test_interrupts' INT-0.0 waited out its 300 s so). Python's own handler, set here, is reset to
+# the default by exec, so the commands the tests start begin as from a terminal.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 # jaxlib's CPU LAPACK kernels call OpenBLAS; its own threads fight XLA's for 2 cores and make
 # batched QR ~30x slower here. Read when OpenBLAS loads, so it is set before anything imports it.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
