@@ -14,7 +14,8 @@ metadata. --csv writes the same rows as text too, <root>.csv.gz (a spreadsheet, 
 recorded in the .meta.json when packed with the folder; a CSV already beside a root is written
 again whenever it is packed, so it never goes stale); of a root already packed (its folder gone,
 its table beside it) it writes only that CSV, from the table, checked against its record first.
-One table per root is what results/ commits: the CSV is a copy, made when a reader wants it. Every run's lock is held while it packs. Everything is checked before it is written: a
+One table per root is what results/ commits: the CSV is a copy, made when a reader wants it.
+Every run's lock is held while it packs. Everything is checked before it is written: a
 damaged run refuses the packing, the archive must hold every file as it is and read, through
 load_runs, as the same DataFrame as the folder, and so must the table; an archive already beside
 the root must hold nothing the folder lacks. What is written is read back from disk, and the
