@@ -935,3 +935,17 @@ def test_a_signal_during_the_removal_of_a_real_process_leaves_the_archive_the_on
     assert r.returncode == 0 and "removal, interrupted before, finished" in r.stdout, r.stderr
     assert not root.with_name(root.name + ".removing").exists()
     pd.testing.assert_frame_equal(load_runs(root), df, check_exact=True)
+
+
+def test_every_committed_root_holds_its_rows_once():
+    """results/ (issue 45.4): each packed root is one archive (its run folders) and one Parquet
+    table, its record naming exactly those two and each of them there; no CSV copy committed."""
+    results = pathlib.Path(__file__).resolve().parent.parent / "results"
+    records = sorted(results.glob("*.meta.json"))
+    assert records
+    for record in records:
+        root = record.name[: -len(".meta.json")]
+        about = json.loads(record.read_text())
+        assert sorted(about["files"]) == sorted([about["archive"], f"{root}.parquet"]), record.name
+        assert about["tables"] == {"parquet": f"{root}.parquet"}, record.name
+        assert all((results / name).is_file() for name in about["files"]), record.name
