@@ -111,6 +111,12 @@ PAGES = (
              "mi_answer_k.md", ["cpu_mi_k256_runs", "cpu_mi_switch_runs", "cpu_switch_runs_long", "gpu_mi_k4096_policy_h200_runs",
                                 "cpu_mi_fixed_runs", "cpu_runs"],
              also=(("mi_answer_k.png", "mi_answer_k.png"),)),
+        Page("mi_answer_panda.md", "mi_answer", ["--switch-root", "results/cpu_panda_switch_k256_runs", "results/gpu_panda_k4096_h200_runs",
+                                                 "--fixed-root", "results/cpu_panda_k256_runs", "results/gpu_panda_k4096_h200_runs",
+                                                 "--fixed-tasks", "panda_reach,panda_push", "--switches", "100", "--separation",
+                                                 "--rules", "results/mi_weighting_panda.md", "--out", "{out}/mi_answer_panda"],
+             "mi_answer_panda.md", ["cpu_panda_switch_k256_runs", "gpu_panda_k4096_h200_runs", "cpu_panda_k256_runs"],
+             also=(("mi_answer_panda.png", "mi_answer_panda.png"),)),
         Page("blend_step.md", "blend_step", ["--root", "results/cpu_switch_runs", "--checkpoints", "results/switch_checkpoints",
                                              "--out", "{out}/blend_step.md"], "blend_step.md", ["cpu_switch_runs"],
              stale="made at 4b8986d (2026-12-17); it re-simulates the batch at the switch, whose numbers moved in the "
