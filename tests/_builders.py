@@ -58,18 +58,23 @@ def fabricate_run(out, task_name, method="mi_em", iterations=1):
     return exp.folder
 
 
-def write_metrics_run(root, task, label, seed, rewards, success):
-    """<root>/<task>/<label>/seed<seed>/ holding a config.yaml and one metrics row per iteration
-    (mean_traj_reward = rewards[i], mean_reward one less, success_rate = success[i]), written by
-    hand as an older or foreign writer would: what the readers must take without the store."""
-    folder = root / task / label / f"seed{seed}"
+def write_bare_run(folder: pathlib.Path, config: dict, rows: list[dict]) -> None:
+    """A run folder written by hand as an older or foreign writer would (what the readers must take
+    without the store): config.yaml holding config, metrics.jsonl one row a line."""
     folder.mkdir(parents=True)
+    (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (folder / "config.yaml").write_text(yaml.safe_dump(config))
+
+
+def write_metrics_run(root, task, label, seed, rewards, success):
+    """<root>/<task>/<label>/seed<seed>/ by `write_bare_run`, one metrics row per iteration
+    (mean_traj_reward = rewards[i], mean_reward one less, success_rate = success[i])."""
     rows = [
         {"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": r, "mean_reward": r - 1.0, "success_rate": s}
         for i, (r, s) in enumerate(zip(rewards, success))
     ]
-    (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    (folder / "config.yaml").write_text(yaml.safe_dump({"task": task, "seed": seed, "batch": 8, "method": {"name": label, "epsilon": 0.5}}))
+    write_bare_run(root / task / label / f"seed{seed}", {"task": task, "seed": seed, "batch": 8, "method": {"name": label, "epsilon": 0.5}},
+                   rows)
 
 
 def inverse_kinematics(m, site, target, q, iters=100):
@@ -128,21 +133,16 @@ def switch_root(root: pathlib.Path, late: int) -> pathlib.Path:
     """Finished runs of viapoint_switch (the goal counts from iteration 20), 24 iterations, two
     labels of two seeds, the mean succeeding again `late` iterations into the switch (one seed of
     "m" never); no checkpoints at the switch (switch_timing leaves the end points out)."""
-    import yaml
-
     S, n = 20, 24
     for label, firsts in (("reward_em", [S + late, S + late + 1]), ("m", [S + 1, None])):
         for seed, first in enumerate(firsts):
-            folder = root / "viapoint_switch" / label / f"seed{seed}"
-            folder.mkdir(parents=True)
             rows = []
             for i in range(n):
                 ok = i < S or (first is not None and i >= first)
                 rows.append({"iteration": i, "rollouts": 8 * (i + 1), "mean_traj_reward": float(ok) - 1.0,
                              "mean_traj_success": float(ok), "success_rate": 0.6 if ok else 0.4})
-            (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-            (folder / "config.yaml").write_text(yaml.safe_dump(
-                {"task": "viapoint_switch", "seed": seed, "batch": 8, "iterations": n, "method": {"name": label}}))
+            write_bare_run(root / "viapoint_switch" / label / f"seed{seed}",
+                           {"task": "viapoint_switch", "seed": seed, "batch": 8, "iterations": n, "method": {"name": label}}, rows)
     return root
 
 
@@ -157,14 +157,9 @@ def answer_roots(root: pathlib.Path, m_first: int, batch: int = 8) -> dict[str, 
     (reward_em and "m", four seeds each, re-succeeding 2 to 30 iterations after the switch) and
     the fixed tasks viapoint and reach7 (the same labels, two seeds, the mean succeeding from
     iteration 5, and m_first for "m"). -> {"switch": root, "fixed": root}."""
-    import yaml
-
     def write(part, task, label, seed, rows):
-        folder = root / part / task / label / f"seed{seed}"
-        folder.mkdir(parents=True)
-        (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-        (folder / "config.yaml").write_text(yaml.safe_dump(
-            {"task": task, "seed": seed, "batch": batch, "iterations": len(rows), "method": {"name": label}}))
+        write_bare_run(root / part / task / label / f"seed{seed}",
+                       {"task": task, "seed": seed, "batch": batch, "iterations": len(rows), "method": {"name": label}}, rows)
 
     for label, after in (("reward_em", [3, 20, 8, 12]), ("m", [2, 4, 6, 30])):
         for S in (100, 200):
